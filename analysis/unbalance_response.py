@@ -1,0 +1,142 @@
+"""Steady unbalance response at the TDBs over speed (the paper's Figure 2).
+
+For each speed, the synchronous response of the rotor on its AMBs is solved
+in the frequency domain (:func:`model.linear_system.synchronous_response`)
+and the orbit's largest radius is taken at each TDB station. The paper uses
+the linearised equivalent coefficients (``bearing="equivalent"``); the
+designed loop (``bearing="controller"``) is offered for comparison.
+
+Examples
+--------
+>>> from model.rig import load_rig
+>>> from model.rotor import build_rotor
+>>> rig = load_rig()
+>>> cases = figure2_cases(rig)
+>>> [c.name for c in cases]
+['disk1', 'disk1-2', 'disk1-3']
+>>> res = unbalance_response(build_rotor(rig), rig, cases[:1], [800.0, 840.0])
+>>> res.amplitude_m[cases[0].name]["tdb_A"].shape
+(2,)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model.linear_system import orbit_semi_major, synchronous_response
+from model.output import save_figure
+from model.rig import Rig
+from model.rotor import Rotor
+from model.unbalance import Unbalance
+
+FIGURE2_MASS_KG = 13.5e-3
+
+
+@dataclass(frozen=True)
+class UnbalanceCase:
+    name: str
+    unbalance: Unbalance
+
+
+def figure2_cases(rig: Rig, mass_kg: float = FIGURE2_MASS_KG) -> list[UnbalanceCase]:
+    """13.5 g in phase on Disk 1, on Disks 1-2, and on all disks."""
+    names = [d.name for d in rig.disks]
+    out = []
+    for k in range(1, len(names) + 1):
+        label = "disk1" if k == 1 else f"disk1-{k}"
+        out.append(UnbalanceCase(label, Unbalance.on_disks(rig, {n: mass_kg for n in names[:k]})))
+    return out
+
+
+def bands_above(speeds: np.ndarray, amplitude: np.ndarray, threshold: float) -> list[tuple[float, float]]:
+    """Speed intervals where ``amplitude > threshold``, ends interpolated."""
+    above = amplitude > threshold
+    out = []
+    k = 0
+    n = len(speeds)
+    while k < n:
+        if not above[k]:
+            k += 1
+            continue
+        j = k
+        while j + 1 < n and above[j + 1]:
+            j += 1
+
+        def cross(a: int, b: int) -> float:
+            return float(speeds[a] + (threshold - amplitude[a]) * (speeds[b] - speeds[a]) / (amplitude[b] - amplitude[a]))
+
+        lo = float(speeds[k]) if k == 0 else cross(k - 1, k)
+        hi = float(speeds[j]) if j == n - 1 else cross(j, j + 1)
+        out.append((lo, hi))
+        k = j + 1
+    return out
+
+
+@dataclass
+class UnbalanceResponse:
+    """Orbit radius (semi-major axis) at each station versus speed, per case."""
+
+    speeds_rad_s: np.ndarray
+    amplitude_m: dict[str, dict[str, np.ndarray]]
+    bearing: str
+    clearance_m: float
+
+    def to_dict(self) -> dict[str, Any]:
+        cases = {}
+        for case, stations in self.amplitude_m.items():
+            cases[case] = {}
+            for st, a in stations.items():
+                k = int(np.argmax(a))
+                cases[case][st] = {
+                    "peak_amplitude_m": float(a[k]),
+                    "peak_speed_rad_s": float(self.speeds_rad_s[k]),
+                    "bands_above_clearance_rad_s": bands_above(self.speeds_rad_s, a, self.clearance_m),
+                }
+        return {"bearing": self.bearing, "tdb_clearance_m": self.clearance_m, "cases": cases}
+
+    def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
+        """Two panels as the paper's Figure 2: (a) TDB-A, (b) TDB-B."""
+        import matplotlib.pyplot as plt
+
+        stations = list(next(iter(self.amplitude_m.values())))
+        fig, axes = plt.subplots(len(stations), 1, figsize=(7, 3.2 * len(stations)), sharex=True)
+        for ax, st, tag in zip(np.atleast_1d(axes), stations, "abcdef"):
+            for case, data in self.amplitude_m.items():
+                ax.plot(self.speeds_rad_s, data[st] * 1e3, label=case.replace("disk", "Disk "))
+            ax.axhline(self.clearance_m * 1e3, color="k", ls="--", lw=0.7, label="TDB clearance")
+            ax.set_ylabel("radial displacement (mm)")
+            ax.set_title(f"({tag}) {st.replace('tdb_', 'TDB-')}", fontsize=10)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=8)
+        np.atleast_1d(axes)[-1].set_xlabel("rotor speed (rad/s)")
+        fig.suptitle(f"Steady unbalance response, 13.5 g at 35 mm ({self.bearing} AMB model)")
+        fig.tight_layout()
+        return save_figure(fig, path_stem, pdf)
+
+
+def unbalance_response(
+    rotor: Rotor,
+    rig: Rig,
+    cases: list[UnbalanceCase],
+    speeds_rad_s: np.ndarray | list[float],
+    bearing: str = "equivalent",
+    stations: tuple[str, ...] | None = None,
+) -> UnbalanceResponse:
+    """Steady orbit radius at the stations (default: every TDB) for each case."""
+    speeds = np.asarray(speeds_rad_s, dtype=float)
+    stations = stations or tuple(f"tdb_{s.name}" for s in rig.tdb.stations)
+    maps = {st: rotor.translation_map(st) for st in stations}
+    amp: dict[str, dict[str, np.ndarray]] = {c.name: {st: np.zeros(len(speeds)) for st in stations} for c in cases}
+    for k, w in enumerate(speeds):
+        forces = np.column_stack([c.unbalance.phasor(rotor, w) for c in cases])
+        q = synchronous_response(rotor, rig, w, forces, bearing)
+        for st, b in maps.items():
+            uv = b @ q
+            r = orbit_semi_major(uv[0], uv[1])
+            for c, rk in zip(cases, r):
+                amp[c.name][st][k] = rk
+    return UnbalanceResponse(speeds, amp, bearing, rig.tdb.clearance_m)

@@ -1,0 +1,91 @@
+"""Writing results so that nothing is half-written: temporary file, then rename.
+
+Examples
+--------
+>>> import tempfile, pathlib, json
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> p = write_json(d / "summary.json", {"a": 1})
+>>> json.loads(p.read_text())
+{'a': 1}
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from importlib import metadata
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+
+
+def package_version() -> str:
+    try:
+        return metadata.version("relev")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
+def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
+    """Call ``write`` on a temporary file beside ``path``, then rename it into place."""
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        v = float(x)
+        return v if math.isfinite(v) else None
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, np.bool_):
+        return bool(x)
+    return x
+
+
+def to_json(data: Any) -> str:
+    """JSON text with numpy values converted and non-finite numbers as null."""
+    return json.dumps(_jsonable(data), indent=2, sort_keys=False)
+
+
+def write_json(path: str | Path, data: Any) -> Path:
+    text = to_json(data) + "\n"
+    return atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    return atomic_write(path, lambda f: f.write(text.encode()))
+
+
+def save_figure(fig: Any, path_stem: str | Path, pdf: bool = False) -> list[Path]:
+    """Save a matplotlib figure as PNG (and PDF) atomically; close it."""
+    import matplotlib.pyplot as plt
+
+    stem = Path(path_stem)
+    out = []
+    for ext in ("png", "pdf") if pdf else ("png",):
+        target = stem.with_suffix(f".{ext}")
+        out.append(atomic_write(target, lambda f, e=ext: fig.savefig(f, format=e, dpi=130)))
+    plt.close(fig)
+    return out
