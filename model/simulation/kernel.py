@@ -2,7 +2,8 @@
 
 Average-acceleration Newmark (trapezoidal) on the mechanical system, whose
 linear part ``S = 4M/h^2 + 2C/h + K`` is factored once per speed chunk
-(banded LU without pivoting; ``S`` is dominated by its SPD mass term). Every
+(block-tridiagonal LU of the FE node blocks, or a stored inverse for small
+dense reduced models). Every
 nonlinear force — the AMB force law on each control axis and the Hertz
 contact with friction at each TDB — is found exactly at the end of the step
 by a small Newton iteration on those forces alone, using the condensed
@@ -26,8 +27,8 @@ from model.contact import compliance_slope, energy, invert
 
 # layout of the parameter vector ``par``
 P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)
-P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT = range(9, 16)
-N_PAR = 16
+P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY = range(9, 17)
+N_PAR = 17
 
 # energy accumulator slots
 E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
@@ -37,44 +38,116 @@ N_ENERGY = 9
 OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED = 0, 1, 2, 3
 
 
-@nb.njit(cache=True)
-def band_lu(a: np.ndarray, bw: int) -> None:
-    """In-place LU without pivoting of a matrix with half-bandwidth ``bw``."""
-    n = a.shape[0]
-    for k in range(n - 1):
-        piv = a[k, k]
-        hi = min(n, k + bw + 1)
-        for i in range(k + 1, hi):
-            if a[i, k] != 0.0:
-                l = a[i, k] / piv
-                a[i, k] = l
-                for j in range(k + 1, hi):
-                    a[i, j] -= l * a[k, j]
+def block_factor(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Block LU of a block-tridiagonal matrix with 4x4 blocks (no pivoting).
+
+    Returns ``L`` (sub-diagonal factors), ``Uinv`` (inverse diagonal blocks)
+    and ``G = Uinv E`` (scaled super-diagonal blocks), each ``(N, 4, 4)``.
+    The FE rotor couples only neighbouring nodes, so its Newmark matrix has
+    this form; ``S`` is dominated by its SPD mass term, so no pivoting is
+    needed.
+    """
+    nb_ = s.shape[0] // 4
+
+    def blk(i: int, j: int) -> np.ndarray:
+        return s[4 * i : 4 * i + 4, 4 * j : 4 * j + 4]
+
+    lo = np.zeros((nb_, 4, 4))
+    ui = np.zeros((nb_, 4, 4))
+    g = np.zeros((nb_, 4, 4))
+    u = blk(0, 0).copy()
+    for i in range(nb_):
+        if i > 0:
+            lo[i] = blk(i, i - 1) @ ui[i - 1]
+            u = blk(i, i) - lo[i] @ blk(i - 1, i)
+        ui[i] = np.linalg.inv(u)
+        if i < nb_ - 1:
+            g[i] = ui[i] @ blk(i, i + 1)
+    return lo, ui, g
 
 
-@nb.njit(cache=True)
-def band_solve(lu: np.ndarray, bw: int, b: np.ndarray, x: np.ndarray) -> None:
-    n = lu.shape[0]
+@nb.njit(cache=True, fastmath=True)
+def block_solve(lo: np.ndarray, ui: np.ndarray, g: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
+    """Solve with the factors of :func:`block_factor`; 4x4 products unrolled."""
+    nb_ = lo.shape[0]
+    y0, y1, y2, y3 = b[0], b[1], b[2], b[3]
+    x[0], x[1], x[2], x[3] = y0, y1, y2, y3
+    for i in range(1, nb_):
+        o = 4 * i
+        li = lo[i]
+        z0 = b[o] - (li[0, 0] * y0 + li[0, 1] * y1 + li[0, 2] * y2 + li[0, 3] * y3)
+        z1 = b[o + 1] - (li[1, 0] * y0 + li[1, 1] * y1 + li[1, 2] * y2 + li[1, 3] * y3)
+        z2 = b[o + 2] - (li[2, 0] * y0 + li[2, 1] * y1 + li[2, 2] * y2 + li[2, 3] * y3)
+        z3 = b[o + 3] - (li[3, 0] * y0 + li[3, 1] * y1 + li[3, 2] * y2 + li[3, 3] * y3)
+        x[o], x[o + 1], x[o + 2], x[o + 3] = z0, z1, z2, z3
+        y0, y1, y2, y3 = z0, z1, z2, z3
+    w0 = w1 = w2 = w3 = 0.0
+    for i in range(nb_ - 1, -1, -1):
+        o = 4 * i
+        u = ui[i]
+        gi = g[i]
+        a0, a1, a2, a3 = x[o], x[o + 1], x[o + 2], x[o + 3]
+        n0 = u[0, 0] * a0 + u[0, 1] * a1 + u[0, 2] * a2 + u[0, 3] * a3
+        n0 -= gi[0, 0] * w0 + gi[0, 1] * w1 + gi[0, 2] * w2 + gi[0, 3] * w3
+        n1 = u[1, 0] * a0 + u[1, 1] * a1 + u[1, 2] * a2 + u[1, 3] * a3
+        n1 -= gi[1, 0] * w0 + gi[1, 1] * w1 + gi[1, 2] * w2 + gi[1, 3] * w3
+        n2 = u[2, 0] * a0 + u[2, 1] * a1 + u[2, 2] * a2 + u[2, 3] * a3
+        n2 -= gi[2, 0] * w0 + gi[2, 1] * w1 + gi[2, 2] * w2 + gi[2, 3] * w3
+        n3 = u[3, 0] * a0 + u[3, 1] * a1 + u[3, 2] * a2 + u[3, 3] * a3
+        n3 -= gi[3, 0] * w0 + gi[3, 1] * w1 + gi[3, 2] * w2 + gi[3, 3] * w3
+        x[o], x[o + 1], x[o + 2], x[o + 3] = n0, n1, n2, n3
+        w0, w1, w2, w3 = n0, n1, n2, n3
+
+
+@nb.njit(cache=True, fastmath=True)
+def dense_solve(sinv: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
+    """``x = S^-1 b`` with a stored inverse (small, dense reduced models)."""
+    n = b.shape[0]
     for i in range(n):
-        s = b[i]
-        for j in range(max(0, i - bw), i):
-            s -= lu[i, j] * x[j]
-        x[i] = s
-    for i in range(n - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, min(n, i + bw + 1)):
-            s -= lu[i, j] * x[j]
-        x[i] = s / lu[i, i]
-
-
-@nb.njit(cache=True)
-def band_matvec(a: np.ndarray, bw: int, x: np.ndarray, y: np.ndarray) -> None:
-    n = a.shape[0]
-    for i in range(n):
+        row = sinv[i]
         s = 0.0
-        for j in range(max(0, i - bw), min(n, i + bw + 1)):
-            s += a[i, j] * x[j]
-        y[i] = s
+        for t in range(n):
+            s += row[t] * b[t]
+        x[i] = s
+
+
+@nb.njit(cache=True, fastmath=True)
+def dia_matvec2(d1: np.ndarray, x1: np.ndarray, d2: np.ndarray, x2: np.ndarray, bw: int, y: np.ndarray) -> None:
+    """``y = A1 x1 + A2 x2`` for banded matrices in diagonal storage.
+
+    ``d[k, i] = A[i, i + k - bw]``, zero outside the matrix.
+    """
+    n = y.shape[0]
+    for i in range(n):
+        y[i] = 0.0
+    for k in range(2 * bw + 1):
+        off = k - bw
+        lo = max(0, -off)
+        hi = min(n, n - off)
+        a1 = d1[k, lo:hi]
+        a2 = d2[k, lo:hi]
+        b1 = x1[lo + off : hi + off]
+        b2 = x2[lo + off : hi + off]
+        c = y[lo:hi]
+        for t in range(hi - lo):
+            c[t] += a1[t] * b1[t] + a2[t] * b2[t]
+
+
+@nb.njit(cache=True, fastmath=True)
+def dia_quad(d: np.ndarray, x: np.ndarray, z: np.ndarray, bw: int) -> float:
+    """``z' A x`` for a banded matrix in diagonal storage."""
+    n = x.shape[0]
+    s = 0.0
+    for k in range(2 * bw + 1):
+        off = k - bw
+        lo = max(0, -off)
+        hi = min(n, n - off)
+        a = d[k, lo:hi]
+        b = x[lo + off : hi + off]
+        c = z[lo:hi]
+        for t in range(hi - lo):
+            s += c[t] * a[t] * b[t]
+    return s
 
 
 @nb.njit(cache=True)
@@ -140,15 +213,15 @@ def _forces(
 ) -> None:
     """Nonlinear forces at the end of the step and their Jacobian ``dF/dy``.
 
+    Only the non-zero entries of ``jac`` are written: ``(k, k)`` for an AMB
+    axis and the 2x4 block of each TDB contact.
+
     ``y`` holds the AMB axis displacements, then rotor (x, y) at each TDB,
     then TDB (x, y); ``f_out`` the AMB axis forces, then contact (Fx, Fy) on
     the rotor at each TDB. ``fn_out`` receives the normal part of the contact
     force (for the energy split).
     """
     km, cm, i0 = par[P_KM], par[P_CM], par[P_I0]
-    for r in range(jac.shape[0]):
-        for c in range(jac.shape[1]):
-            jac[r, c] = 0.0
     for k in range(n_ax):
         x = y[k]
         u = u0[k] + ug[k] * x
@@ -177,6 +250,11 @@ def _forces(
         r = math.sqrt(dx * dx + dy * dy)
         col = n_ax + 2 * j
         s = r - ct
+        for rr in range(2):
+            jac[col + rr, ir] = 0.0
+            jac[col + rr, ir + 1] = 0.0
+            jac[col + rr, it] = 0.0
+            jac[col + rr, it + 1] = 0.0
         if s <= 0.0 or r == 0.0:
             f_out[col] = 0.0
             f_out[col + 1] = 0.0
@@ -213,14 +291,14 @@ def _forces(
         d01 = -(dls * gx * ny + lam * (p01 + mu * sig * dt01))
         d10 = -(dls * gy * nx + lam * (p01 + mu * sig * dt10))
         d11 = -(dls * gy * ny + lam * (p11 + mu * sig * dt11))
-        jac[col, ir] += d00
-        jac[col, ir + 1] += d01
-        jac[col + 1, ir] += d10
-        jac[col + 1, ir + 1] += d11
-        jac[col, it] -= d00
-        jac[col, it + 1] -= d01
-        jac[col + 1, it] -= d10
-        jac[col + 1, it + 1] -= d11
+        jac[col, ir] = d00
+        jac[col, ir + 1] = d01
+        jac[col + 1, ir] = d10
+        jac[col + 1, ir + 1] = d11
+        jac[col, it] = -d00
+        jac[col, it + 1] = -d01
+        jac[col + 1, it] = -d10
+        jac[col + 1, it + 1] = -d11
 
 
 @nb.njit(cache=True)
@@ -231,15 +309,18 @@ def run_steps(
     q: np.ndarray,
     v: np.ndarray,
     a: np.ndarray,
-    mass: np.ndarray,
-    damp: np.ndarray,
-    circ: np.ndarray,
-    lu: np.ndarray,
+    dia: np.ndarray,
     bw: int,
-    zmat: np.ndarray,
-    ymat: np.ndarray,
+    blk_l: np.ndarray,
+    blk_ui: np.ndarray,
+    blk_g: np.ndarray,
+    sinv: np.ndarray,
+    zt: np.ndarray,
+    y_idx: np.ndarray,
+    y_val: np.ndarray,
     f_grav: np.ndarray,
-    exo_dofs: np.ndarray,
+    e_idx: np.ndarray,
+    e_val: np.ndarray,
     exo_group: np.ndarray,
     exo: np.ndarray,
     ctrl_z: np.ndarray,
@@ -272,15 +353,27 @@ def run_steps(
     """Advance ``n_steps``; returns ``(status, steps done, records written)``.
 
     Arrays ``q, v, a, ctrl_z, cur, usat, piston, demand, f_nl, lam`` hold the
-    state and are updated in place. ``exo``, ``u_add``, ``p_ext`` and
+    state and are updated in place. ``stats`` accumulates Newton iterations
+    (total, max) and, per TDB, steps in contact, last and first contact time
+    and peak contact force, resolved at every step. ``exo``, ``u_add``, ``p_ext`` and
     ``follow`` are tabulated at ``n_steps + 1`` instants (start included).
+    ``dia`` holds mass, damping and circulatory matrices in diagonal storage;
+    ``blk_*`` are the block factors of ``S`` (empty to use ``sinv`` instead);
+    ``zt`` is ``(S^-1 B)'``; ``y_idx, y_val`` and ``e_idx, e_val`` are the
+    sparse rows of the output map and the columns of the exogenous force
+    distribution (index -1 pads).
     """
     n = q.shape[0]
     n_ax = cur.shape[0]
     n_tdb = lam.shape[0]
     m = f_nl.shape[0]
-    ny = ymat.shape[0]
+    ny = y_idx.shape[0]
     nc = ctrl_phi.shape[0]
+    n_exo = e_idx.shape[0]
+    mass = dia[0]
+    damp = dia[1]
+    circ = dia[2]
+    do_energy = par[P_ENERGY] != 0.0
     a0 = 4.0 / (h * h)
     a1 = 2.0 / h
     a2 = 4.0 / h
@@ -290,9 +383,18 @@ def run_steps(
     qs = np.empty(n)
     qn = np.empty(n)
     vn = np.empty(n)
-    y_old = ymat @ q
-    yd_old = ymat @ v
-    w = ymat @ zmat
+    y_old = np.zeros(ny)
+    yd_old = np.zeros(ny)
+    w = np.zeros((ny, m))
+    for r in range(ny):
+        for l in range(y_idx.shape[1]):
+            i = y_idx[r, l]
+            if i < 0:
+                break
+            y_old[r] += y_val[r, l] * q[i]
+            yd_old[r] += y_val[r, l] * v[i]
+            for c in range(m):
+                w[r, c] += y_val[r, l] * zt[c, i]
     ys = np.empty(ny)
     y = np.empty(ny)
     yd = np.empty(ny)
@@ -370,20 +472,31 @@ def run_steps(
         for i in range(n):
             tmp[i] = a0 * q[i] + a2 * v[i] + a[i]
             tmp2[i] = a1 * q[i] + v[i]
-        band_matvec(mass, bw, tmp, rhs)
-        band_matvec(damp, bw, tmp2, qn)
+        dia_matvec2(mass, tmp, damp, tmp2, bw, rhs)
         for i in range(n):
-            rhs[i] += qn[i] + f_grav[i]
-        for e in range(exo_dofs.shape[0]):
-            rhs[exo_dofs[e]] += exo[k + 1, e]
+            rhs[i] += f_grav[i]
+        for e in range(n_exo):
+            g = exo[k + 1, e]
+            if g != 0.0:
+                for l in range(e_idx.shape[1]):
+                    i = e_idx[e, l]
+                    if i < 0:
+                        break
+                    rhs[i] += e_val[e, l] * g
         for j in range(n_tdb):
             rhs[tdb_dofs[2 * j]] += fat_new[2 * j]
             rhs[tdb_dofs[2 * j + 1]] += fat_new[2 * j + 1]
-        band_solve(lu, bw, rhs, qs)
+        if blk_l.shape[0] > 0:
+            block_solve(blk_l, blk_ui, blk_g, rhs, qs)
+        else:
+            dense_solve(sinv, rhs, qs)
         for r in range(ny):
             s = 0.0
-            for i in range(n):
-                s += ymat[r, i] * qs[i]
+            for l in range(y_idx.shape[1]):
+                i = y_idx[r, l]
+                if i < 0:
+                    break
+                s += y_val[r, l] * qs[i]
             ys[r] = s
         # --- controller and actuator: affine in the end-of-step axis position
         for kx in range(n_ax):
@@ -423,12 +536,25 @@ def run_steps(
             if err <= newton_tol * scale:
                 converged = True
                 break
-            for r in range(m):
+            # dF/dy is sparse: an AMB force depends on its own axis only, a
+            # contact force on the rotor and TDB positions at that TDB.
+            for r in range(n_ax):
+                d = jac_y[r, r]
                 for c in range(m):
-                    s = 0.0
-                    for l in range(ny):
-                        s += jac_y[r, l] * w[l, c]
-                    jac[r, c] = (1.0 if r == c else 0.0) - s
+                    jac[r, c] = (1.0 if r == c else 0.0) - d * w[r, c]
+            for j in range(n_tdb):
+                ir = n_ax + 2 * j
+                it = n_ax + 2 * n_tdb + 2 * j
+                for rr in range(2):
+                    r = n_ax + 2 * j + rr
+                    for c in range(m):
+                        s = (
+                            jac_y[r, ir] * w[ir, c]
+                            + jac_y[r, ir + 1] * w[ir + 1, c]
+                            + jac_y[r, it] * w[it, c]
+                            + jac_y[r, it + 1] * w[it + 1, c]
+                        )
+                        jac[r, c] = (1.0 if r == c else 0.0) - s
             if not small_solve(jac, fres):
                 break
             for c in range(m):
@@ -440,10 +566,12 @@ def run_steps(
             return NEWTON_FAILED, k, n_rec
         # --- commit the step
         for i in range(n):
-            s = qs[i]
-            for c in range(m):
-                s += zmat[i, c] * fnew[c]
-            qn[i] = s
+            qn[i] = qs[i]
+        for c in range(m):
+            fc = fnew[c]
+            if fc != 0.0:
+                for i in range(n):
+                    qn[i] += zt[c, i] * fc
         finite = True
         for i in range(n):
             vn[i] = a1 * (qn[i] - q[i]) - v[i]
@@ -456,16 +584,26 @@ def run_steps(
         if not finite:
             return NONFINITE, k, n_rec
         # --- work terms, trapezoidal averages (exact energy identity of Newmark)
-        for e in range(exo_dofs.shape[0]):
-            dw = 0.5 * (exo[k, e] + exo[k + 1, e]) * tmp[exo_dofs[e]]
+        for e in range(n_exo):
+            g = 0.5 * (exo[k, e] + exo[k + 1, e])
+            if g == 0.0:
+                continue
+            s = 0.0
+            for l in range(e_idx.shape[1]):
+                i = e_idx[e, l]
+                if i < 0:
+                    break
+                s += e_val[e, l] * tmp[i]
+            dw = g * s
             if exo_group[e] == 0:
                 acc[E_UNB] += dw
             else:
                 acc[E_DIST] += dw
-        s = 0.0
-        for i in range(n):
-            s += f_grav[i] * tmp[i]
-        acc[E_GRAV] += s
+        if do_energy:
+            s = 0.0
+            for i in range(n):
+                s += f_grav[i] * tmp[i]
+            acc[E_GRAV] += s
         for kx in range(n_ax):
             acc[E_AMB] += 0.5 * (f_nl[kx] + fnew[kx]) * (y[kx] - y_old[kx])
         for j in range(n_tdb):
@@ -478,18 +616,11 @@ def run_steps(
                 acc[E_NORMAL] += fnor * dd
                 acc[E_FRIC] += (ftot - fnor) * dd
                 acc[E_PISTON] += 0.5 * (fat_old[2 * j + d] + fat_new[2 * j + d]) * (y[it + d] - y_old[it + d])
-        band_matvec(damp, bw, tmp2, rhs)
-        s = 0.0
-        for i in range(n):
-            s += tmp2[i] * rhs[i]
-        acc[E_DISS] += h * s
-        for i in range(n):
-            tmp2[i] = 0.5 * (qn[i] + q[i])
-        band_matvec(circ, bw, tmp2, rhs)
-        s = 0.0
-        for i in range(n):
-            s -= tmp[i] * rhs[i]
-        acc[E_CIRC] += s
+        if do_energy:
+            acc[E_DISS] += h * dia_quad(damp, tmp2, tmp2, bw)
+            for i in range(n):
+                tmp2[i] = 0.5 * (qn[i] + q[i])
+            acc[E_CIRC] -= dia_quad(circ, tmp2, tmp, bw)
         for i in range(n):
             q[i] = qn[i]
             v[i] = vn[i]
@@ -503,6 +634,14 @@ def run_steps(
             f_nl[c] = fnew[c]
         for j in range(n_tdb):
             lam[j] = lam_new[j]
+            if lam[j] > 0.0:
+                b = 2 + 4 * j
+                stats[b] += 1.0
+                stats[b + 1] = t1
+                if stats[b + 2] < 0.0:
+                    stats[b + 2] = t1
+                if lam[j] > stats[b + 3]:
+                    stats[b + 3] = lam[j]
         for i in range(2 * n_tdb):
             piston[i] = pist_new[i]
             demand[i] = dem_new[i]

@@ -1,0 +1,425 @@
+"""Running a high-fidelity simulation: initial state, chunks, checks, records.
+
+The run advances in chunks (``SimOptions.chunk_s``). Between chunks the
+runner tabulates the exogenous inputs, refactors the linear part when the
+speed has moved by more than ``speed_tolerance_rad_s`` (the gyroscopic and
+circulatory terms use the speed of the chunk; the unbalance uses the exact
+``Omega(t)`` and ``Omega'(t)``), reports progress and stops on a failed
+Newton solve, a non-finite state, or a rotor outside the AMB gap. A stopped
+run keeps everything computed so far and is marked partial.
+
+Examples
+--------
+>>> from model.rig import load_rig
+>>> from model.rotor import build_rotor
+>>> from model.unbalance import Unbalance
+>>> from model.simulation.assembly import build_sim_model
+>>> from model.simulation.inputs import SimSetup, SpeedProfile
+>>> rig = load_rig()
+>>> sm = build_sim_model(rig, build_rotor(rig))
+>>> setup = SimSetup(0.002, SpeedProfile.constant(900.0), Unbalance.on_disks(rig, {"disk2": 1e-3}))
+>>> res = simulate(sm, setup, SimOptions(progress=False))
+>>> res.status, res.partial
+('complete', False)
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from model.amb import axis_force
+from model.contact import HertzLaw
+from model.linear_system import controlled_system
+from model.progress import Progress
+from model.simulation import kernel as K
+from model.simulation.assembly import SimModel, discrete_controller
+from model.simulation.inputs import SimSetup
+from model.simulation.result import SimResult, build_channels
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Numerical options of the simulator.
+
+    Attributes
+    ----------
+    step_s
+        Newmark step. The convergence study (``benchmarks/``, tests) shows the
+        accuracy it gives.
+    record_every
+        Steps between recorded samples.
+    contact_form
+        ``"standard"`` (1 - nu^2, TDB radius) or ``"paper"`` (as printed).
+    friction_regularisation_m_s
+        Slip speed over which the Coulomb friction sign is smoothed (tanh).
+    amb_gap_fraction
+        The run stops if an AMB axis displacement exceeds this fraction of the
+        AMB clearance (the force law is singular at the pole face).
+    """
+
+    step_s: float = 1.0e-5
+    record_every: int = 10
+    newton_tol: float = 1e-10
+    contact_form: str = "standard"
+    friction_regularisation_m_s: float = 1e-3
+    speed_tolerance_rad_s: float = 0.5
+    chunk_s: float = 0.02
+    amb_gap_fraction: float = 0.95
+    energy_audit: bool = True
+    progress: bool = True
+    progress_label: str = "simulate"
+
+
+@dataclass
+class SimState:
+    """Complete state of the simulated system at one instant."""
+
+    t_s: float
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    ctrl_z: np.ndarray
+    cur: np.ndarray
+    usat: np.ndarray
+    piston: np.ndarray
+    demand: np.ndarray
+    f_nl: np.ndarray
+    lam: np.ndarray
+
+    def copy(self) -> SimState:
+        return SimState(self.t_s, *(np.array(getattr(self, f)) for f in
+                                    ("q", "v", "a", "ctrl_z", "cur", "usat", "piston", "demand", "f_nl", "lam")))
+
+
+@dataclass
+class _Factor:
+    speed: float
+    bw: int
+    blocks: tuple[np.ndarray, np.ndarray, np.ndarray]
+    sinv: np.ndarray
+    zt: np.ndarray
+    dia: np.ndarray
+
+
+def to_dia(a: np.ndarray, bw: int) -> np.ndarray:
+    """Diagonal storage ``d[k, i] = a[i, i + k - bw]`` of a banded matrix."""
+    n = a.shape[0]
+    d = np.zeros((2 * bw + 1, n))
+    for k in range(2 * bw + 1):
+        off = k - bw
+        i = np.arange(max(0, -off), min(n, n - off))
+        d[k, i] = a[i, i + off]
+    return d
+
+
+def sparse_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rows of ``a`` as padded (index, value) arrays; index -1 pads."""
+    nnz = [np.nonzero(r)[0] for r in a]
+    width = max([len(x) for x in nnz] + [1])
+    idx = -np.ones((a.shape[0], width), dtype=np.int64)
+    val = np.zeros((a.shape[0], width))
+    for r, cols in enumerate(nnz):
+        idx[r, : len(cols)] = cols
+        val[r, : len(cols)] = a[r, cols]
+    return idx, val
+
+
+def _factor(sm: SimModel, speed: float, h: float) -> _Factor:
+    s = sm.newmark_matrix(speed, h)
+    bw = sm.bandwidth(speed, h)
+    zt = np.ascontiguousarray(np.linalg.solve(s, sm.bnl).T)
+    dia = np.stack([to_dia(sm.mass, bw), to_dia(sm.damping(speed), bw), to_dia(speed * sm.circulatory, bw)])
+    if bw <= 7 and s.shape[0] % 4 == 0:
+        blocks = K.block_factor(s)
+        sinv = np.zeros((1, 1))
+    else:
+        blocks = (np.zeros((0, 4, 4)),) * 3
+        sinv = np.ascontiguousarray(np.linalg.inv(s))
+    return _Factor(speed, bw, blocks, sinv, zt, dia)
+
+
+def _par(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float) -> np.ndarray:
+    rig = sm.rig
+    p = np.zeros(K.N_PAR)
+    p[K.P_KM] = rig.amb.force_coefficient_n_m2_a2
+    p[K.P_CM] = rig.amb.clearance_m
+    p[K.P_I0] = rig.amb.bias_current_a
+    p[K.P_CT] = rig.tdb.clearance_m
+    p[K.P_MU] = rig.tdb.friction_coefficient
+    p[K.P_RJ] = rig.tdb.radius_m - rig.tdb.clearance_m
+    p[K.P_VREG] = opt.friction_regularisation_m_s
+    p[K.P_HA] = law.a
+    p[K.P_HB] = law.b
+    p[K.P_KTE] = rig.tdb.support_stiffness_n_m
+    p[K.P_CTE] = rig.tdb.support_damping_n_s_m
+    p[K.P_STROKE] = rig.tdb.stroke_radial_m
+    p[K.P_FBLOCK] = rig.tdb.blocking_force_n
+    p[K.P_WP] = 2 * np.pi * rig.tdb.actuator_bandwidth_hz
+    p[K.P_OMEGA] = speed
+    p[K.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
+    p[K.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
+    return p
+
+
+def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) -> SimState:
+    """Steady contact-free orbit of the linearised loop at the start speed.
+
+    The synchronous response to the unbalance and the static deflection under
+    gravity are solved on the assembled linear closed loop (same controller
+    states as the kernel); the nonlinear forces are then evaluated at that
+    state and the accelerations made consistent with them, so the run starts
+    on (close to) its orbit with no artificial transient.
+    """
+    rig = sm.rig
+    t0 = setup.start_s
+    speed0 = float(setup.speed.speed(np.array([t0]))[0])
+    theta0 = float(setup.speed.angle(np.array([t0]))[0])
+    cl = controlled_system(sm.rotor, rig)
+    a = cl.A(speed0)
+    x = np.zeros(cl.n_states)
+    if speed0 > 0:
+        f = setup.unbalance.phasor(sm.rotor, speed0)
+        xc = np.linalg.solve(1j * speed0 * np.eye(cl.n_states) - a, cl.B_force @ f)
+        x += np.real(xc * np.exp(1j * theta0))
+    if setup.gravity:
+        x += np.linalg.solve(a, -cl.B_force @ sm.f_grav_rotor)
+    nr, na, nt = sm.n_rotor, sm.n_axes, sm.n_tdb
+    nc = sm.ctrl[0].shape[0]
+    q = np.zeros(sm.n)
+    v = np.zeros(sm.n)
+    q[:nr] = x[:nr]
+    v[:nr] = x[nr : 2 * nr]
+    if setup.gravity:
+        q[sm.tdb_dofs[1::2]] = sm.f_grav[sm.tdb_dofs[1::2]] / rig.tdb.support_stiffness_n_m
+    cur = x[2 * nr : 2 * nr + na].copy()
+    ctrl_z = x[2 * nr + na :].reshape(na, nc).copy()
+    y = sm.ymat @ q
+    cc, dc = sm.ctrl[2][0], sm.ctrl[3][0, 0]
+    i0 = rig.amb.bias_current_a
+    usat = np.clip(ctrl_z @ cc + dc * y[:na], -i0, i0)
+    f_nl = np.zeros(na + 2 * nt)
+    f_nl[:na] = axis_force(rig.amb, y[:na], cur)
+    lam = np.zeros(nt)
+    law = law or HertzLaw.for_rig(rig)
+    for j in range(nt):
+        d = y[na + 2 * j : na + 2 * j + 2] - y[na + 2 * nt + 2 * j : na + 2 * nt + 2 * j + 2]
+        r = float(np.hypot(*d))
+        if r > rig.tdb.clearance_m:
+            lam[j] = law.force(r - rig.tdb.clearance_m)
+            f_nl[na + 2 * j : na + 2 * j + 2] = -lam[j] * d / r
+    state = SimState(t0, q, v, np.zeros(sm.n), ctrl_z, cur, usat, np.zeros(2 * nt), np.zeros(2 * nt), f_nl, lam)
+    state.a = _consistent_acceleration(sm, setup, state, speed0, theta0)
+    return state
+
+
+def _consistent_acceleration(sm: SimModel, setup: SimSetup, st: SimState, speed: float, theta: float) -> np.ndarray:
+    exo, dist = _exo_tables(sm, setup, np.array([st.t_s]), np.array([theta]), np.array([speed]))
+    f = sm.f_grav * (1.0 if setup.gravity else 0.0) + dist @ exo[0] + sm.bnl @ st.f_nl
+    kte, cte = sm.rig.tdb.support_stiffness_n_m, sm.rig.tdb.support_damping_n_s_m
+    wp = 2 * np.pi * sm.rig.tdb.actuator_bandwidth_hz
+    f[sm.tdb_dofs] += kte * st.piston + cte * wp * (st.demand - st.piston)
+    rhs = f - sm.damping(speed) @ st.v - sm.stiffness_at(speed) @ st.q
+    return np.linalg.solve(sm.mass, rhs)
+
+
+def _exo_tables(
+    sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unbalance and disturbance forces on the step grid, and their distribution."""
+    ub = setup.unbalance
+    bx, by = ub.distribution(sm.rotor)
+    acc = setup.speed.acceleration(t)
+    cols = []
+    dist_cols = []
+    me = np.array(ub.masses_kg) * ub.radius_m
+    for k in range(len(ub.disks)):
+        ang = theta + ub.phases_rad[k]
+        cols.append(me[k] * (speed**2 * np.cos(ang) + acc * np.sin(ang)))
+        cols.append(me[k] * (speed**2 * np.sin(ang) - acc * np.cos(ang)))
+        dist_cols.append(bx[:, k])
+        dist_cols.append(by[:, k])
+    for d in setup.disturbances:
+        fx, fy = d.force_xy(t, theta)
+        b = sm.rotor.translation_map(d.station)
+        cols += [fx, fy]
+        dist_cols += [b[0], b[1]]
+    n_exo = len(cols)
+    table = np.column_stack(cols) if cols else np.zeros((len(t), 0))
+    dist = np.zeros((sm.n, n_exo))
+    if n_exo:
+        dist[: sm.n_rotor] = np.column_stack(dist_cols)
+    return table, dist
+
+
+def _input_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, ...]:
+    u_add = np.zeros((len(t), sm.n_axes))
+    p_axis = np.zeros((len(t), 2 * sm.n_tdb))
+    for src in setup.inputs:
+        u = src.amb_current_a(t, theta)
+        if u is not None:
+            u_add += u
+        p = src.tdb_demand_m(t, theta)
+        if p is not None:
+            p_axis += p
+    # per-axis piston demands to (x, y): p = sum_k p_k e_k
+    p_ext = np.zeros_like(p_axis)
+    e = sm.axis_tdb
+    for j in range(sm.n_tdb):
+        for k in range(2):
+            p_ext[:, 2 * j : 2 * j + 2] += p_axis[:, 2 * j + k, None] * e[k][None, :]
+    follow = np.zeros((len(t), sm.n_tdb))
+    names = sm.tdb_names
+    for f in setup.follow:
+        follow[:, names.index(f.tdb)] += f.gain_at(t)
+    return u_add, p_ext, follow
+
+
+def simulate(
+    sm: SimModel,
+    setup: SimSetup,
+    options: SimOptions | None = None,
+    state: SimState | None = None,
+    metadata: dict | None = None,
+) -> SimResult:
+    """Run ``setup`` on the model ``sm``; see the module docstring.
+
+    ``state`` continues from a previous run's final state; by default the run
+    starts on the steady linear orbit (:func:`initial_state`).
+    """
+    opt = options or SimOptions()
+    h = opt.step_s
+    law = HertzLaw.for_rig(sm.rig, opt.contact_form)
+    st = (state.copy() if state is not None else initial_state(sm, setup, law))
+    t_start = st.t_s
+    t_end = setup.start_s + setup.duration_s if state is None else st.t_s + setup.duration_s
+    n_total = int(round((t_end - t_start) / h))
+    chunk = max(1, int(round(opt.chunk_s / h)))
+    phi, gam, cc, dc, act_a, act_b = discrete_controller(sm, h)
+    n_rec_max = n_total // opt.record_every + 2
+    ny, m = sm.ymat.shape[0], sm.bnl.shape[1]
+    n_cols = 1 + ny + sm.n_tdb + m + 2 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
+    rec = np.zeros((n_rec_max, n_cols))
+    acc = np.zeros(K.N_ENERGY)
+    stats = np.zeros(2 + 4 * sm.n_tdb)
+    stats[4::4] = -1.0
+    grav = sm.f_grav if setup.gravity else np.zeros(sm.n)
+    law_e0 = float(K.hertz_energy(st.lam, law.a, law.b))
+    e_start = _stored(sm, st) + law_e0
+    state0 = st.copy()
+    fac: _Factor | None = None
+    y_idx, y_val = sparse_rows(sm.ymat)
+    groups = _exo_groups(setup)
+    e_pattern: tuple[np.ndarray, np.ndarray] | None = None
+    status, message = K.OK, ""
+    done = 0
+    n_rec = 0
+    prog = Progress(opt.progress_label, t_end - t_start, "s", opt.progress)
+    wall0 = time.perf_counter()
+    while done < n_total:
+        n_steps = min(chunk, n_total - done)
+        t0 = t_start + done * h
+        t = t0 + h * np.arange(n_steps + 1)
+        speed = setup.speed.speed(t)
+        theta = setup.speed.angle(t)
+        w_mid = float(speed[len(speed) // 2])
+        if fac is None or abs(w_mid - fac.speed) > opt.speed_tolerance_rad_s:
+            fac = _factor(sm, w_mid, h)
+        exo, dist = _exo_tables(sm, setup, t, theta, speed)
+        if e_pattern is None:
+            e_pattern = sparse_rows(dist.T)
+        u_add, p_ext, follow = _input_tables(sm, setup, t, theta)
+        par = _par(sm, law, opt, w_mid)
+        code, steps, nr = K.run_steps(
+            n_steps, h, t0, st.q, st.v, st.a, fac.dia, fac.bw, *fac.blocks, fac.sinv, fac.zt,
+            y_idx, y_val, grav, e_pattern[0], e_pattern[1], groups, exo, st.ctrl_z, phi, gam, cc, dc, act_a, act_b,
+            st.cur, st.usat, u_add, sm.tdb_dofs, sm.axis_tdb, st.piston, st.demand, p_ext, follow,
+            st.f_nl, st.lam, par, sm.out_rows, rec[n_rec:], opt.record_every, done, acc, opt.newton_tol, stats,
+        )
+        done += steps
+        n_rec += nr
+        st.t_s = t_start + done * h
+        prog.update(st.t_s - t_start, f"contact {'/'.join(f'{x:.0f}' for x in st.lam)} N")
+        if code != K.OK:
+            status = code
+            message = {
+                K.NEWTON_FAILED: "the Newton iteration on the bearing and contact forces did not converge",
+                K.NONFINITE: "the state became NaN or infinite",
+                K.AMB_GAP_EXCEEDED: "an AMB axis displacement passed "
+                f"{opt.amb_gap_fraction:.0%} of the AMB clearance (diverged)",
+            }[code] + f" at t = {st.t_s:.6f} s"
+            break
+    wall = time.perf_counter() - wall0
+    prog.close()
+    energy = _energy_audit(sm, state0, st, acc, e_start, law)
+    channels, units = build_channels(sm, rec[:n_rec], setup, opt)
+    return SimResult(
+        channels=channels,
+        units=units,
+        status="complete" if status == K.OK else "partial",
+        message=message,
+        wall_time_s=wall,
+        simulated_time_s=st.t_s - t_start,
+        steps=done,
+        newton_iterations_mean=float(stats[0] / max(done, 1)),
+        newton_iterations_max=int(stats[1]),
+        contact_stats={
+            name: {
+                "steps_in_contact": int(stats[2 + 4 * j]),
+                "contact_fraction": float(stats[2 + 4 * j] / max(done, 1)),
+                "last_contact_s": float(stats[3 + 4 * j]) if stats[4 + 4 * j] >= 0 else None,
+                "first_contact_s": float(stats[4 + 4 * j]) if stats[4 + 4 * j] >= 0 else None,
+                "peak_contact_force_N": float(stats[5 + 4 * j]),
+            }
+            for j, name in enumerate(sm.tdb_names)
+        },
+        energy=energy,
+        final_state=st,
+        metadata=dict(metadata or {}),
+        options=replace(opt),
+    )
+
+
+def _exo_groups(setup: SimSetup) -> np.ndarray:
+    return np.array([0] * (2 * len(setup.unbalance.disks)) + [1] * (2 * len(setup.disturbances)), dtype=np.int64)
+
+
+def _stored(sm: SimModel, st: SimState) -> float:
+    """Kinetic plus elastic energy (shaft and TDB supports) of a state."""
+    return float(0.5 * st.v @ sm.mass @ st.v + 0.5 * st.q @ sm.stiffness @ st.q)
+
+
+def _energy_audit(
+    sm: SimModel, s0: SimState, s1: SimState, acc: np.ndarray, e0: float, law: HertzLaw
+) -> dict[str, float]:
+    """Input work = dissipated + change of stored energy, term by term (J)."""
+    hertz1 = float(K.hertz_energy(s1.lam, law.a, law.b))
+    hertz0 = float(K.hertz_energy(s0.lam, law.a, law.b))
+    e1 = _stored(sm, s1) + hertz1
+    inputs = {
+        "unbalance_work_J": acc[K.E_UNB],
+        "disturbance_work_J": acc[K.E_DIST],
+        "gravity_work_J": acc[K.E_GRAV],
+        "amb_work_J": acc[K.E_AMB],
+        "tdb_actuator_work_J": acc[K.E_PISTON],
+        "friction_work_J": acc[K.E_FRIC],
+        "circulatory_work_J": acc[K.E_CIRC],
+    }
+    total_in = float(sum(inputs.values()))
+    dissipated = float(acc[K.E_DISS])
+    stored_change = e1 - e0
+    residual = total_in - dissipated - stored_change
+    gross = float(sum(abs(x) for x in inputs.values())) + abs(dissipated) + 1e-300
+    return {
+        **{k: float(v) for k, v in inputs.items()},
+        "input_work_J": total_in,
+        "dissipated_J": dissipated,
+        "stored_change_J": stored_change,
+        "hertz_energy_change_J": hertz1 - hertz0,
+        "normal_contact_work_J": float(acc[K.E_NORMAL]),
+        "residual_J": residual,
+        "relative_residual": abs(residual) / gross,
+        "gross_throughput_J": gross,
+    }
