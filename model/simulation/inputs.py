@@ -145,13 +145,15 @@ class SynchronousCurrent:
     """Additive currents ``Re(c_k e^{j theta})`` per AMB axis between two times.
 
     ``ramp_s`` blends the signal in and out with a raised cosine so that the
-    switching itself is not a disturbance.
+    switching itself is not a disturbance. ``fraction`` records how much of a
+    designed compensation these coefficients carry (1 = all of it).
     """
 
     coefficients_a: tuple[complex, ...]
     start_s: float
     stop_s: float
     ramp_s: float = 0.0
+    fraction: float = 1.0
 
     def _window(self, t: np.ndarray) -> np.ndarray:
         w = ((t >= self.start_s) & (t < self.stop_s)).astype(float)

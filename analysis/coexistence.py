@@ -1,0 +1,210 @@
+"""Where does a disturbance leave the rotor in persistent rub? A speed x unbalance map.
+
+For each (speed, unbalance mass per disk) the rotor starts on its steady
+contact-free orbit (linear closed loop, then the nonlinear simulation), takes
+the disturbance, and is watched for ``observe_s`` after it. Outcomes:
+
+``no-free-orbit``
+    the linear orbit at a TDB already exceeds the clearance: there is no
+    contact-free orbit to start from;
+``free``
+    contact (if any) has ended by the last ``FINAL_WINDOW_S`` of the run;
+``rub``
+    contact continues to the end: co-existing contact-free and rub orbits;
+``amb-contact``
+    the rotor reached the AMB pole faces (the run stops there);
+``failed``
+    any other solver stop.
+
+Examples
+--------
+>>> OUTCOME_CODES["rub"]
+'R'
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model.linear_system import orbit_semi_major, synchronous_response
+from model.output import save_figure
+from model.progress import Progress
+from model.rig import Rig, load_rig
+from model.rotor import build_rotor
+from model.simulation.assembly import build_sim_model
+from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from model.simulation.runner import SimOptions, simulate
+from model.unbalance import Unbalance
+
+OUTCOME_CODES = {"no-free-orbit": "C", "free": ".", "rub": "R", "amb-contact": "A", "failed": "X"}
+NO_FREE_ORBIT_FRACTION = 0.97
+
+
+@dataclass(frozen=True)
+class MapPoint:
+    speed_rad_s: float
+    mass_kg: float
+    outcome: str
+    mean_contact_force_N: float
+    max_rotor_radius_m: float
+    linear_orbit_m: float
+    message: str = ""
+
+
+def linear_tdb_orbit(rig: Rig, rotor: Any, ub: Unbalance, speed: float) -> float:
+    q = synchronous_response(rotor, rig, speed, ub.phasor(rotor, speed), "controller")
+    return max(
+        float(orbit_semi_major(*(rotor.translation_map(f"tdb_{t.name}") @ q)))
+        for t in rig.tdb.stations
+    )
+
+
+def run_point(
+    rig_path: str | None,
+    speed: float,
+    mass_kg: float,
+    disturbance: Disturbance,
+    observe_s: float,
+    options: SimOptions,
+    disks: tuple[str, ...] | None = None,
+) -> MapPoint:
+    """One map point (a top-level function so that worker processes can run it)."""
+    rig = load_rig(rig_path)
+    rotor = build_rotor(rig)
+    names = disks or tuple(d.name for d in rig.disks)
+    ub = Unbalance.on_disks(rig, {d: mass_kg for d in names})
+    lin = linear_tdb_orbit(rig, rotor, ub, speed)
+    if lin > NO_FREE_ORBIT_FRACTION * rig.tdb.clearance_m:
+        return MapPoint(speed, mass_kg, "no-free-orbit", float("nan"), float("nan"), lin)
+    sm = build_sim_model(rig, rotor)
+    duration = disturbance.start_s + disturbance.duration_s + observe_s
+    res = simulate(sm, SimSetup(duration, SpeedProfile.constant(speed), ub, True, [disturbance]), options)
+    if res.partial:
+        kind = "amb-contact" if "AMB" in res.message else "failed"
+        return MapPoint(speed, mass_kg, kind, float("nan"), float("nan"), lin, res.message)
+    s = res.summary()
+    final = [v["windows"]["final_0.2s"] for v in s["tdb"].values()]
+    outcome = "free" if s["contact_free_at_end"] else "rub"
+    return MapPoint(
+        speed,
+        mass_kg,
+        outcome,
+        max(f["mean_contact_force_N"] for f in final),
+        max(f["max_rotor_radius_m"] for f in final),
+        lin,
+    )
+
+
+@dataclass
+class CoexistenceMap:
+    speeds_rad_s: np.ndarray
+    masses_kg: np.ndarray
+    points: list[MapPoint]
+    disturbance: Disturbance
+    observe_s: float
+
+    def grid(self, field: str = "outcome") -> np.ndarray:
+        g = np.empty((len(self.masses_kg), len(self.speeds_rad_s)), dtype=object)
+        for p in self.points:
+            i = int(np.argmin(np.abs(self.masses_kg - p.mass_kg)))
+            j = int(np.argmin(np.abs(self.speeds_rad_s - p.speed_rad_s)))
+            g[i, j] = getattr(p, field)
+        return g
+
+    def text(self) -> str:
+        g = self.grid()
+        lines = ["mass_g \\ speed " + " ".join(f"{w:5.0f}" for w in self.speeds_rad_s)]
+        for i, m in enumerate(self.masses_kg):
+            lines.append(f"{m * 1e3:6.1f}         " + " ".join(f"{OUTCOME_CODES[o]:>5}" for o in g[i]))
+        return "\n".join(lines)
+
+    def rub_region(self) -> list[dict[str, float]]:
+        return [
+            {"speed_rad_s": p.speed_rad_s, "mass_kg": p.mass_kg, "mean_contact_force_N": p.mean_contact_force_N}
+            for p in self.points
+            if p.outcome == "rub"
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "speeds_rad_s": self.speeds_rad_s,
+            "masses_kg": self.masses_kg,
+            "disturbance": self.disturbance.__dict__,
+            "observe_s": self.observe_s,
+            "legend": OUTCOME_CODES,
+            "map": self.text().splitlines(),
+            "points": [p.__dict__ for p in self.points],
+            "rub_region": self.rub_region(),
+        }
+
+    def plot(self, path_stem: str | Path, pdf: bool = False, marks: list[tuple[float, float, str]] | None = None) -> list[Path]:
+        import matplotlib.pyplot as plt
+        from matplotlib.colors import ListedColormap
+
+        order = ["no-free-orbit", "free", "rub", "amb-contact", "failed"]
+        colors = ["#bbbbbb", "#9ecae1", "#de2d26", "#6a51a3", "#000000"]
+        g = self.grid()
+        idx = np.vectorize(lambda o: order.index(o))(g).astype(float)
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        w, m = self.speeds_rad_s, self.masses_kg * 1e3
+        ax.pcolormesh(_edges(w), _edges(m), idx, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(order) - 0.5, shading="flat")
+        for k, name in enumerate(order):
+            ax.plot([], [], "s", color=colors[k], label=name)
+        for p in self.points:
+            if p.outcome == "rub":
+                ax.text(p.speed_rad_s, p.mass_kg * 1e3, f"{p.mean_contact_force_N:.0f}", ha="center", va="center", fontsize=6, color="w")
+        for x, y, label in marks or []:
+            ax.plot(x, y * 1e3, "k*", ms=9)
+            ax.annotate(label, (x, y * 1e3), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.set_xlabel("rotor speed (rad/s)")
+        ax.set_ylabel("unbalance per disk (g at 35 mm)")
+        d = self.disturbance
+        ax.set_title(f"After {d.force_n:.0f} N for {d.duration_s:g} s at {d.station}: outcome (numbers: mean rub force, N)", fontsize=9)
+        ax.legend(fontsize=7, loc="upper right")
+        return save_figure(fig, path_stem, pdf)
+
+
+def _edges(x: np.ndarray) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if len(x) == 1:
+        return np.array([x[0] - 0.5, x[0] + 0.5])
+    mid = 0.5 * (x[1:] + x[:-1])
+    return np.concatenate([[2 * x[0] - mid[0]], mid, [2 * x[-1] - mid[-1]]])
+
+
+def coexistence_map(
+    speeds_rad_s: np.ndarray | list[float],
+    masses_kg: np.ndarray | list[float],
+    disturbance: Disturbance,
+    observe_s: float = 1.0,
+    options: SimOptions | None = None,
+    rig_path: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> CoexistenceMap:
+    """Run the grid on ``workers`` processes (default: one per core)."""
+    opt = options or SimOptions(step_s=2e-5, energy_audit=False, progress=False)
+    speeds = np.asarray(speeds_rad_s, dtype=float)
+    masses = np.asarray(masses_kg, dtype=float)
+    jobs = [(float(w), float(m)) for m in masses for w in speeds]
+    prog = Progress("coexistence map", len(jobs), "points", progress)
+    points = []
+    n_workers = workers or os.cpu_count() or 1
+    if n_workers <= 1:
+        for k, (w, m) in enumerate(jobs):
+            points.append(run_point(rig_path, w, m, disturbance, observe_s, opt))
+            prog.update(k + 1)
+    else:
+        with ProcessPoolExecutor(n_workers) as ex:
+            futs = [ex.submit(run_point, rig_path, w, m, disturbance, observe_s, opt) for w, m in jobs]
+            for k, f in enumerate(futs):
+                points.append(f.result())
+                prog.update(k + 1)
+    prog.close()
+    return CoexistenceMap(speeds, masses, points, disturbance, observe_s)

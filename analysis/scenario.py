@@ -1,0 +1,239 @@
+"""The paper's scenarios as files (``analysis/scenarios/*.toml``) and their runs.
+
+A scenario file gives the speed profile, the unbalance, disturbances, the
+strategies (TDB follow, synchronous AMB compensation) with their times, named
+summary windows, and the paper's outcome to compare with. Example::
+
+    [scenario]
+    name = "fig5"
+    description = "7.5 g per disk, staggered TDB follow"
+    duration_s = 2.6
+    gravity = true
+    paper_outcome = "contact-free"
+
+    [speed]
+    constant_rad_s = 1000.0
+
+    [unbalance]
+    mass_kg = 7.5e-3
+    disks = ["disk1", "disk2", "disk3"]
+
+    [[disturbance]]
+    station = "disk2"
+    force_n = 600.0
+    start_s = 1.2
+    duration_s = 0.1
+
+    [[strategy]]
+    kind = "tdb_follow"
+    tdb = "A"
+    start_s = 1.7
+
+Examples
+--------
+>>> sc = load_scenario("fig5")
+>>> sc.name, sc.paper_outcome
+('fig5', 'contact-free')
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.strategies import synchronous_compensation, tdb_follow
+from model.config import ConfigError, Table, read_toml
+from model.rig import Rig
+from model.rotor import Rotor
+from model.simulation.inputs import Disturbance, FollowSchedule, InputSource, SimSetup, SpeedProfile
+from model.unbalance import Unbalance
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+OUTCOMES = ("contact-free", "rub", "bouncing-then-rub")
+
+
+@dataclass
+class SyncSpec:
+    disks: tuple[str, ...]
+    start_s: float
+    stop_s: float
+    ramp_s: float
+
+
+@dataclass
+class Scenario:
+    """A parsed scenario file (SI units)."""
+
+    name: str
+    description: str
+    path: str
+    duration_s: float
+    gravity: bool
+    paper_outcome: str
+    paper_figure: str
+    speed: SpeedProfile
+    unbalance_kg: dict[str, float]
+    unbalance_phase_deg: dict[str, float]
+    disturbances: list[Disturbance]
+    follow: list[FollowSchedule]
+    synchronous: list[SyncSpec]
+    windows: dict[str, tuple[float, float]]
+    paper_values: dict[str, float] = field(default_factory=dict)
+    notes: str = ""
+
+    def unbalance(self, rig: Rig) -> Unbalance:
+        return Unbalance.on_disks(rig, self.unbalance_kg, self.unbalance_phase_deg)
+
+    def setup(self, rotor: Rotor, rig: Rig, extra_inputs: list[InputSource] | None = None) -> SimSetup:
+        """The simulation set-up, with the synchronous compensation computed
+        from the linear model at the scenario speed."""
+        ub = self.unbalance(rig)
+        inputs: list[InputSource] = list(extra_inputs or [])
+        for sc in self.synchronous:
+            w = float(self.speed.speed(np.array([sc.start_s]))[0])
+            inputs.append(
+                synchronous_compensation(rotor, rig, ub.subset(sc.disks), w, sc.start_s, sc.stop_s, ramp_s=sc.ramp_s)
+            )
+        return SimSetup(
+            duration_s=self.duration_s,
+            speed=self.speed,
+            unbalance=ub,
+            gravity=self.gravity,
+            disturbances=list(self.disturbances),
+            follow=list(self.follow),
+            inputs=inputs,
+        )
+
+    def strategy_events(self) -> list[tuple[float, str]]:
+        ev = [(f.start_s, f"TDB-{f.tdb} follow") for f in self.follow]
+        for s in self.synchronous:
+            ev += [(s.start_s, "sync AMB on"), (s.stop_s, "sync AMB off")]
+        ev += [(d.start_s, "disturbance") for d in self.disturbances]
+        return sorted(ev)
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    return SCENARIO_DIR / f"{name_or_path}.toml"
+
+
+def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
+    """Read and check a scenario file (a name looks in ``analysis/scenarios``).
+
+    With ``rig``, station, disk and TDB names are checked against it.
+    """
+    p = scenario_path(name_or_path)
+    root = Table(read_toml(p), p)
+    s = root.table("scenario")
+    name = s.string("name")
+    description = s.string("description", "")
+    duration = s.positive("duration_s")
+    gravity = s.boolean("gravity", True)
+    outcome = s.string("paper_outcome", choices=OUTCOMES)
+    figure = s.string("paper_figure", "")
+    notes = s.string("notes", "")
+    s.finish()
+
+    sp = root.table("speed")
+    if sp.has("constant_rad_s"):
+        speed = SpeedProfile.constant(sp.positive("constant_rad_s"))
+    else:
+        times = sp.numbers("times_s")
+        speeds = sp.numbers("speeds_rad_s", length=len(times))
+        if len(times) < 1 or any(b <= a for a, b in zip(times, times[1:])):
+            raise sp.error("times_s", "must be a strictly increasing list")
+        if any(w < 0 for w in speeds):
+            raise sp.error("speeds_rad_s", "speeds must not be negative")
+        speed = SpeedProfile(tuple(times), tuple(speeds))
+    sp.finish()
+
+    ub = root.table("unbalance")
+    disks = ub.strings("disks")
+    if ub.has("masses_kg"):
+        masses = ub.numbers("masses_kg", length=len(disks))
+    else:
+        masses = [ub.positive("mass_kg")] * len(disks)
+    if any(m < 0 for m in masses):
+        raise ub.error("masses_kg", "unbalance masses must not be negative")
+    phases = ub.numbers("phases_deg", [0.0] * len(disks), length=len(disks))
+    ub.finish()
+
+    dists = []
+    for d in root.tables("disturbance", optional=True):
+        dists.append(
+            Disturbance(
+                d.string("station"),
+                d.positive("force_n"),
+                d.nonnegative("start_s"),
+                d.positive("duration_s"),
+                d.number("direction_deg", 0.0),
+                d.boolean("rotating", False),
+            )
+        )
+        d.finish()
+
+    follow, sync = [], []
+    for st in root.tables("strategy", optional=True):
+        kind = st.string("kind", choices=("tdb_follow", "amb_synchronous"))
+        if kind == "tdb_follow":
+            start = st.nonnegative("start_s")
+            stop = st.positive("stop_s", float("inf"))
+            follow.append(tdb_follow(st.string("tdb"), start, stop, st.positive("gain", 1.0)))
+        else:
+            start = st.nonnegative("start_s")
+            stop = st.positive("stop_s")
+            if stop <= start:
+                raise st.error("stop_s", "must be after start_s")
+            sync.append(SyncSpec(tuple(st.strings("disks")), start, stop, st.nonnegative("ramp_s", 0.0)))
+        st.finish()
+
+    windows = {}
+    wt = root.table("windows", optional=True)
+    for k in list(wt.data):
+        a, b = wt.numbers(k, length=2)
+        if b <= a:
+            raise wt.error(k, "a window is [start_s, end_s] with end after start")
+        windows[k] = (a, b)
+    wt.finish()
+
+    pv = root.table("paper", optional=True)
+    paper_values = {k: pv.number(k) for k in list(pv.data)}
+    pv.finish()
+    root.finish()
+
+    sc = Scenario(
+        name, description, str(p), duration, gravity, outcome, figure, speed, dict(zip(disks, masses)),
+        dict(zip(disks, phases)), dists, follow, sync, windows, paper_values, notes,
+    )
+    if rig is not None:
+        check_against_rig(sc, rig, p)
+    return sc
+
+
+def check_against_rig(sc: Scenario, rig: Rig, path: Path | str) -> None:
+    disks = {d.name for d in rig.disks}
+    stations = set(rig.station_positions())
+    tdbs = {t.name for t in rig.tdb.stations}
+    for d in sc.unbalance_kg:
+        if d not in disks:
+            raise ConfigError(path, "unbalance.disks", f"no disk {d!r} on rig {rig.name!r} (has {sorted(disks)})")
+    for i, d in enumerate(sc.disturbances):
+        if d.station not in stations:
+            raise ConfigError(path, f"disturbance[{i}].station", f"no station {d.station!r} (has {sorted(stations)})")
+    for i, f in enumerate(sc.follow):
+        if f.tdb not in tdbs:
+            raise ConfigError(path, f"strategy[{i}].tdb", f"no TDB {f.tdb!r} (has {sorted(tdbs)})")
+    for s in sc.synchronous:
+        for d in s.disks:
+            if d not in disks:
+                raise ConfigError(path, "strategy.disks", f"no disk {d!r} on rig {rig.name!r}")
+
+
+def observed_outcome(summary: dict[str, Any]) -> str:
+    """``contact-free`` or ``rub`` from a simulation summary's final window."""
+    return "contact-free" if summary["contact_free_at_end"] else "rub"

@@ -1,0 +1,90 @@
+"""The paper's two recovery strategies as reusable controllers.
+
+* **TDB follow-the-rotor**: each activated TDB's piston demand is the rotor
+  displacement at that TDB, limited to the 0.1 mm radial stroke — the TDB
+  moves along the rotor displacement direction at all times. The law runs in
+  the simulator kernel (:class:`model.simulation.inputs.FollowSchedule`).
+* **Synchronous AMB compensation**: additive synchronous currents on the AMB
+  axes whose linear effect at the TDB stations cancels that of the unbalance
+  of chosen disks. The currents come from influence coefficients of the
+  linearised closed loop (rotor, AMB law, controller, actuator) at the
+  running speed.
+
+Examples
+--------
+>>> from model.rig import load_rig
+>>> from model.rotor import build_rotor
+>>> from model.unbalance import Unbalance
+>>> rig = load_rig(); rotor = build_rotor(rig)
+>>> ub = Unbalance.on_disks(rig, {"disk2": 10e-3, "disk3": 10e-3})
+>>> sc = synchronous_compensation(rotor, rig, ub, 900.0, 1.8, 2.2)
+>>> len(sc.coefficients_a)
+4
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from model.linear_system import controlled_system
+from model.rig import Rig
+from model.rotor import Rotor
+from model.simulation.inputs import FollowSchedule, SynchronousCurrent
+from model.unbalance import Unbalance
+
+
+def tdb_follow(tdb: str, start_s: float, stop_s: float = float("inf"), gain: float = 1.0) -> FollowSchedule:
+    """The paper's TDB motion control from ``start_s`` (demand = gain x rotor position)."""
+    return FollowSchedule(tdb, start_s, stop_s, gain)
+
+
+def influence_coefficients(
+    rotor: Rotor, rig: Rig, speed_rad_s: float, targets: tuple[str, ...] | None = None
+) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """Complex synchronous response at the target stations per unit input.
+
+    Returns ``(T_current, T_force, rows)``: ``T_current`` is ``(2 n_t, n_axes)``
+    (m/A), the (x, y) response phasors to an additive current ``Re(e^{j Omega t})``
+    on each AMB axis; ``T_force`` is ``(2 n_t, n_dof)`` (m/N) for a force
+    phasor on the rotor coordinates.
+    """
+    targets = targets or tuple(f"tdb_{s.name}" for s in rig.tdb.stations)
+    cl = controlled_system(rotor, rig)
+    a = cl.A(speed_rad_s)
+    lhs = 1j * speed_rad_s * np.eye(cl.n_states) - a
+    rows = np.vstack([rotor.translation_map(t) for t in targets])
+    out = np.zeros((rows.shape[0], cl.n_states))
+    out[:, : rotor.n_dof] = rows
+    xi = np.linalg.solve(lhs, cl.B_current)
+    xf = np.linalg.solve(lhs, cl.B_force)
+    names = [f"{t}_{c}" for t in targets for c in "xy"]
+    return out @ xi, out @ xf, names
+
+
+def synchronous_compensation(
+    rotor: Rotor,
+    rig: Rig,
+    unbalance: Unbalance,
+    speed_rad_s: float,
+    start_s: float,
+    stop_s: float,
+    targets: tuple[str, ...] | None = None,
+    ramp_s: float = 0.0,
+    max_current_fraction: float = 0.6,
+) -> SynchronousCurrent:
+    """AMB currents cancelling the linear TDB response to ``unbalance``.
+
+    With as many target coordinates as AMB axes the cancellation is exact in
+    the linear model; otherwise it is a least-squares fit. If the exact
+    currents exceed ``max_current_fraction`` of the bias current (headroom is
+    left for the feedback current, which adds to them before the amplifier
+    saturates), they are scaled down to that limit: a partial compensation,
+    whose fraction is kept in ``SynchronousCurrent.fraction``.
+    """
+    t_i, t_f, _ = influence_coefficients(rotor, rig, speed_rad_s, targets)
+    resp = t_f @ unbalance.phasor(rotor, speed_rad_s)
+    c, *_ = np.linalg.lstsq(t_i, -resp, rcond=None)
+    limit = max_current_fraction * rig.amb.bias_current_a
+    peak = float(np.max(np.abs(c)))
+    fraction = min(1.0, limit / peak) if peak > 0 else 1.0
+    return SynchronousCurrent(tuple(complex(x) * fraction for x in c), start_s, stop_s, ramp_s, fraction)

@@ -1,0 +1,177 @@
+"""The input-trajectory file format: AMB and TDB commands to replay.
+
+A trajectory is a :class:`model.timeseries.TimeSeries` (CSV, MAT or NPZ) with
+
+============================== ====== =====================================
+channel                        unit   meaning
+============================== ====== =====================================
+``time_s``                     s      strictly increasing time base
+``amb_<axis>_current_A``       A      additive current command on that AMB
+                                      axis (``<axis>`` is e.g. ``A+45``);
+                                      or ``amb_<axis>_force_N`` (N), turned
+                                      into current with ``ki`` at the centre
+``tdb_<axis>_demand_m``        m      piston demand of that TDB axis
+                                      (``<axis>`` is e.g. ``B-45``)
+============================== ====== =====================================
+
+Every AMB axis and every TDB axis of the rig must be present (zeros where a
+channel is unused); other channels (for instance an OCP's predicted states)
+are carried along and ignored. Metadata keys: ``format`` (``relev-inputs/1``),
+``rig_hash``, ``case``, ``solver_status``, ``relev_version`` and
+``time_origin_s``, the simulation time at which the file's ``t = 0`` is
+applied. Inputs are zero outside the time base and linearly interpolated
+inside it. Currents must stay within the bias current, forces within the
+axis capacity, and each TDB's radial demand within the piston stroke.
+
+Examples
+--------
+>>> import numpy as np, tempfile, pathlib
+>>> from model.rig import load_rig
+>>> rig = load_rig()
+>>> t = np.linspace(0.0, 0.1, 11)
+>>> tr = InputTrajectory(t, np.zeros((11, 4)), np.zeros((11, 4)), {"case": "demo"})
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> _ = tr.write(d / "inputs", rig)
+>>> InputTrajectory.read(d / "inputs.npz", rig).amb_current_a.shape
+(11, 4)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model.amb import linearisation
+from model.output import package_version
+from model.rig import Rig
+from model.simulation.inputs import TimeTable
+from model.timeseries import TimeSeries, TimeSeriesError
+
+FORMAT = "relev-inputs/1"
+
+
+class TrajectoryError(ValueError):
+    """A trajectory file that is refused; the message names the file and the channel."""
+
+
+def amb_axes(rig: Rig) -> list[str]:
+    return [f"{s.name}{a:+g}" for s in rig.amb.stations for a in rig.amb.axis_angles_from_vertical_deg]
+
+
+def tdb_axes(rig: Rig) -> list[str]:
+    return [f"{s.name}{a:+g}" for s in rig.tdb.stations for a in rig.amb.axis_angles_from_vertical_deg]
+
+
+@dataclass
+class InputTrajectory:
+    """AMB additive currents ``(n, n_amb_axes)`` and TDB piston demands
+    ``(n, n_tdb_axes)`` on a time base; ``extra`` holds other channels."""
+
+    times_s: np.ndarray
+    amb_current_a: np.ndarray
+    tdb_demand_m: np.ndarray
+    metadata: dict[str, Any] = field(default_factory=dict)
+    extra: dict[str, tuple[np.ndarray, str]] = field(default_factory=dict)
+
+    def to_table(self) -> TimeTable:
+        """The simulator's input source, shifted to ``time_origin_s``."""
+        return TimeTable(
+            np.asarray(self.times_s, dtype=float),
+            np.asarray(self.amb_current_a, dtype=float),
+            np.asarray(self.tdb_demand_m, dtype=float),
+            float(self.metadata.get("time_origin_s", 0.0)),
+        )
+
+    def timeseries(self, rig: Rig) -> TimeSeries:
+        ch = {"time_s": self.times_s}
+        un = {"time_s": "s"}
+        for k, a in enumerate(amb_axes(rig)):
+            ch[f"amb_{a}_current_A"] = self.amb_current_a[:, k]
+            un[f"amb_{a}_current_A"] = "A"
+        for k, a in enumerate(tdb_axes(rig)):
+            ch[f"tdb_{a}_demand_m"] = self.tdb_demand_m[:, k]
+            un[f"tdb_{a}_demand_m"] = "m"
+        for name, (data, unit) in self.extra.items():
+            ch[name] = data
+            un[name] = unit
+        meta = {"format": FORMAT, "rig_hash": rig.hash, "relev_version": package_version(), "time_origin_s": 0.0}
+        meta.update(self.metadata)
+        return TimeSeries(ch, un, meta)
+
+    def write(self, path_stem: str | Path, rig: Rig, formats: tuple[str, ...] = ("csv", "mat", "npz")) -> list[Path]:
+        validate(self, rig, str(path_stem))
+        return self.timeseries(rig).write(path_stem, formats)
+
+    @classmethod
+    def read(cls, path: str | Path, rig: Rig) -> InputTrajectory:
+        """Read and check a trajectory file against the rig's channels and limits."""
+        p = str(path)
+        try:
+            ts = TimeSeries.read(path)
+        except TimeSeriesError as exc:
+            raise TrajectoryError(str(exc)) from None
+        ch, un = ts.channels, ts.units
+
+        def need(name: str, unit: str) -> np.ndarray:
+            if name not in ch:
+                raise TrajectoryError(f"{p}: missing channel {name!r}")
+            if un.get(name, "") != unit:
+                raise TrajectoryError(f"{p}: channel {name!r} has unit {un.get(name, '')!r}, expected {unit!r}")
+            return np.asarray(ch[name], dtype=float)
+
+        t = need("time_s", "s")
+        ki, _ = linearisation(rig.amb)
+        amb = []
+        for a in amb_axes(rig):
+            cur, frc = f"amb_{a}_current_A", f"amb_{a}_force_N"
+            if cur in ch and frc in ch:
+                raise TrajectoryError(f"{p}: both {cur!r} and {frc!r} given; use one")
+            if frc in ch:
+                f = need(frc, "N")
+                if np.any(np.abs(f) > rig.amb.capacity_per_axis_n * (1 + 1e-9)):
+                    raise TrajectoryError(
+                        f"{p}: channel {frc!r} exceeds the AMB axis capacity {rig.amb.capacity_per_axis_n:g} N"
+                    )
+                amb.append(f / ki)
+            else:
+                amb.append(need(cur, "A"))
+        tdb = [need(f"tdb_{a}_demand_m", "m") for a in tdb_axes(rig)]
+        used = {"time_s"} | {f"amb_{a}_current_A" for a in amb_axes(rig)} | {f"amb_{a}_force_N" for a in amb_axes(rig)}
+        used |= {f"tdb_{a}_demand_m" for a in tdb_axes(rig)}
+        extra = {k: (np.asarray(v), un.get(k, "")) for k, v in ch.items() if k not in used}
+        tr = cls(t, np.column_stack(amb), np.column_stack(tdb), dict(ts.metadata), extra)
+        validate(tr, rig, p)
+        return tr
+
+
+def validate(tr: InputTrajectory, rig: Rig, where: str) -> None:
+    """Refuse a trajectory with a bad time base or values outside actuator limits."""
+    t = np.asarray(tr.times_s, dtype=float)
+    if t.ndim != 1 or len(t) < 2:
+        raise TrajectoryError(f"{where}: channel 'time_s' needs at least two samples")
+    if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise TrajectoryError(f"{where}: channel 'time_s' is not strictly increasing")
+    na, nt = len(amb_axes(rig)), len(tdb_axes(rig))
+    if tr.amb_current_a.shape != (len(t), na) or tr.tdb_demand_m.shape != (len(t), nt):
+        raise TrajectoryError(f"{where}: expected {na} AMB and {nt} TDB channels of {len(t)} samples")
+    for name, arr in (("AMB current", tr.amb_current_a), ("TDB demand", tr.tdb_demand_m)):
+        if not np.all(np.isfinite(arr)):
+            raise TrajectoryError(f"{where}: {name} channels contain NaN or infinite values")
+    i0 = rig.amb.bias_current_a
+    for k, a in enumerate(amb_axes(rig)):
+        peak = float(np.max(np.abs(tr.amb_current_a[:, k])))
+        if peak > i0 * (1 + 1e-9):
+            raise TrajectoryError(
+                f"{where}: channel 'amb_{a}_current_A' reaches {peak:.3g} A, beyond the bias current {i0:g} A"
+            )
+    stroke = rig.tdb.stroke_radial_m
+    for j, st in enumerate(rig.tdb.stations):
+        r = np.hypot(tr.tdb_demand_m[:, 2 * j], tr.tdb_demand_m[:, 2 * j + 1])
+        if float(r.max()) > stroke * (1 + 1e-6):
+            raise TrajectoryError(
+                f"{where}: TDB-{st.name} radial demand reaches {r.max() * 1e3:.4g} mm, beyond the "
+                f"{stroke * 1e3:g} mm stroke (channels 'tdb_{st.name}*_demand_m')"
+            )

@@ -1,0 +1,132 @@
+"""The ``relev`` command: one entry point, one subcommand per job.
+
+Every subcommand takes ``--rig FILE`` (default: the embedded Bath rig),
+``--out DIR`` and ``--json``. With ``--json`` the machine-readable summary is
+the only thing on stdout; progress and messages go to stderr. A bad input
+file gives one message naming the file and the key, and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from model.config import ConfigError
+from model.output import to_json
+from model.timeseries import TimeSeriesError
+from model.trajectory import TrajectoryError
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+
+
+class CommandFailed(Exception):
+    """A run that completed but did not achieve its goal (exit code 1)."""
+
+
+def _common(p: argparse.ArgumentParser, out_default: str) -> None:
+    p.add_argument("--rig", metavar="FILE", help="rig TOML file (default: the embedded Bath rig)")
+    p.add_argument("--out", metavar="DIR", default=out_default, help=f"output directory (default: {out_default})")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout")
+    p.add_argument("--pdf", action="store_true", help="write PDF figures beside the PNG ones")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from relev import linear_commands as lc
+    from relev import sim_commands as sc
+
+    p = argparse.ArgumentParser(
+        prog="relev",
+        description="Re-levitation of flexible AMB rotors from persistent touchdown-bearing contact.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    c = sub.add_parser("rig", help="print the resolved rig (SI units) and its FE mesh")
+    _common(c, "out/rig")
+    c.set_defaults(func=lc.cmd_rig)
+
+    c = sub.add_parser("amb", help="AMB loop: gains, equivalent coefficients, margins, sensitivity, stability")
+    _common(c, "out/amb")
+    c.add_argument("--design", action="store_true", help="design the gains from the rig targets and print them as TOML")
+    c.set_defaults(func=lc.cmd_amb)
+
+    c = sub.add_parser("campbell", help="Campbell diagram and critical speeds (k_me/c_me and designed loop)")
+    _common(c, "out/campbell")
+    c.add_argument("--max-speed", type=float, default=3000.0, help="highest speed, rad/s (default 3000)")
+    c.set_defaults(func=lc.cmd_campbell)
+
+    c = sub.add_parser("bode", help="steady unbalance response at the TDBs (the paper's Figure 2)")
+    _common(c, "out/bode")
+    c.add_argument("--bearing", choices=("equivalent", "controller"), default="equivalent",
+                   help="linearised k_me/c_me (paper) or the designed loop")
+    c.set_defaults(func=lc.cmd_bode)
+
+    c = sub.add_parser("reduce", help="modal reduction: frequency and response errors against the full model")
+    _common(c, "out/reduce")
+    c.add_argument("--cutoff", type=float, default=6000.0, help="mode cutoff, rad/s (default 6000)")
+    c.set_defaults(func=lc.cmd_reduce)
+
+    c = sub.add_parser("simulate", help="high-fidelity simulation of a scenario (fig3 ... fig7 or a file)")
+    _common(c, "out/simulate")
+    c.add_argument("scenario", help="scenario name in analysis/scenarios or a TOML file")
+    c.add_argument("--inputs", metavar="FILE", help="replay AMB/TDB input trajectories (CSV, MAT or NPZ)")
+    c.add_argument("--step", type=float, help="Newmark step, s (default: the simulator default)")
+    c.add_argument("--contact-form", choices=("standard", "paper"), default="standard",
+                   help="Hertz compliance: standard (1-nu^2, TDB radius) or as printed in the paper")
+    c.add_argument("--reduced", action="store_true", help="use the modally reduced rotor (never the default)")
+    c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.set_defaults(func=sc.cmd_simulate)
+
+    c = sub.add_parser("map", help="speed x unbalance map of persistent rub after a disturbance")
+    _common(c, "out/map")
+    c.add_argument("--speeds", type=float, nargs=3, metavar=("FROM", "TO", "STEP"), default=(850.0, 1150.0, 25.0))
+    c.add_argument("--masses-g", type=float, nargs="+", default=[7.5, 10.0, 12.0, 13.5, 15.0, 17.0, 20.0, 23.0])
+    c.add_argument("--force", type=float, default=600.0, help="disturbance force on Disk 2, N")
+    c.add_argument("--duration", type=float, default=0.1, help="disturbance duration, s")
+    c.add_argument("--observe", type=float, default=1.0, help="time watched after the disturbance, s")
+    c.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    c.set_defaults(func=sc.cmd_map)
+
+    c = sub.add_parser("results", help="regenerate the committed results/ (figures, summaries, index)")
+    _common(c, "results")
+    c.add_argument("--only", nargs="+", help="only these parts (amb campbell bode reduce scenarios map ...)")
+    c.set_defaults(func=sc.cmd_results)
+    return p
+
+
+def emit(args: argparse.Namespace, summary: Any, text: Callable[[], str] | None = None) -> None:
+    """Print the summary as JSON (``--json``) or as text."""
+    if args.json:
+        sys.stdout.write(to_json(summary) + "\n")
+    elif text is not None:
+        sys.stdout.write(text() + "\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        args.func(args)
+    except (ConfigError, TrajectoryError, TimeSeriesError) as exc:
+        sys.stderr.write(f"relev: error: {exc}\n")
+        return EXIT_BAD_INPUT
+    except CommandFailed as exc:
+        sys.stderr.write(f"relev: {exc}\n")
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        sys.stderr.write("relev: interrupted\n")
+        return 130
+    return 0
+
+
+def out_dir(args: argparse.Namespace) -> Path:
+    p = Path(args.out)
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
