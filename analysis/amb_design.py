@@ -86,9 +86,7 @@ def design_controller(
     m = np.array([[p_part.real, d_part.real], [p_part.imag, d_part.imag]])
     kp, kd = np.linalg.solve(m, [z.real, z.imag])
     if kp <= 0 or kd <= 0:
-        raise ValueError(
-            f"k_me/c_me at {w0:g} rad/s need kp={kp:.4g}, kd={kd:.4g}: the structure lacks phase lead"
-        )
+        raise ValueError(f"k_me/c_me at {w0:g} rad/s need kp={kp:.4g}, kd={kd:.4g}: the structure lacks phase lead")
     return dataclasses.replace(
         g,
         proportional_a_m=float(kp),

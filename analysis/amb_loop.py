@@ -130,8 +130,7 @@ class AmbLoopResult:
                 "damping_error": c0 / self.rig.amb.equivalent_damping_n_s_m - 1.0,
             },
             "equivalent_vs_frequency": [
-                {"w_rad_s": float(wk), "k_eq_n_m": float(hk.real), "c_eq_n_s_m": float(hk.imag / wk)}
-                for wk, hk in zip(pick, h)
+                {"w_rad_s": float(wk), "k_eq_n_m": float(hk.real), "c_eq_n_s_m": float(hk.imag / wk)} for wk, hk in zip(pick, h)
             ],
             "axes": [m.__dict__ for m in self.margins],
             "worst_peak_sensitivity": self.worst_peak_sensitivity,
@@ -241,7 +240,7 @@ def analyse_amb_loop(
     rig: Rig,
     rotor: Rotor,
     margin_speeds: tuple[float, ...] = (0.0, 840.0, 3000.0),
-    stability_speeds: tuple[float, ...] | np.ndarray = tuple(np.linspace(0.0, 3000.0, 31)),
+    stability_speeds: tuple[float, ...] | np.ndarray | None = None,
     n_freq: int = 3000,
     w_max_rad_s: float = 1e5,
 ) -> AmbLoopResult:
@@ -283,7 +282,7 @@ def analyse_amb_loop(
             )
     cl = controlled_system(rotor, rig)
     stab = []
-    for sp in stability_speeds:
+    for sp in np.linspace(0.0, 3000.0, 31) if stability_speeds is None else stability_speeds:
         ev = np.linalg.eigvals(cl.A(float(sp)))
         osc = ev[np.abs(ev.imag) > 1e-6]
         zeta = -osc.real / np.abs(osc)

@@ -143,8 +143,13 @@ class CampbellResult:
             ax_d.plot(self.speeds_rad_s, self.log_dec[:, m], **kw)
         for c in self.critical_speeds:
             ax_f.plot(c.speed_rad_s, c.speed_rad_s, "ko", ms=4)
-            ax_f.annotate(f"{c.kind[0]}{c.index}: {c.speed_rad_s:.0f}", (c.speed_rad_s, c.speed_rad_s),
-                          textcoords="offset points", xytext=(5, -10), fontsize=7)
+            ax_f.annotate(
+                f"{c.kind[0]}{c.index}: {c.speed_rad_s:.0f}",
+                (c.speed_rad_s, c.speed_rad_s),
+                textcoords="offset points",
+                xytext=(5, -10),
+                fontsize=7,
+            )
         ax_f.plot([], [], "k", ls=style, label=label or self.label)
 
 
@@ -175,12 +180,12 @@ def plot_campbell(results: list[CampbellResult], path_stem: str | Path, pdf: boo
 def campbell(
     sys: LinearSystem,
     nodes_m: np.ndarray,
-    speeds_rad_s: np.ndarray | list[float] = tuple(np.linspace(0.0, 3000.0, 61)),
+    speeds_rad_s: np.ndarray | list[float] | None = None,
     w_max_rad_s: float = 4000.0,
     label: str = "",
 ) -> CampbellResult:
     """Track the modes of ``sys`` over speed and find its critical speeds."""
-    speeds = np.asarray(speeds_rad_s, dtype=float)
+    speeds = np.linspace(0.0, 3000.0, 61) if speeds_rad_s is None else np.asarray(speeds_rad_s, dtype=float)
     lam0, shp0 = _modes(sys, speeds[0], w_max_rad_s * 1.5)
     n_modes = int(np.sum(lam0.imag < w_max_rad_s))
     lam0, shp0 = lam0[:n_modes], shp0[:, :n_modes]
@@ -207,9 +212,7 @@ def campbell(
         ld[k] = -2.0 * np.pi * lam.real / lam.imag
     mid = len(speeds) // 2
     whirl = [whirl_of(shapes[mid][:, m]) for m in range(n_modes)]
-    kind = [
-        "rigid" if rigid_residual(shapes[0][:, m], nodes_m) < RIGID_RESIDUAL else "flexural" for m in range(n_modes)
-    ]
+    kind = ["rigid" if rigid_residual(shapes[0][:, m], nodes_m) < RIGID_RESIDUAL else "flexural" for m in range(n_modes)]
     crit = _critical_speeds(sys, speeds, freqs, shapes, whirl, kind, w_max_rad_s)
     return CampbellResult(label or sys.kind, speeds, freqs, ld, whirl, kind, crit)
 
@@ -238,8 +241,7 @@ def _critical_speeds(
     counters = {"rigid": 0, "flexural": 0}
     for m, x, lam in found:
         counters[kind[m]] += 1
-        out.append(CriticalSpeed(kind[m], counters[kind[m]], "forward", float(x),
-                                 float(-2 * np.pi * lam.real / lam.imag), m))
+        out.append(CriticalSpeed(kind[m], counters[kind[m]], "forward", float(x), float(-2 * np.pi * lam.real / lam.imag), m))
     return out
 
 

@@ -10,7 +10,10 @@ the disturbance, and is watched for ``observe_s`` after it. Outcomes:
 ``free``
     contact (if any) has ended by the last ``FINAL_WINDOW_S`` of the run;
 ``rub``
-    contact continues to the end: co-existing contact-free and rub orbits;
+    contact continues to the end: co-existing contact-free and rub orbits.
+    A rub is called *full* when one TDB is in contact during more than
+    ``FULL_RUB_FRACTION`` of the final window (a steady rub), else
+    *intermittent* (bouncing);
 ``amb-contact``
     the rotor reached the AMB pole faces (the run stops there);
 ``failed``
@@ -44,6 +47,7 @@ from model.unbalance import Unbalance
 
 OUTCOME_CODES = {"no-free-orbit": "C", "free": ".", "rub": "R", "amb-contact": "A", "failed": "X"}
 NO_FREE_ORBIT_FRACTION = 0.97
+FULL_RUB_FRACTION = 0.9
 
 
 @dataclass(frozen=True)
@@ -55,14 +59,16 @@ class MapPoint:
     max_rotor_radius_m: float
     linear_orbit_m: float
     message: str = ""
+    contact_fraction: float = float("nan")
+
+    @property
+    def full_rub(self) -> bool:
+        return self.outcome == "rub" and self.contact_fraction > FULL_RUB_FRACTION
 
 
 def linear_tdb_orbit(rig: Rig, rotor: Any, ub: Unbalance, speed: float) -> float:
     q = synchronous_response(rotor, rig, speed, ub.phasor(rotor, speed), "controller")
-    return max(
-        float(orbit_semi_major(*(rotor.translation_map(f"tdb_{t.name}") @ q)))
-        for t in rig.tdb.stations
-    )
+    return max(float(orbit_semi_major(*(rotor.translation_map(f"tdb_{t.name}") @ q))) for t in rig.tdb.stations)
 
 
 def run_point(
@@ -98,6 +104,7 @@ def run_point(
         max(f["mean_contact_force_N"] for f in final),
         max(f["max_rotor_radius_m"] for f in final),
         lin,
+        contact_fraction=max(f["contact_fraction"] for f in final),
     )
 
 
@@ -120,13 +127,22 @@ class CoexistenceMap:
     def text(self) -> str:
         g = self.grid()
         lines = ["mass_g \\ speed " + " ".join(f"{w:5.0f}" for w in self.speeds_rad_s)]
+        full = self.grid("full_rub")
         for i, m in enumerate(self.masses_kg):
-            lines.append(f"{m * 1e3:6.1f}         " + " ".join(f"{OUTCOME_CODES[o]:>5}" for o in g[i]))
+            codes = [OUTCOME_CODES[o] + ("*" if f else "") for o, f in zip(g[i], full[i])]
+            lines.append(f"{m * 1e3:6.1f}         " + " ".join(f"{c:>5}" for c in codes))
+        lines.append("C no free orbit, . contact-free after, R rub (R* full rub), A AMB contact, X failed")
         return "\n".join(lines)
 
     def rub_region(self) -> list[dict[str, float]]:
         return [
-            {"speed_rad_s": p.speed_rad_s, "mass_kg": p.mass_kg, "mean_contact_force_N": p.mean_contact_force_N}
+            {
+                "speed_rad_s": p.speed_rad_s,
+                "mass_kg": p.mass_kg,
+                "mean_contact_force_N": p.mean_contact_force_N,
+                "contact_fraction": p.contact_fraction,
+                "full_rub": p.full_rub,
+            }
             for p in self.points
             if p.outcome == "rub"
         ]
@@ -139,7 +155,7 @@ class CoexistenceMap:
             "observe_s": self.observe_s,
             "legend": OUTCOME_CODES,
             "map": self.text().splitlines(),
-            "points": [p.__dict__ for p in self.points],
+            "points": [{**p.__dict__, "full_rub": p.full_rub} for p in self.points],
             "rub_region": self.rub_region(),
         }
 
@@ -158,14 +174,18 @@ class CoexistenceMap:
             ax.plot([], [], "s", color=colors[k], label=name)
         for p in self.points:
             if p.outcome == "rub":
-                ax.text(p.speed_rad_s, p.mass_kg * 1e3, f"{p.mean_contact_force_N:.0f}", ha="center", va="center", fontsize=6, color="w")
+                label = f"{p.mean_contact_force_N:.0f}" + ("*" if p.full_rub else "")
+                ax.text(p.speed_rad_s, p.mass_kg * 1e3, label, ha="center", va="center", fontsize=6, color="w")
         for x, y, label in marks or []:
             ax.plot(x, y * 1e3, "k*", ms=9)
             ax.annotate(label, (x, y * 1e3), textcoords="offset points", xytext=(4, 4), fontsize=7)
         ax.set_xlabel("rotor speed (rad/s)")
         ax.set_ylabel("unbalance per disk (g at 35 mm)")
         d = self.disturbance
-        ax.set_title(f"After {d.force_n:.0f} N for {d.duration_s:g} s at {d.station}: outcome (numbers: mean rub force, N)", fontsize=9)
+        ax.set_title(
+            f"After {d.force_n:.0f} N for {d.duration_s:g} s at {d.station}: outcome (numbers: mean rub force in N, * full rub)",
+            fontsize=9,
+        )
         ax.legend(fontsize=7, loc="upper right")
         return save_figure(fig, path_stem, pdf)
 

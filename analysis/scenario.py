@@ -38,6 +38,7 @@ Examples
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,9 +95,7 @@ class Scenario:
         inputs: list[InputSource] = list(extra_inputs or [])
         for sc in self.synchronous:
             w = float(self.speed.speed(np.array([sc.start_s]))[0])
-            inputs.append(
-                synchronous_compensation(rotor, rig, ub.subset(sc.disks), w, sc.start_s, sc.stop_s, ramp_s=sc.ramp_s)
-            )
+            inputs.append(synchronous_compensation(rotor, rig, ub.subset(sc.disks), w, sc.start_s, sc.stop_s, ramp_s=sc.ramp_s))
         return SimSetup(
             duration_s=self.duration_s,
             speed=self.speed,
@@ -145,7 +144,7 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
     else:
         times = sp.numbers("times_s")
         speeds = sp.numbers("speeds_rad_s", length=len(times))
-        if len(times) < 1 or any(b <= a for a, b in zip(times, times[1:])):
+        if len(times) < 1 or any(b <= a for a, b in itertools.pairwise(times)):
             raise sp.error("times_s", "must be a strictly increasing list")
         if any(w < 0 for w in speeds):
             raise sp.error("speeds_rad_s", "speeds must not be negative")
@@ -154,10 +153,7 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
 
     ub = root.table("unbalance")
     disks = ub.strings("disks")
-    if ub.has("masses_kg"):
-        masses = ub.numbers("masses_kg", length=len(disks))
-    else:
-        masses = [ub.positive("mass_kg")] * len(disks)
+    masses = ub.numbers("masses_kg", length=len(disks)) if ub.has("masses_kg") else [ub.positive("mass_kg")] * len(disks)
     if any(m < 0 for m in masses):
         raise ub.error("masses_kg", "unbalance masses must not be negative")
     phases = ub.numbers("phases_deg", [0.0] * len(disks), length=len(disks))
@@ -207,8 +203,22 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
     root.finish()
 
     sc = Scenario(
-        name, description, str(p), duration, gravity, outcome, figure, speed, dict(zip(disks, masses)),
-        dict(zip(disks, phases)), dists, follow, sync, windows, paper_values, notes,
+        name,
+        description,
+        str(p),
+        duration,
+        gravity,
+        outcome,
+        figure,
+        speed,
+        dict(zip(disks, masses)),
+        dict(zip(disks, phases)),
+        dists,
+        follow,
+        sync,
+        windows,
+        paper_values,
+        notes,
     )
     if rig is not None:
         check_against_rig(sc, rig, p)
@@ -234,6 +244,51 @@ def check_against_rig(sc: Scenario, rig: Rig, path: Path | str) -> None:
                 raise ConfigError(path, "strategy.disks", f"no disk {d!r} on rig {rig.name!r}")
 
 
-def observed_outcome(summary: dict[str, Any]) -> str:
-    """``contact-free`` or ``rub`` from a simulation summary's final window."""
-    return "contact-free" if summary["contact_free_at_end"] else "rub"
+FULL_RUB_FRACTION = 0.9
+RUB_WINDOW_S = 0.1
+
+
+def rub_windows(channels: dict[str, Any], tdb: str, window_s: float = RUB_WINDOW_S) -> list[tuple[float, float]]:
+    """Windows of ``window_s`` in which a TDB is in contact more than 90 % of the time (full rub)."""
+    import numpy as np
+
+    t = channels["time_s"]
+    lam = channels[f"tdb_{tdb}_contact_force_N"]
+    out = []
+    if len(t) < 2:
+        return out
+    edges = np.arange(t[0], t[-1] + 1e-12, window_s)
+    for a, b in itertools.pairwise(edges):
+        m = (t >= a) & (t < b)
+        if m.any() and np.mean(lam[m] > 0) > FULL_RUB_FRACTION:
+            out.append((float(a), float(b)))
+    return out
+
+
+def classify(summary: dict[str, Any], channels: dict[str, Any], run_up: bool) -> str:
+    """What the run shows, in the paper's vocabulary.
+
+    Constant speed: ``contact-free`` (no contact in the final 0.2 s), ``full rub``
+    (a TDB in contact > 90 % of the final window) or ``intermittent rub``. A
+    run-up: ``bouncing-then-rub`` if contact starts and later turns into full
+    rub, ``bouncing`` if it never does, ``contact-free`` without contact.
+    """
+    if summary["status"] != "complete":
+        return "partial run"
+    tdbs = summary["tdb"]
+    if run_up:
+        first = [v["first_contact_s"] for v in tdbs.values() if v["first_contact_s"] is not None]
+        if not first:
+            return "contact-free"
+        full = [w for name in tdbs for w in rub_windows(channels, name) if w[0] >= min(first) + RUB_WINDOW_S]
+        return "bouncing-then-rub" if full else "bouncing"
+    if summary["contact_free_at_end"]:
+        return "contact-free"
+    fr = max(v["windows"]["final_0.2s"]["contact_fraction"] for v in tdbs.values())
+    return "full rub" if fr > FULL_RUB_FRACTION else "intermittent rub"
+
+
+def agrees(paper: str, observed: str) -> bool:
+    if paper == "rub":
+        return observed in ("full rub", "intermittent rub")
+    return paper == observed

@@ -104,9 +104,23 @@ class UnbalanceResponse:
 
         stations = list(next(iter(self.amplitude_m.values())))
         fig, axes = plt.subplots(len(stations), 1, figsize=(7, 3.2 * len(stations)), sharex=True)
+        top = 4.0 * self.clearance_m * 1e3
         for ax, st, tag in zip(np.atleast_1d(axes), stations, "abcdef"):
             for case, data in self.amplitude_m.items():
-                ax.plot(self.speeds_rad_s, data[st] * 1e3, label=case.replace("disk", "Disk "))
+                a = data[st] * 1e3
+                (line,) = ax.plot(self.speeds_rad_s, a, label=case.replace("disk", "Disk "))
+                k = int(np.argmax(a))
+                if a[k] > top:
+                    # a nearly undamped peak would flatten the rest of the figure
+                    ax.annotate(
+                        f"peak {a[k]:.1f} mm",
+                        (self.speeds_rad_s[k], top),
+                        fontsize=7,
+                        color=line.get_color(),
+                        xytext=(4, -12),
+                        textcoords="offset points",
+                    )
+            ax.set_ylim(0, top)
             ax.axhline(self.clearance_m * 1e3, color="k", ls="--", lw=0.7, label="TDB clearance")
             ax.set_ylabel("radial displacement (mm)")
             ax.set_title(f"({tag}) {st.replace('tdb_', 'TDB-')}", fontsize=10)

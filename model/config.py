@@ -82,6 +82,9 @@ class Table:
         return self.data[name]
 
     def number(self, name: str, default: Any = None) -> float:
+        if name not in self.data and default is not None:
+            self._used.add(name)
+            return float(default)
         v = self._get(name, _REQUIRED if default is None else default)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.error(name, f"expected a number, got {v!r}")
@@ -90,6 +93,8 @@ class Table:
         return float(v)
 
     def positive(self, name: str, default: Any = None) -> float:
+        if name not in self.data and default is not None:
+            return self.number(name, default)
         v = self.number(name, default)
         if v <= 0.0:
             raise self.error(name, f"must be positive, got {v!r}")
@@ -131,9 +136,7 @@ class Table:
 
     def numbers(self, name: str, default: Any = None, length: int | None = None) -> list[float]:
         v = self._get(name, _REQUIRED if default is None else default)
-        if not isinstance(v, list) or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in v
-        ):
+        if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
             raise self.error(name, f"expected a list of numbers, got {v!r}")
         if length is not None and len(v) != length:
             raise self.error(name, f"expected {length} numbers, got {len(v)}")

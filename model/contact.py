@@ -12,7 +12,8 @@ and the clearance ``q_t`` in place of ``R``; that form is kept as
 
 ``h`` grows monotonically up to ``f = B e^{-1/3}``; its inverse is found by a
 bracketed Newton iteration on ``ln f``. The stored energy (``int f ds``) has
-the closed form ``a f^2 / 2 (2/3 + ln(B/f) + 1/2)``.
+the closed form ``a f^2 / 2 (2/3 + ln(B/f) - 1/2)`` (``f h(f)`` minus
+``int_0^f h``).
 
 Examples
 --------
@@ -91,7 +92,7 @@ def energy(f: float, a: float, b: float) -> float:
     """Stored elastic energy (J) at force ``f``: ``int_0^s f ds``."""
     if f <= 0.0:
         return 0.0
-    return 0.5 * a * f * f * (C0 + math.log(b / f) + 0.5)
+    return 0.5 * a * f * f * (C0 + math.log(b / f) - 0.5)
 
 
 @dataclass(frozen=True)
@@ -104,11 +105,19 @@ class HertzLaw:
 
     @classmethod
     def standard(cls, youngs_pa: float, poisson: float, length_m: float, radius_m: float) -> HertzLaw:
-        return cls(2 * (1 - poisson**2) / (math.pi * youngs_pa * length_m), 8 * youngs_pa * radius_m * length_m / 2.15**2, "standard")
+        return cls(
+            2 * (1 - poisson**2) / (math.pi * youngs_pa * length_m),
+            8 * youngs_pa * radius_m * length_m / 2.15**2,
+            "standard",
+        )
 
     @classmethod
     def paper(cls, youngs_pa: float, poisson: float, length_m: float, clearance_m: float) -> HertzLaw:
-        return cls(2 * (1 - poisson) / (math.pi * youngs_pa * length_m), 8 * youngs_pa * clearance_m * length_m / 2.15**2, "paper")
+        return cls(
+            2 * (1 - poisson) / (math.pi * youngs_pa * length_m),
+            8 * youngs_pa * clearance_m * length_m / 2.15**2,
+            "paper",
+        )
 
     @classmethod
     def for_rig(cls, rig: object, form: str = "standard") -> HertzLaw:

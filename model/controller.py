@@ -86,9 +86,7 @@ def controller_frequency_response(g: ControllerGains, w_rad_s: np.ndarray) -> np
     return np.array([(c @ np.linalg.solve(si * eye - a, b) + d)[0, 0] for si in s])
 
 
-def bearing_impedance(
-    amb: AmbParams, g: ControllerGains, w_rad_s: np.ndarray, ki_n_a: float, kx_n_m: float
-) -> np.ndarray:
+def bearing_impedance(amb: AmbParams, g: ControllerGains, w_rad_s: np.ndarray, ki_n_a: float, kx_n_m: float) -> np.ndarray:
     """Complex restoring force per unit displacement of one closed axis.
 
     ``H(jw) = -ki * A(jw) * C(jw) - kx``: its real part is the equivalent

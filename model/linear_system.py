@@ -174,9 +174,7 @@ def controlled_system(rotor: Rotor, rig: Rig) -> LinearSystem:
     return LinearSystem(a0, a1, b_force, b_cur, sensors, plant.n_dof, "controller", plant.expansion)
 
 
-def frequency_response(
-    a: np.ndarray, b: np.ndarray, c: np.ndarray, w_rad_s: np.ndarray, check_rtol: float = 1e-6
-) -> np.ndarray:
+def frequency_response(a: np.ndarray, b: np.ndarray, c: np.ndarray, w_rad_s: np.ndarray, check_rtol: float = 1e-6) -> np.ndarray:
     """``C (jw I - A)^-1 B`` on a frequency grid, shape ``(len(w), p, m)``.
 
     Uses one eigendecomposition of ``A`` (cost O(n p m) per frequency) and
@@ -223,13 +221,7 @@ def synchronous_response(
     w = speed_rad_s
     s = amb_axis_maps(rotor, rig)
     h = bearing_coefficients(rig, w, bearing)
-    z = (
-        rotor.K
-        + w * rotor.circulatory()
-        + h * (s.T @ s)
-        - w**2 * rotor.M
-        + 1j * w * (rotor.C + w * rotor.G)
-    )
+    z = rotor.K + w * rotor.circulatory() + h * (s.T @ s) - w**2 * rotor.M + 1j * w * (rotor.C + w * rotor.G)
     return np.linalg.solve(z, force)
 
 

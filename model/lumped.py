@@ -33,9 +33,7 @@ def annulus_inertia(
     return float(mass), float(polar), float(diametral)
 
 
-def rigid_body_matrices(
-    mass_kg: float, polar_kg_m2: float, diametral_kg_m2: float
-) -> tuple[np.ndarray, np.ndarray]:
+def rigid_body_matrices(mass_kg: float, polar_kg_m2: float, diametral_kg_m2: float) -> tuple[np.ndarray, np.ndarray]:
     """Nodal mass and gyroscopic (per unit speed) matrices of a rigid body."""
     m = np.diag([mass_kg, mass_kg, diametral_kg_m2, diametral_kg_m2])
     g = np.zeros((4, 4))

@@ -18,9 +18,7 @@ from typing import TextIO
 
 
 class Progress:
-    def __init__(
-        self, label: str, total: float, unit: str = "s", enabled: bool = True, stream: TextIO | None = None
-    ) -> None:
+    def __init__(self, label: str, total: float, unit: str = "s", enabled: bool = True, stream: TextIO | None = None) -> None:
         self.label = label
         self.total = max(float(total), 1e-300)
         self.unit = unit

@@ -100,15 +100,18 @@ def reduce_rotor(
         Stations whose static deflection shapes are added; default: every AMB,
         TDB and disk station.
     """
-    st = stations or tuple(rotor.station_nodes)
+    st = tuple(rotor.station_nodes) if stations is None else stations
     s = np.vstack([rotor.translation_map(f"amb_{a.name}") for a in rig.amb.stations])
     k_ref = rotor.K + rig.amb.equivalent_stiffness_n_m * (s.T @ s)
     w2, phi = sla.eigh(k_ref, rotor.M)
     keep = w2 < cutoff_rad_s**2
     phi = phi[:, keep]
-    forces = np.vstack([rotor.translation_map(x) for x in st]).T
-    psi = np.linalg.solve(k_ref, forces)
-    psi -= phi @ (phi.T @ rotor.M @ psi)
+    if st:
+        forces = np.vstack([rotor.translation_map(x) for x in st]).T
+        psi = np.linalg.solve(k_ref, forces)
+        psi -= phi @ (phi.T @ rotor.M @ psi)
+    else:
+        psi = np.zeros((rotor.n_dof, 0))
     basis = np.hstack([phi, psi])
     # Ritz step: M-orthonormal basis that diagonalises the reference stiffness.
     mr = basis.T @ rotor.M @ basis

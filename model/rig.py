@@ -112,7 +112,6 @@ class TdbParams:
     support_damping_n_s_m: float
     moving_mass_kg: float
     friction_coefficient: float
-    race_inertia_kg_m2: float
     actuator_bandwidth_hz: float
     piezo_bandwidth_hz: float
     stroke_radial_m: float
@@ -160,8 +159,7 @@ class Rig:
     def shaft_mass_kg(self) -> float:
         rho = self.material.density_kg_m3
         return sum(
-            rho * math.pi / 4 * (s.outer_diameter_m**2 - s.inner_diameter_m**2) * (s.end_m - s.start_m)
-            for s in self.sections
+            rho * math.pi / 4 * (s.outer_diameter_m**2 - s.inner_diameter_m**2) * (s.end_m - s.start_m) for s in self.sections
         )
 
     def assembly_mass_kg(self) -> float:
@@ -252,7 +250,6 @@ class Rig:
                 "support_damping_n_s_m": t.support_damping_n_s_m,
                 "moving_mass_kg": t.moving_mass_kg,
                 "friction_coefficient": t.friction_coefficient,
-                "race_inertia_kg_m2": t.race_inertia_kg_m2,
                 "actuator_bandwidth_hz": t.actuator_bandwidth_hz,
                 "piezo_bandwidth_hz": t.piezo_bandwidth_hz,
                 "stroke_radial_m": t.stroke_radial_m,
@@ -429,7 +426,6 @@ def load_rig(path: str | Path | None = None) -> Rig:
         tt.positive("support_damping_n_s_m"),
         tt.positive("moving_mass_kg"),
         tt.nonnegative("friction_coefficient"),
-        tt.positive("race_inertia_kg_m2"),
         tt.positive("actuator_bandwidth_hz"),
         tt.positive("piezo_bandwidth_hz"),
         tt.positive("stroke_radial_m"),
@@ -482,8 +478,7 @@ def load_rig(path: str | Path | None = None) -> Rig:
         raise ConfigError(
             p,
             "shaft.assembly_mass_kg",
-            f"the shaft and bodies add up to {total:.3f} kg, not the stated {stated_mass} kg "
-            f"(tolerance {mass_tol} kg)",
+            f"the shaft and bodies add up to {total:.3f} kg, not the stated {stated_mass} kg (tolerance {mass_tol} kg)",
         )
     return rig
 

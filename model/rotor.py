@@ -23,6 +23,7 @@ True
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -159,7 +160,7 @@ def mesh_nodes(rig: Rig, max_element_length_m: float | None = None) -> np.ndarra
         if z - merged[-1] > 1e-9:
             merged.append(z)
     nodes = [merged[0]]
-    for a, b in zip(merged[:-1], merged[1:]):
+    for a, b in itertools.pairwise(merged):
         n = max(1, math.ceil((b - a) / h - 1e-9))
         nodes.extend(a + (b - a) * (k + 1) / n for k in range(n))
     return np.array(nodes)
@@ -189,7 +190,7 @@ def build_rotor(rig: Rig, max_element_length_m: float | None = None) -> RotorMod
     G = np.zeros((n, n))
     mat = rig.material
     lengths = np.diff(nodes)
-    for e, (za, zb) in enumerate(zip(nodes[:-1], nodes[1:])):
+    for e, (za, zb) in enumerate(itertools.pairwise(nodes)):
         mid = 0.5 * (za + zb)
         sec = next(s for s in rig.sections if s.start_m - 1e-12 <= mid <= s.end_m + 1e-12)
         bs = BeamSection(

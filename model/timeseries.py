@@ -5,8 +5,9 @@ One format serves every exported series (simulations, optimal trajectories):
 * **CSV**: lines starting with ``#`` carry the metadata as ``# key: value``
   (JSON values), then one header row ``name [unit],...``, then data rows;
 * **MAT** (MATLAB 5, ``scipy.io.savemat``): one variable per channel (names
-  made MATLAB-safe), plus ``units`` and ``metadata`` structs and a
-  ``channel_names`` cell array with the original names;
+  made MATLAB-safe), plus ``units`` and ``metadata`` structs and the cell
+  arrays ``channel_names`` (original names) and ``channel_variables``
+  (the variable holding each);
 * **NPZ**: one array per channel plus ``__units__`` and ``__metadata__``
   (JSON text).
 
@@ -40,10 +41,24 @@ from model.output import atomic_write, to_json
 
 
 def matlab_name(name: str) -> str:
-    s = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    """A MATLAB variable name for a channel: ``+``/``-`` become ``p``/``m``
+    (so ``amb_A+45`` and ``amb_A-45`` stay distinct), other symbols ``_``."""
+    s = re.sub(r"[^A-Za-z0-9_]", "_", name.replace("+", "p").replace("-", "m"))
     if not s or not s[0].isalpha():
         s = "c_" + s
     return s[:63]
+
+
+def matlab_names(names: list[str]) -> list[str]:
+    out: list[str] = []
+    for n in names:
+        s = matlab_name(n)
+        base, k = s, 1
+        while s in out:
+            k += 1
+            s = f"{base[:58]}_{k}"
+        out.append(s)
+    return out
 
 
 class TimeSeriesError(ValueError):
@@ -76,12 +91,13 @@ class TimeSeries:
 
     def _write_mat(self, f: Any) -> None:
         names = list(self.channels)
-        safe = [matlab_name(n) for n in names]
+        safe = matlab_names(names)
         md = {matlab_name(k): (v if isinstance(v, str) else to_json(v)) for k, v in self.metadata.items()}
         data: dict[str, Any] = {s: np.asarray(self.channels[n], dtype=float).reshape(-1, 1) for s, n in zip(safe, names)}
         data["units"] = {s: self.units.get(n, "") for s, n in zip(safe, names)}
         data["metadata"] = md
         data["channel_names"] = np.array(names, dtype=object)
+        data["channel_variables"] = np.array(safe, dtype=object)
         scipy.io.savemat(f, data, do_compression=True, long_field_names=True)
 
     def _write_npz(self, f: Any) -> None:
@@ -150,13 +166,16 @@ class TimeSeries:
     def _read_mat(cls, p: Path) -> TimeSeries:
         d = scipy.io.loadmat(p, squeeze_me=True, simplify_cells=True)
         names = [str(n) for n in np.atleast_1d(d.get("channel_names", []))]
+        variables = [str(n) for n in np.atleast_1d(d.get("channel_variables", []))]
         units_s = d.get("units", {}) or {}
         meta_s = d.get("metadata", {}) or {}
+        reserved = ("units", "metadata", "channel_names", "channel_variables")
         if not names:
-            names = [k for k in d if not k.startswith("__") and k not in ("units", "metadata", "channel_names")]
+            names = [k for k in d if not k.startswith("__") and k not in reserved]
+        if len(variables) != len(names):
+            variables = matlab_names(names)
         ch, units = {}, {}
-        for n in names:
-            s = matlab_name(n)
+        for n, s in zip(names, variables):
             if s not in d:
                 raise TimeSeriesError(f"{p}: channel {n!r} listed but missing")
             ch[n] = np.atleast_1d(np.asarray(d[s], dtype=float)).ravel()

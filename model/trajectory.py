@@ -132,9 +132,7 @@ class InputTrajectory:
             if frc in ch:
                 f = need(frc, "N")
                 if np.any(np.abs(f) > rig.amb.capacity_per_axis_n * (1 + 1e-9)):
-                    raise TrajectoryError(
-                        f"{p}: channel {frc!r} exceeds the AMB axis capacity {rig.amb.capacity_per_axis_n:g} N"
-                    )
+                    raise TrajectoryError(f"{p}: channel {frc!r} exceeds the AMB axis capacity {rig.amb.capacity_per_axis_n:g} N")
                 amb.append(f / ki)
             else:
                 amb.append(need(cur, "A"))
@@ -164,9 +162,7 @@ def validate(tr: InputTrajectory, rig: Rig, where: str) -> None:
     for k, a in enumerate(amb_axes(rig)):
         peak = float(np.max(np.abs(tr.amb_current_a[:, k])))
         if peak > i0 * (1 + 1e-9):
-            raise TrajectoryError(
-                f"{where}: channel 'amb_{a}_current_A' reaches {peak:.3g} A, beyond the bias current {i0:g} A"
-            )
+            raise TrajectoryError(f"{where}: channel 'amb_{a}_current_A' reaches {peak:.3g} A, beyond the bias current {i0:g} A")
     stroke = rig.tdb.stroke_radial_m
     for j, st in enumerate(rig.tdb.stations):
         r = np.hypot(tr.tdb_demand_m[:, 2 * j], tr.tdb_demand_m[:, 2 * j + 1])

@@ -13,7 +13,7 @@ Examples
 >>> rig = load_rig()
 >>> ub = Unbalance.on_disks(rig, {"disk1": 13.5e-3})
 >>> f = ub.phasor(build_rotor(rig), 100.0)
->>> round(abs(f).max(), 3)
+>>> round(float(abs(f).max()), 3)
 4.725
 """
 
@@ -37,9 +37,7 @@ class Unbalance:
     radius_m: float
 
     @classmethod
-    def on_disks(
-        cls, rig: Rig, masses_kg: dict[str, float], phases_deg: dict[str, float] | None = None
-    ) -> Unbalance:
+    def on_disks(cls, rig: Rig, masses_kg: dict[str, float], phases_deg: dict[str, float] | None = None) -> Unbalance:
         names = tuple(masses_kg)
         known = {d.name for d in rig.disks}
         for n in names:

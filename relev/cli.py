@@ -60,8 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("bode", help="steady unbalance response at the TDBs (the paper's Figure 2)")
     _common(c, "out/bode")
-    c.add_argument("--bearing", choices=("equivalent", "controller"), default="equivalent",
-                   help="linearised k_me/c_me (paper) or the designed loop")
+    c.add_argument(
+        "--bearing",
+        choices=("equivalent", "controller"),
+        default="equivalent",
+        help="linearised k_me/c_me (paper) or the designed loop",
+    )
     c.set_defaults(func=lc.cmd_bode)
 
     c = sub.add_parser("reduce", help="modal reduction: frequency and response errors against the full model")
@@ -74,8 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("scenario", help="scenario name in analysis/scenarios or a TOML file")
     c.add_argument("--inputs", metavar="FILE", help="replay AMB/TDB input trajectories (CSV, MAT or NPZ)")
     c.add_argument("--step", type=float, help="Newmark step, s (default: the simulator default)")
-    c.add_argument("--contact-form", choices=("standard", "paper"), default="standard",
-                   help="Hertz compliance: standard (1-nu^2, TDB radius) or as printed in the paper")
+    c.add_argument(
+        "--contact-form",
+        choices=("standard", "paper"),
+        default="standard",
+        help="Hertz compliance: standard (1-nu^2, TDB radius) or as printed in the paper",
+    )
     c.add_argument("--reduced", action="store_true", help="use the modally reduced rotor (never the default)")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(func=sc.cmd_simulate)

@@ -525,8 +525,7 @@ def run_steps(
                     s += w[r, c] * fnew[c]
                 y[r] = s
                 yd[r] = a1 * (s - y_old[r]) - yd_old[r]
-            _forces(y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam, par,
-                    fres, jac_y, lam_new, cur_new, usat_new, fn_new)
+            _forces(y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new)
             err = 0.0
             scale = 1.0
             for c in range(m):
@@ -671,6 +670,8 @@ def run_steps(
                 row[col] = cur[kx]
                 col += 1
                 row[col] = u0[kx] + ug[kx] * y[kx]
+                col += 1
+                row[col] = u_add[k + 1, kx]
                 col += 1
             for i in range(2 * n_tdb):
                 row[col] = piston[i]

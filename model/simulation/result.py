@@ -51,9 +51,10 @@ def build_channels(sm: Any, rec: np.ndarray, setup: Any, opt: Any) -> tuple[dict
     for k, name in enumerate(ax):
         put(f"amb_{name}_force_N", fnl[:, k], "N")
     for k, name in enumerate(ax):
-        put(f"amb_{name}_current_A", rec[:, col + 2 * k], "A")
-        put(f"amb_{name}_command_A", rec[:, col + 2 * k + 1], "A")
-    col += 2 * na
+        put(f"amb_{name}_current_A", rec[:, col + 3 * k], "A")
+        put(f"amb_{name}_command_A", rec[:, col + 3 * k + 1], "A")
+        put(f"amb_{name}_input_A", rec[:, col + 3 * k + 2], "A")
+    col += 3 * na
     piston = rec[:, col : col + 6 * nt]
     col += 6 * nt
     for j, name in enumerate(tdb):

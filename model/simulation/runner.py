@@ -26,7 +26,7 @@ Examples
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -90,8 +90,10 @@ class SimState:
     lam: np.ndarray
 
     def copy(self) -> SimState:
-        return SimState(self.t_s, *(np.array(getattr(self, f)) for f in
-                                    ("q", "v", "a", "ctrl_z", "cur", "usat", "piston", "demand", "f_nl", "lam")))
+        return SimState(
+            self.t_s,
+            *(np.array(getattr(self, f)) for f in ("q", "v", "a", "ctrl_z", "cur", "usat", "piston", "demand", "f_nl", "lam")),
+        )
 
 
 @dataclass
@@ -292,15 +294,15 @@ def simulate(
     opt = options or SimOptions()
     h = opt.step_s
     law = HertzLaw.for_rig(sm.rig, opt.contact_form)
-    st = (state.copy() if state is not None else initial_state(sm, setup, law))
+    st = state.copy() if state is not None else initial_state(sm, setup, law)
     t_start = st.t_s
     t_end = setup.start_s + setup.duration_s if state is None else st.t_s + setup.duration_s
-    n_total = int(round((t_end - t_start) / h))
-    chunk = max(1, int(round(opt.chunk_s / h)))
+    n_total = round((t_end - t_start) / h)
+    chunk = max(1, round(opt.chunk_s / h))
     phi, gam, cc, dc, act_a, act_b = discrete_controller(sm, h)
     n_rec_max = n_total // opt.record_every + 2
     ny, m = sm.ymat.shape[0], sm.bnl.shape[1]
-    n_cols = 1 + ny + sm.n_tdb + m + 2 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
+    n_cols = 1 + ny + sm.n_tdb + m + 3 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
     rec = np.zeros((n_rec_max, n_cols))
     acc = np.zeros(K.N_ENERGY)
     stats = np.zeros(2 + 4 * sm.n_tdb)
@@ -333,10 +335,50 @@ def simulate(
         u_add, p_ext, follow = _input_tables(sm, setup, t, theta)
         par = _par(sm, law, opt, w_mid)
         code, steps, nr = K.run_steps(
-            n_steps, h, t0, st.q, st.v, st.a, fac.dia, fac.bw, *fac.blocks, fac.sinv, fac.zt,
-            y_idx, y_val, grav, e_pattern[0], e_pattern[1], groups, exo, st.ctrl_z, phi, gam, cc, dc, act_a, act_b,
-            st.cur, st.usat, u_add, sm.tdb_dofs, sm.axis_tdb, st.piston, st.demand, p_ext, follow,
-            st.f_nl, st.lam, par, sm.out_rows, rec[n_rec:], opt.record_every, done, acc, opt.newton_tol, stats,
+            n_steps,
+            h,
+            t0,
+            st.q,
+            st.v,
+            st.a,
+            fac.dia,
+            fac.bw,
+            *fac.blocks,
+            fac.sinv,
+            fac.zt,
+            y_idx,
+            y_val,
+            grav,
+            e_pattern[0],
+            e_pattern[1],
+            groups,
+            exo,
+            st.ctrl_z,
+            phi,
+            gam,
+            cc,
+            dc,
+            act_a,
+            act_b,
+            st.cur,
+            st.usat,
+            u_add,
+            sm.tdb_dofs,
+            sm.axis_tdb,
+            st.piston,
+            st.demand,
+            p_ext,
+            follow,
+            st.f_nl,
+            st.lam,
+            par,
+            sm.out_rows,
+            rec[n_rec:],
+            opt.record_every,
+            done,
+            acc,
+            opt.newton_tol,
+            stats,
         )
         done += steps
         n_rec += nr
@@ -347,8 +389,7 @@ def simulate(
             message = {
                 K.NEWTON_FAILED: "the Newton iteration on the bearing and contact forces did not converge",
                 K.NONFINITE: "the state became NaN or infinite",
-                K.AMB_GAP_EXCEEDED: "an AMB axis displacement passed "
-                f"{opt.amb_gap_fraction:.0%} of the AMB clearance (diverged)",
+                K.AMB_GAP_EXCEEDED: f"an AMB axis displacement passed {opt.amb_gap_fraction:.0%} of the AMB clearance (diverged)",
             }[code] + f" at t = {st.t_s:.6f} s"
             break
     wall = time.perf_counter() - wall0
@@ -391,9 +432,7 @@ def _stored(sm: SimModel, st: SimState) -> float:
     return float(0.5 * st.v @ sm.mass @ st.v + 0.5 * st.q @ sm.stiffness @ st.q)
 
 
-def _energy_audit(
-    sm: SimModel, s0: SimState, s1: SimState, acc: np.ndarray, e0: float, law: HertzLaw
-) -> dict[str, float]:
+def _energy_audit(sm: SimModel, s0: SimState, s1: SimState, acc: np.ndarray, e0: float, law: HertzLaw) -> dict[str, float]:
     """Input work = dissipated + change of stored energy, term by term (J)."""
     hertz1 = float(K.hertz_energy(s1.lam, law.a, law.b))
     hertz0 = float(K.hertz_energy(s0.lam, law.a, law.b))

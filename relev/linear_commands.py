@@ -1,0 +1,170 @@
+"""Subcommands of the linear analyses: rig, amb, campbell, bode, reduce."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+import numpy as np
+
+from analysis.amb_design import design_controller, gains_toml
+from analysis.amb_loop import analyse_amb_loop
+from analysis.campbell import campbell, plot_campbell
+from analysis.reduction_check import reduction_report
+from analysis.unbalance_response import figure2_cases, unbalance_response
+from model.linear_system import controlled_system, equivalent_bearing_system
+from model.output import write_json
+from model.progress import log
+from model.rig import Rig, load_rig
+from model.rotor import build_rotor
+from relev.cli import emit, out_dir
+
+
+def _rig(args: argparse.Namespace) -> Rig:
+    return load_rig(args.rig)
+
+
+def cmd_rig(args: argparse.Namespace) -> dict[str, Any]:
+    rig = _rig(args)
+    rotor = build_rotor(rig)
+    d = rig.to_dict()
+    d["mesh"] = {
+        "node_positions_m": rotor.nodes_m,
+        "n_nodes": len(rotor.nodes_m),
+        "n_dof": rotor.n_dof,
+        "station_nodes": rotor.station_nodes,
+        "fe_translational_mass_kg": rotor.translational_mass_kg(),
+    }
+    emit(args, d, lambda: _rig_text(d))
+    return d
+
+
+def _rig_text(d: dict[str, Any]) -> str:
+    lines = [f"rig {d['name']} ({d['file']}, hash {d['rig_hash']})", d["description"], ""]
+    lines.append(f"assembly mass {d['assembly_mass_kg']:.3f} kg (stated {d['stated_assembly_mass_kg']} kg)")
+    for b in d["lumped_bodies"]:
+        lines.append(f"  {b['name']:<14} {b['kind']:<10} z={b['position_m']:.3f} m  m={b['mass_kg']:.3f} kg")
+    for kind in ("amb", "tdb"):
+        for s in d[kind]["stations"]:
+            lines.append(f"  {kind.upper()}-{s['name']} z={s['position_m']:.3f} m")
+    lines.append(f"mesh: {d['mesh']['n_nodes']} nodes, {d['mesh']['n_dof']} DOF")
+    lines.append("assumed values:")
+    lines += [f"  {k}: {v}" for k, v in d["assumptions"].items()]
+    return "\n".join(lines)
+
+
+def cmd_amb(args: argparse.Namespace) -> dict[str, Any]:
+    rig = _rig(args)
+    if args.design:
+        g = design_controller(rig)
+        text = gains_toml(g)
+        d = {"designed_gains": g.__dict__, "toml": text}
+        emit(args, d, lambda: text)
+        return d
+    rotor = build_rotor(rig)
+    log("amb: margins, sensitivities and closed-loop eigenvalues over 0-3000 rad/s ...")
+    res = analyse_amb_loop(rig, rotor)
+    out = out_dir(args)
+    d = res.to_dict()
+    d["figures"] = [str(p) for p in res.plot(out, args.pdf)]
+    write_json(out / "amb.json", d)
+    emit(args, d, lambda: _amb_text(d))
+    return d
+
+
+def _amb_text(d: dict[str, Any]) -> str:
+    g, de = d["gains"], d["design"]
+    lines = [
+        f"gains: kp={g['proportional_a_m']:.5g} A/m ki={g['integral_a_m_s']:.5g} A/(m s) kd={g['derivative_a_s_m']:.5g} A s/m",
+        f"at {de['frequency_rad_s']:g} rad/s: k_eq={de['k_eq_n_m']:.4g} N/m (target {de['target_stiffness_n_m']:.4g}), "
+        f"c_eq={de['c_eq_n_s_m']:.4g} N s/m (target {de['target_damping_n_s_m']:.4g})",
+    ]
+    for a in d["axes"]:
+        lines.append(
+            f"axis {a['axis']} at {a['speed_rad_s']:g} rad/s: "
+            f"GM +{a['gain_margin_db']:.1f}/-{a['gain_reduction_margin_db']:.1f} dB, "
+            f"PM {a['phase_margin_deg']:.1f} deg, peak |S| {a['peak_sensitivity']:.2f} (zone {a['iso_zone']})"
+        )
+    lines.append(f"closed loop stable over the speed range: {d['closed_loop_stable']}")
+    return "\n".join(lines)
+
+
+def cmd_campbell(args: argparse.Namespace) -> dict[str, Any]:
+    rig = _rig(args)
+    rotor = build_rotor(rig)
+    speeds = np.linspace(0.0, args.max_speed, 61)
+    log("campbell: tracking modes with k_me/c_me and with the designed loop ...")
+    res = [
+        campbell(equivalent_bearing_system(rotor, rig), rotor.nodes_m, speeds, label="k_me, c_me (paper)"),
+        campbell(controlled_system(rotor, rig), rotor.nodes_m, speeds, label="designed AMB loop"),
+    ]
+    out = out_dir(args)
+    figs = plot_campbell(res, out / "campbell", args.pdf)
+    d = {
+        "rig_hash": rig.hash,
+        "critical_speeds": [c.to_dict() for c in res[0].critical_speeds],
+        "critical_speeds_designed_loop": [c.to_dict() for c in res[1].critical_speeds],
+        "paper": {"first_flexural_rad_s": 840.0, "second_flexural_rad_s": 2200.0},
+        "campbell": [r.to_dict() for r in res],
+        "figures": [str(p) for p in figs],
+    }
+    write_json(out / "campbell.json", d)
+    emit(args, d, lambda: _crit_text(d))
+    return d
+
+
+def _crit_text(d: dict[str, Any]) -> str:
+    lines = []
+    for key in ("critical_speeds", "critical_speeds_designed_loop"):
+        lines.append(key.replace("_", " ") + ":")
+        for c in d[key]:
+            lines.append(f"  {c['kind']} {c['index']} ({c['whirl']}): {c['speed_rad_s']:.1f} rad/s, log dec {c['log_dec']:.3f}")
+    return "\n".join(lines)
+
+
+def cmd_bode(args: argparse.Namespace) -> dict[str, Any]:
+    rig = _rig(args)
+    rotor = build_rotor(rig)
+    speeds = np.linspace(1.0, 3000.0, 3000)
+    res = unbalance_response(rotor, rig, figure2_cases(rig), speeds, args.bearing)
+    out = out_dir(args)
+    d = res.to_dict()
+    d["rig_hash"] = rig.hash
+    d["paper"] = {"band_above_clearance_rad_s": [740.0, 940.0], "case": "disk1-3"}
+    d["figures"] = [str(p) for p in res.plot(out / f"figure2_{args.bearing}", args.pdf)]
+    write_json(out / f"figure2_{args.bearing}.json", d)
+    emit(args, d, lambda: _bode_text(d))
+    return d
+
+
+def _bode_text(d: dict[str, Any]) -> str:
+    lines = [f"unbalance response ({d['bearing']} AMB model), TDB clearance {d['tdb_clearance_m'] * 1e3:g} mm"]
+    for case, sts in d["cases"].items():
+        for st, v in sts.items():
+            bands = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in v["bands_above_clearance_rad_s"]) or "none"
+            lines.append(
+                f"  {case:<8} {st}: peak {v['peak_amplitude_m'] * 1e3:.3f} mm at {v['peak_speed_rad_s']:.0f} rad/s; "
+                f"above clearance: {bands} rad/s"
+            )
+    return "\n".join(lines)
+
+
+def cmd_reduce(args: argparse.Namespace) -> dict[str, Any]:
+    rig = _rig(args)
+    rotor = build_rotor(rig)
+    log("reduce: comparing reduced and full models ...")
+    d = reduction_report(rotor, rig, cutoff_rad_s=args.cutoff)
+    d["rig_hash"] = rig.hash
+    out = out_dir(args)
+    write_json(out / "reduction.json", d)
+    emit(
+        args,
+        d,
+        lambda: (
+            f"reduced {d['full_dof']} -> {d['reduced_dof']} coordinates ({d['kept_modes']} modes + "
+            f"{d['static_correction_vectors']} static); max frequency error below {d['band_rad_s']:g} rad/s: "
+            f"{100 * d['frequency_error_max']:.3f} %; max unbalance-response error at the TDBs: "
+            f"{100 * d['unbalance_response_error_max']:.2f} %"
+        ),
+    )
+    return d

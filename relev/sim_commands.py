@@ -1,0 +1,162 @@
+"""Subcommands of the time-domain work: simulate, map, results."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.coexistence import coexistence_map
+from analysis.scenario import load_scenario
+from analysis.scenario_run import run_scenario
+from model.output import write_json
+from model.progress import log
+from model.reduction import reduce_rotor
+from model.rig import load_rig
+from model.rotor import build_rotor
+from model.simulation.inputs import Disturbance
+from model.simulation.runner import SimOptions
+from model.trajectory import InputTrajectory
+from relev.cli import CommandFailed, emit, out_dir
+
+
+def sim_options(args: argparse.Namespace, label: str) -> SimOptions:
+    base = SimOptions()
+    return SimOptions(
+        step_s=args.step or base.step_s,
+        contact_form=args.contact_form,
+        progress=not getattr(args, "no_progress", False),
+        progress_label=label,
+    )
+
+
+def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
+    rig = load_rig(args.rig)
+    sc = load_scenario(args.scenario, rig)
+    rotor = build_rotor(rig)
+    if args.reduced:
+        rotor = reduce_rotor(rotor, rig)
+    extra = []
+    meta: dict[str, Any] = {"contact_form": args.contact_form}
+    if args.inputs:
+        tr = InputTrajectory.read(args.inputs, rig)
+        extra.append(tr.to_table())
+        meta["inputs_file"] = str(args.inputs)
+        meta["inputs_metadata"] = tr.metadata
+    run = run_scenario(sc, rig, rotor, sim_options(args, f"simulate {sc.name}"), extra, meta)
+    out = out_dir(args) / sc.name
+    out.mkdir(parents=True, exist_ok=True)
+    s = run.summary()
+    s["figures"] = [str(p) for p in run.plot(out / f"{sc.name}", args.pdf)]
+    s["timeseries"] = [str(p) for p in run.result.export(out / f"{sc.name}_timeseries")]
+    write_json(out / f"{sc.name}_summary.json", s)
+    emit(args, s, lambda: scenario_text(s))
+    if run.result.partial:
+        raise CommandFailed(f"simulation stopped early: {run.result.message}; partial results saved in {out}")
+    return s
+
+
+def scenario_text(s: dict[str, Any]) -> str:
+    lines = [
+        f"{s['scenario']} ({s['paper_figure']}): paper {s['paper_outcome']}, relev {s['observed_outcome']}",
+        f"  wall {s['wall_time_s']:.2f} s for {s['simulated_time_s']:.2f} s simulated ({s['steps']} steps)",
+    ]
+    for name, v in s["tdb"].items():
+        lines.append(
+            f"  TDB-{name}: peak {v['peak_contact_force_N']:.0f} N, contact fraction {v['contact_fraction']:.3f}, "
+            f"max rotor radius {v['max_rotor_radius_m'] * 1e3:.3f} mm"
+        )
+        for w, x in v["windows"].items():
+            lines.append(
+                f"    {w:<20} mean {x['mean_contact_force_N']:7.0f} N  peak {x['peak_contact_force_N']:7.0f} N  "
+                f"radius {x['max_rotor_radius_m'] * 1e3:.3f} mm"
+            )
+    return "\n".join(lines)
+
+
+def cmd_map(args: argparse.Namespace) -> dict[str, Any]:
+    a, b, step = args.speeds
+    speeds = np.arange(a, b + 0.5 * step, step)
+    masses = np.array(args.masses_g) * 1e-3
+    m = coexistence_map(
+        speeds,
+        masses,
+        Disturbance("disk2", args.force, 0.5, args.duration, 90.0),
+        args.observe,
+        rig_path=args.rig,
+        workers=args.workers,
+    )
+    out = out_dir(args)
+    d = m.to_dict()
+    d["figures"] = [str(p) for p in m.plot(out / "coexistence", args.pdf, marks=_scenario_marks(args.rig))]
+    write_json(out / "coexistence.json", d)
+    emit(args, d, m.text)
+    return d
+
+
+def _scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
+    rig = load_rig(rig_path)
+    marks = []
+    for name in ("fig4", "fig5", "fig6", "fig7"):
+        sc = load_scenario(name, rig)
+        if not sc.speed.times_s[1:]:
+            marks.append((sc.speed.speeds_rad_s[0], max(sc.unbalance_kg.values()), name))
+    return marks
+
+
+def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
+    from relev import linear_commands as lc
+    from relev.results_index import write_index
+
+    parts = args.only or ["amb", "campbell", "bode", "reduce", "scenarios", "map"]
+    root = Path(args.out)
+    done: dict[str, Any] = {}
+
+    def sub(name: str, **extra: Any) -> argparse.Namespace:
+        ns = argparse.Namespace(rig=args.rig, out=str(root / name), json=False, pdf=args.pdf)
+        for k, v in extra.items():
+            setattr(ns, k, v)
+        return ns
+
+    if "amb" in parts:
+        log("results: AMB loop")
+        done["amb"] = lc.cmd_amb(sub("amb", design=False))
+    if "campbell" in parts:
+        log("results: Campbell diagram")
+        done["campbell"] = lc.cmd_campbell(sub("campbell", max_speed=3000.0))
+    if "bode" in parts:
+        log("results: Figure 2")
+        done["bode"] = lc.cmd_bode(sub("figure2", bearing="equivalent"))
+        done["bode_controller"] = lc.cmd_bode(sub("figure2", bearing="controller"))
+    if "reduce" in parts:
+        log("results: reduction")
+        done["reduce"] = lc.cmd_reduce(sub("reduction", cutoff=6000.0))
+    if "scenarios" in parts:
+        rig = load_rig(args.rig)
+        rotor = build_rotor(rig)
+        for name in ("fig3", "fig4", "fig5", "fig6", "fig7"):
+            sc = load_scenario(name, rig)
+            run = run_scenario(sc, rig, rotor, SimOptions(progress_label=f"results {name}"))
+            out = root / "scenarios"
+            s = run.summary()
+            s["figures"] = [str(p) for p in run.plot(out / name, args.pdf)]
+            write_json(out / f"{name}_summary.json", s)
+            done[name] = s
+    if "map" in parts:
+        log("results: co-existence map")
+        done["map"] = cmd_map(
+            sub(
+                "coexistence",
+                speeds=(850.0, 1300.0, 25.0),
+                masses_g=[7.5, 10, 12.5, 15, 17.5, 20, 22.5, 25],
+                force=600.0,
+                duration=0.1,
+                observe=1.0,
+                workers=None,
+            )
+        )
+    write_index(root)
+    emit(args, {"written": sorted(done)}, lambda: f"results regenerated in {root}: {', '.join(sorted(done))}")
+    return done

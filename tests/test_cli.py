@@ -1,0 +1,33 @@
+"""The relev command: JSON on stdout only, errors with exit code 2."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+
+def relev(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "relev.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_help_lists_the_subcommands():
+    r = relev("--help")
+    assert r.returncode == 0
+    for cmd in ("rig", "amb", "campbell", "bode", "reduce", "simulate", "map", "results"):
+        assert cmd in r.stdout
+
+
+def test_bode_json_reports_peaks_and_bands(tmp_path):
+    r = relev("bode", "--json", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    case = d["cases"]["disk1-3"]["tdb_A"]
+    assert case["bands_above_clearance_rad_s"] and case["peak_amplitude_m"] > 4e-4
+    assert (tmp_path / "figure2_equivalent.png").exists()
+
+
+def test_missing_inputs_file_is_a_clear_error(tmp_path):
+    r = relev("simulate", "fig5", "--inputs", str(tmp_path / "none.csv"), "--out", str(tmp_path))
+    assert r.returncode == 2
+    assert "none.csv" in r.stderr and "Traceback" not in r.stderr

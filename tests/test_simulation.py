@@ -1,0 +1,147 @@
+"""High-fidelity simulator: linear agreement, energy balance, convergence, failure handling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from model.linear_system import orbit_semi_major, synchronous_response
+from model.reduction import reduce_rotor
+from model.simulation.assembly import build_sim_model
+from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from model.simulation.runner import SimOptions, simulate
+from model.unbalance import Unbalance
+
+QUIET = dict(progress=False)
+RUB_SPEED = 1170.0
+RUB_MASS = 22e-3
+
+
+def all_disks(rig, mass):
+    return Unbalance.on_disks(rig, {d.name: mass for d in rig.disks})
+
+
+@pytest.mark.parametrize("speed", [600.0, 840.0, 1000.0])
+def test_small_orbit_matches_the_linear_steady_response(rig, rotor, sim_model, speed):
+    """The paper's own check: nonlinear AMB law at small amplitude vs the linearised loop."""
+    ub = all_disks(rig, 1e-3)
+    res = simulate(sim_model, SimSetup(0.25, SpeedProfile.constant(speed), ub, gravity=False), SimOptions(**QUIET))
+    late = res.time_s > 0.15
+    sim = res.channels["tdb_A_rotor_radius_m"][late].max()
+    q = synchronous_response(rotor, rig, speed, ub.phasor(rotor, speed), "controller")
+    lin = orbit_semi_major(*(rotor.translation_map("tdb_A") @ q))
+    assert sim == pytest.approx(lin, rel=0.01)
+    assert res.contact_free_at_end
+
+
+def test_gravity_is_held_by_the_integral_action(rig, sim_model):
+    res = simulate(sim_model, SimSetup(0.3, SpeedProfile.constant(0.0), all_disks(rig, 0.0), gravity=True), SimOptions(**QUIET))
+    for ax in sim_model.axis_names:
+        assert abs(res.channels[f"amb_{ax}_displacement_m"][-1]) < 1e-7
+    # the bearings carry the weight: mean current about m g / (2 sqrt 2 ki)
+    assert np.mean([res.channels[f"amb_{a}_current_A"][-1] for a in sim_model.axis_names]) > 0.2
+
+
+@pytest.fixture(scope="module")
+def rub_runs(rig, sim_model):
+    """The steady full-rub case at two step sizes."""
+    out = {}
+    for h in (1e-5, 5e-6):
+        setup = SimSetup(
+            1.3,
+            SpeedProfile.constant(RUB_SPEED),
+            all_disks(rig, RUB_MASS),
+            True,
+            [Disturbance("disk2", 600.0, 0.2, 0.1, 90.0)],
+        )
+        out[h] = simulate(sim_model, setup, SimOptions(step_s=h, **QUIET))
+    return out
+
+
+def rubbing(res, t0):
+    fr = {n: np.mean(res.channels[f"tdb_{n}_contact_force_N"][res.time_s > t0] > 0) for n in res.tdb_names}
+    return max(fr, key=fr.get), fr
+
+
+def test_disturbance_leaves_a_steady_full_rub(rub_runs):
+    res = rub_runs[1e-5]
+    name, fr = rubbing(res, 1.0)
+    assert not res.contact_free_at_end
+    assert fr[name] > 0.99, fr
+    lam = res.channels[f"tdb_{name}_contact_force_N"][res.time_s > 1.0]
+    assert 700 < lam.mean() < 1600
+
+
+def test_energy_balance_of_a_rub_case(rub_runs):
+    e = rub_runs[1e-5].energy
+    assert e["relative_residual"] < 0.01
+    # the discrete normal-contact work and the closed-form Hertz energy agree
+    assert e["normal_contact_work_J"] == pytest.approx(-e["hertz_energy_change_J"], abs=0.01 * e["gross_throughput_J"])
+
+
+def test_steady_rub_radius_converges_in_step(rub_runs):
+    radii = []
+    for res in rub_runs.values():
+        name, _ = rubbing(res, 1.0)
+        radii.append(res.channels[f"tdb_{name}_rotor_radius_m"][res.time_s > 1.0].mean())
+    assert radii[0] == pytest.approx(radii[1], rel=0.005)
+
+
+def test_first_impact_peak_force_converges_in_step(rig, sim_model):
+    peaks = []
+    for h in (1e-5, 5e-6):
+        setup = SimSetup(
+            0.208,
+            SpeedProfile.constant(RUB_SPEED),
+            all_disks(rig, RUB_MASS),
+            True,
+            [Disturbance("disk2", 600.0, 0.2, 0.1, 90.0)],
+        )
+        res = simulate(sim_model, setup, SimOptions(step_s=h, record_every=1, **QUIET))
+        lam = res.channels["tdb_A_contact_force_N"]
+        on = np.nonzero(lam > 0)[0]
+        end = on[0] + np.argmax(lam[on[0] :] == 0)
+        peaks.append(lam[on[0] : end].max())
+    assert peaks[0] == pytest.approx(peaks[1], rel=0.01)
+
+
+def test_divergence_stops_the_run_and_keeps_a_partial_result(rig, sim_model):
+    # a 3 kN blow on Disk 2 bends the rotor into the AMB gap
+    setup = SimSetup(
+        0.3, SpeedProfile.constant(900.0), all_disks(rig, 5e-3), True, [Disturbance("disk2", 3000.0, 0.1, 0.05, 90.0)]
+    )
+    res = simulate(sim_model, setup, SimOptions(**QUIET))
+    assert res.partial and res.status == "partial"
+    assert "AMB" in res.message
+    assert 0.1 < res.simulated_time_s < 0.3
+    assert len(res.time_s) > 900 and not res.contact_free_at_end
+
+
+def test_non_finite_state_is_detected(rig, sim_model):
+    from model.simulation.inputs import TimeTable
+
+    t = np.array([0.0, 0.05, 0.1])
+    bad = TimeTable(t, amb=np.array([[0.0] * 4, [np.nan] * 4, [0.0] * 4]))
+    setup = SimSetup(0.1, SpeedProfile.constant(500.0), all_disks(rig, 1e-3), True, inputs=[bad])
+    res = simulate(sim_model, setup, SimOptions(**QUIET))
+    assert res.partial
+    assert "NaN" in res.message or "did not converge" in res.message
+
+
+def test_reduced_model_option_agrees_at_small_amplitude(rig, rotor, sim_model):
+    red = build_sim_model(rig, reduce_rotor(rotor, rig))
+    ub = all_disks(rig, 2e-3)
+    setup = SimSetup(0.15, SpeedProfile.constant(900.0), ub, gravity=True)
+    a = simulate(sim_model, setup, SimOptions(**QUIET))
+    b = simulate(red, setup, SimOptions(**QUIET))
+    ra = a.channels["tdb_B_rotor_radius_m"][a.time_s > 0.1]
+    rb = b.channels["tdb_B_rotor_radius_m"][b.time_s > 0.1]
+    assert rb.max() == pytest.approx(ra.max(), rel=0.01)
+
+
+def test_run_up_uses_the_omega_dot_term(rig, sim_model):
+    """On a ramp the unbalance force includes m e Omega' (eq. 3): check the energy input is consistent."""
+    setup = SimSetup(0.2, SpeedProfile.ramp(0.0, 0.2, 300.0, 500.0), all_disks(rig, 5e-3), False)
+    res = simulate(sim_model, setup, SimOptions(**QUIET))
+    assert res.energy["relative_residual"] < 1e-6
+    assert res.channels["speed_rad_s"][-1] == pytest.approx(500.0, rel=1e-3)
