@@ -17,6 +17,27 @@ def _mm(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e3:.3f} mm"
 
 
+def _paper_ref(scenario: str, window: str, tdb: str, pv: dict[str, float]) -> str:
+    """The paper's number for a window, where it gives one (REFERENCE.md section 3)."""
+    if window == "before_disturbance" and "free_orbit_radius_m" in pv:
+        return f"free orbit {_mm(pv['free_orbit_radius_m'])} (max 0.195 mm)"
+    if window == "rub" and "rub_force_n" in pv:
+        return f"{pv['rub_force_n']:.0f} N, {_mm(pv['rub_radius_m'])}, overshoot {pv['overshoot_force_n']:.0f} N"
+    if scenario == "fig5" and window == "after_tdb_a" and tdb == "B":
+        return f"TDB-B {pv.get('tdb_b_force_after_a_n', 0):.0f} N"
+    if scenario == "fig6" and window == "after_tdb_a" and tdb == "B":
+        return f"TDB-B {pv.get('tdb_b_force_after_a_n', 0):.0f} N"
+    if scenario == "fig6" and window == "after_strategy" and tdb == "B":
+        return f"TDB-B {pv.get('tdb_b_force_after_b_n', 0):.0f} N, {_mm(pv.get('tdb_b_radius_after_b_m'))}"
+    if scenario == "fig7" and window == "sync_on":
+        return {"A": f"radius {_mm(pv.get('tdb_a_radius_with_sync_m'))}", "B": f"{pv.get('tdb_b_force_with_sync_n', 0):.0f} N"}[
+            tdb
+        ]
+    if window == "after_strategy":
+        return "contact-free" if scenario in ("fig5", "fig7") else "full rub"
+    return ""
+
+
 def write_index(root: Path) -> Path:
     lines = [
         "# relev results",
@@ -109,6 +130,27 @@ def write_index(root: Path) -> Path:
                 f"| {s['scenario']} | {s['description']} | {s['paper_outcome']} | {s['observed_outcome']} "
                 f"| {cells[0]} | {cells[1]} |"
             )
+        lines.append("")
+    if scen:
+        lines += [
+            "### Magnitudes beside the paper's",
+            "",
+            "| scenario | window | TDB | mean contact force | max rotor radius | paper |",
+            "|---|---|---|---|---|---|",
+        ]
+        for p in scen:
+            s = json.loads(p.read_text())
+            pv = s.get("paper_values", {})
+            for w in ("before_disturbance", "rub", "after_tdb_a", "sync_on", "after_strategy", "band"):
+                for name, v in s["tdb"].items():
+                    x = v["windows"].get(w)
+                    if x is None:
+                        continue
+                    ref = _paper_ref(s["scenario"], w, name, pv)
+                    lines.append(
+                        f"| {s['scenario']} | {w} [{x['t0_s']:g}, {x['t1_s']:g}] s | {name} | "
+                        f"{x['mean_contact_force_N']:.0f} N | {_mm(x['max_rotor_radius_m'])} | {ref} |"
+                    )
         lines.append("")
     cmap = _load(root / "coexistence" / "coexistence.json")
     if cmap:
