@@ -36,6 +36,7 @@ def _common(p: argparse.ArgumentParser, out_default: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from relev import linear_commands as lc
+    from relev import ocp_commands as oc
     from relev import sim_commands as sc
 
     p = argparse.ArgumentParser(
@@ -97,6 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--observe", type=float, default=1.0, help="time watched after the disturbance, s")
     c.add_argument("--workers", type=int, help="worker processes (default: one per core)")
     c.set_defaults(func=sc.cmd_map)
+
+    c = sub.add_parser("recover", help="optimal recovery of a case: OCP, export, high-fidelity replay, paper strategies")
+    _common(c, "out/recover")
+    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
+    c.add_argument("--inputs", choices=("amb", "tdb", "both"), help="restrict the inputs (default: the case's)")
+    c.add_argument("--objective", choices=("energy", "peak"), help="integral of lambda^2 or the peak force (epigraph)")
+    c.set_defaults(func=oc.cmd_recover)
 
     c = sub.add_parser("results", help="regenerate the committed results/ (figures, summaries, index)")
     _common(c, "results")

@@ -110,6 +110,7 @@ class SimResult:
     final_state: Any
     metadata: dict[str, Any] = field(default_factory=dict)
     options: Any = None
+    snapshots: list[Any] = field(default_factory=list)
 
     @property
     def partial(self) -> bool:

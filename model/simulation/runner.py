@@ -285,11 +285,14 @@ def simulate(
     options: SimOptions | None = None,
     state: SimState | None = None,
     metadata: dict | None = None,
+    snapshot_times_s: np.ndarray | list[float] | None = None,
 ) -> SimResult:
     """Run ``setup`` on the model ``sm``; see the module docstring.
 
     ``state`` continues from a previous run's final state; by default the run
-    starts on the steady linear orbit (:func:`initial_state`).
+    starts on the steady linear orbit (:func:`initial_state`). At each of
+    ``snapshot_times_s`` (rounded to the step grid) a copy of the complete
+    state is kept in ``result.snapshots``.
     """
     opt = options or SimOptions()
     h = opt.step_s
@@ -319,9 +322,17 @@ def simulate(
     done = 0
     n_rec = 0
     prog = Progress(opt.progress_label, t_end - t_start, "s", opt.progress)
+    snap_steps = sorted({int(round((ts - t_start) / h)) for ts in (snapshot_times_s if snapshot_times_s is not None else [])})
+    snap_steps = [k for k in snap_steps if 0 <= k <= n_total]
+    snapshots: list[SimState] = []
+    if snap_steps and snap_steps[0] == 0:
+        snapshots.append(st.copy())
+        snap_steps.pop(0)
     wall0 = time.perf_counter()
     while done < n_total:
         n_steps = min(chunk, n_total - done)
+        if snap_steps:
+            n_steps = min(n_steps, snap_steps[0] - done)
         t0 = t_start + done * h
         t = t0 + h * np.arange(n_steps + 1)
         speed = setup.speed.speed(t)
@@ -383,6 +394,9 @@ def simulate(
         done += steps
         n_rec += nr
         st.t_s = t_start + done * h
+        if snap_steps and done == snap_steps[0] and code == K.OK:
+            snapshots.append(st.copy())
+            snap_steps.pop(0)
         prog.update(st.t_s - t_start, f"contact {'/'.join(f'{x:.0f}' for x in st.lam)} N")
         if code != K.OK:
             status = code
@@ -420,6 +434,7 @@ def simulate(
         final_state=st,
         metadata=dict(metadata or {}),
         options=replace(opt),
+        snapshots=snapshots,
     )
 
 

@@ -1,0 +1,80 @@
+"""OCP performance: NLP size, iterations and time per homotopy stage, per case.
+
+Run: ``python benchmarks/ocp.py [--case m24g] [--solver ipopt|fatrop] [--json]``.
+The high-fidelity preparation (bringing the rotor into rub, the initial
+guess) is timed apart from the solve.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from model.rig import load_rig
+from model.rotor import build_rotor
+from model.simulation.assembly import build_sim_model
+from ocp.case import load_case
+from ocp.problem import build_nlp
+from ocp.setup import prepare
+from ocp.solver import options_for, solve
+
+GOAL_S = 60.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--case", default="m24g")
+    ap.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    rig = load_rig()
+    rotor = build_rotor(rig)
+    sm = build_sim_model(rig, rotor)
+    case = load_case(args.case, rig)
+    t0 = time.perf_counter()
+    su = prepare(case, rig, rotor, sm)
+    t_prep = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    t_build = time.perf_counter() - t0
+    z0 = nlp.scaled_guess(su.x_guess, su.lam_guess_n, su.u_guess)
+    opts = dataclasses.replace(options_for(case, progress=not args.json), solver=args.solver)
+    sol = solve(nlp, z0, opts)
+    total = t_build + sol.build_time_s + sol.solve_time_s
+    out = {
+        "case": case.name,
+        "solver": args.solver,
+        "n_variables": sol.n_variables,
+        "n_constraints": sol.n_constraints,
+        "n_states_per_node": nlp.layout.ns,
+        "intervals": case.n_intervals,
+        "prepare_s": t_prep,
+        "nlp_build_s": t_build,
+        "solver_build_s": sol.build_time_s,
+        "solve_s": sol.solve_time_s,
+        "homotopy_total_s": total,
+        "goal_s": GOAL_S,
+        "ratio_to_goal": total / GOAL_S,
+        "stages": [s.__dict__ for s in sol.stages],
+        "success": sol.success,
+    }
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return
+    print(f"{case.name} with {args.solver}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
+          f"{nlp.layout.ns} states per node, {case.n_intervals} intervals")
+    print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
+    print("stage  sigma    status                       iterations  time (s)  s/iteration")
+    for k, s in enumerate(sol.stages):
+        print(f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  {s.time_s / max(s.iterations, 1):.3f}")
+    print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
+
+
+if __name__ == "__main__":
+    main()

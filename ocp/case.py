@@ -1,0 +1,206 @@
+"""Recovery cases as files (``ocp/cases/*.toml``).
+
+A case fixes the unbalance and speed, how the high-fidelity simulator brings
+the rotor into rub, and the OCP: horizon, intervals per revolution, inputs,
+limits, weights and the homotopy. Example::
+
+    [case]
+    name = "m22g"
+    description = "..."
+    speed_rad_s = 1170.0
+    unbalance_mass_kg = 22.0e-3
+    disks = ["disk1", "disk2", "disk3"]
+
+    [rub]                      # how the rotor is brought into rub
+    disturbance_station = "disk2"
+    disturbance_force_n = 600.0
+    disturbance_start_s = 0.2
+    disturbance_duration_s = 0.1
+    settle_s = 0.8             # after the disturbance, before the OCP starts
+
+    [ocp]
+    horizon_revolutions = 8
+    intervals_per_revolution = 24
+    inputs = "both"            # "amb", "tdb" or "both"
+
+Examples
+--------
+>>> c = load_case("m22g")
+>>> c.inputs, c.horizon_revolutions > 0
+('both', True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from model.config import ConfigError, Table, read_toml
+from model.rig import Rig
+
+CASE_DIR = Path(__file__).parent / "cases"
+INPUT_SETS = ("amb", "tdb", "both")
+OBJECTIVES = ("energy", "peak")
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    description: str
+    path: str
+    speed_rad_s: float
+    unbalance_mass_kg: float
+    disks: tuple[str, ...]
+    paper_label: str
+    # bringing the rotor into rub
+    disturbance_station: str
+    disturbance_force_n: float
+    disturbance_start_s: float
+    disturbance_duration_s: float
+    disturbance_direction_deg: float
+    settle_s: float
+    # the OCP
+    horizon_revolutions: int
+    intervals_per_revolution: int
+    inputs: str
+    objective: str
+    max_current_a: float
+    max_demand_m: float
+    demand_bandwidth_hz: float
+    amb_displacement_limit_fraction: float
+    terminal_clearance_margin_m: float
+    terminal_orbit_tolerance_m: float
+    weight_force: float
+    weight_input: float
+    weight_input_rate: float
+    weight_terminal: float
+    weight_proximity: float
+    weight_force_rate: float
+    proximity_margin_m: float
+    reduction_cutoff_rad_s: float
+    sigma_start: float
+    sigma_end: float
+    sigma_factor: float
+    ipopt_tol: float
+    max_iter_per_stage: int
+    replay_extra_s: float
+    guess_follow_revolutions: int
+
+    @property
+    def revolution_s(self) -> float:
+        import math
+
+        return 2 * math.pi / self.speed_rad_s
+
+    @property
+    def step_s(self) -> float:
+        return self.revolution_s / self.intervals_per_revolution
+
+    @property
+    def n_intervals(self) -> int:
+        return self.horizon_revolutions * self.intervals_per_revolution
+
+    @property
+    def horizon_s(self) -> float:
+        return self.n_intervals * self.step_s
+
+    @property
+    def ocp_start_s(self) -> float:
+        """Simulation time of the OCP's first node: disturbance end plus settling."""
+        return self.disturbance_start_s + self.disturbance_duration_s + self.settle_s
+
+    def with_inputs(self, inputs: str) -> Case:
+        if inputs not in INPUT_SETS:
+            raise ValueError(f"inputs must be one of {INPUT_SETS}")
+        return replace(self, inputs=inputs)
+
+
+def case_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return p
+    return CASE_DIR / f"{name_or_path}.toml"
+
+
+def available_cases() -> list[str]:
+    return sorted(p.stem for p in CASE_DIR.glob("*.toml"))
+
+
+def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
+    """Read and check a case file; with ``rig``, names are checked against it."""
+    p = case_path(name_or_path)
+    if not p.exists() and p.parent == CASE_DIR:
+        raise ConfigError(p, "", f"no such case; available: {', '.join(available_cases())}")
+    root = Table(read_toml(p), p)
+    c = root.table("case")
+    name = c.string("name")
+    description = c.string("description", "")
+    speed = c.positive("speed_rad_s")
+    mass = c.positive("unbalance_mass_kg")
+    disks = tuple(c.strings("disks"))
+    label = c.string("paper_label", "")
+    c.finish()
+    r = root.table("rub")
+    rub = (
+        r.string("disturbance_station"),
+        r.positive("disturbance_force_n"),
+        r.nonnegative("disturbance_start_s"),
+        r.positive("disturbance_duration_s"),
+        r.number("disturbance_direction_deg", 90.0),
+        r.nonnegative("settle_s"),
+    )
+    r.finish()
+    o = root.table("ocp")
+    case = Case(
+        name,
+        description,
+        str(p),
+        speed,
+        mass,
+        disks,
+        label,
+        *rub,
+        horizon_revolutions=o.integer("horizon_revolutions", minimum=2),
+        intervals_per_revolution=o.integer("intervals_per_revolution", minimum=4),
+        inputs=o.string("inputs", "both", choices=INPUT_SETS),
+        objective=o.string("objective", "energy", choices=OBJECTIVES),
+        max_current_a=o.positive("max_current_a", 2.0),
+        max_demand_m=o.positive("max_demand_m", 1.0e-4),
+        demand_bandwidth_hz=o.positive("demand_bandwidth_hz", 800.0),
+        amb_displacement_limit_fraction=o.in_range("amb_displacement_limit_fraction", 0.1, 0.99, 0.9),
+        terminal_clearance_margin_m=o.nonnegative("terminal_clearance_margin_m", 30e-6),
+        terminal_orbit_tolerance_m=o.positive("terminal_orbit_tolerance_m", 40e-6),
+        weight_force=o.positive("weight_force", 1.0),
+        weight_input=o.nonnegative("weight_input", 1e-3),
+        weight_input_rate=o.nonnegative("weight_input_rate", 1e-3),
+        weight_terminal=o.nonnegative("weight_terminal", 1.0),
+        weight_proximity=o.nonnegative("weight_proximity", 10.0),
+        weight_force_rate=o.nonnegative("weight_force_rate", 1.0),
+        proximity_margin_m=o.nonnegative("proximity_margin_m", 50e-6),
+        reduction_cutoff_rad_s=o.positive("reduction_cutoff_rad_s", 3000.0),
+        sigma_start=o.positive("sigma_start", 1.0),
+        sigma_end=o.positive("sigma_end", 1e-8),
+        sigma_factor=o.in_range("sigma_factor", 1e-3, 0.9, 0.1),
+        ipopt_tol=o.positive("ipopt_tol", 1e-6),
+        max_iter_per_stage=o.integer("max_iter_per_stage", 300, minimum=1),
+        replay_extra_s=o.positive("replay_extra_s", 0.5),
+        guess_follow_revolutions=o.integer("guess_follow_revolutions", 3, minimum=0),
+    )
+    o.finish()
+    root.finish()
+    if case.sigma_end > case.sigma_start:
+        raise ConfigError(p, "ocp.sigma_end", "must not exceed sigma_start")
+    if case.max_demand_m > 1.0:
+        raise ConfigError(p, "ocp.max_demand_m", "is in metres; 1e-4 is the paper's 0.1 mm stroke")
+    if rig is not None:
+        if case.max_current_a > rig.amb.bias_current_a:
+            raise ConfigError(p, "ocp.max_current_a", f"exceeds the bias current {rig.amb.bias_current_a:g} A")
+        if case.max_demand_m > rig.tdb.stroke_radial_m:
+            raise ConfigError(p, "ocp.max_demand_m", f"exceeds the TDB stroke {rig.tdb.stroke_radial_m:g} m")
+        known = {d.name for d in rig.disks}
+        for d in case.disks:
+            if d not in known:
+                raise ConfigError(p, "case.disks", f"no disk {d!r} on rig {rig.name!r}")
+        if case.disturbance_station not in rig.station_positions():
+            raise ConfigError(p, "rub.disturbance_station", f"no station {case.disturbance_station!r}")
+    return case

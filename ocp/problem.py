@@ -1,0 +1,359 @@
+"""The multiple-shooting recovery NLP with relaxed complementarity contact.
+
+The NLP is written stage by stage so that a structure-exploiting solver
+(FATROP, a Riccati-based interior point) can use it as well as IPOPT. At each
+node ``k`` (``N + 1`` of them):
+
+* the *state* ``[zeta_k, U_prev, lambda_prev]``: ``zeta_k = xi_k - G1 W_k``,
+  the modal states of the linear part (``x = V xi``) less the part the
+  first-order hold attributes to the current node's inputs, which turns the
+  FOH transition ``xi+ = Phi xi + G0 W + G1 W+`` into the explicit
+  ``zeta+ = Phi zeta + (Phi G1 + G0) W``; and the previous node's controls
+  and contact forces, so that rate penalties and the demand-rate limit stay
+  inside one stage;
+* the *controls* ``c_k = [Y, lambda, U, W]``: the outputs the nonlinear terms
+  need (AMB axis displacements, currents, feedback commands, rotor and TDB
+  positions at each TDB), the normal contact forces (kN), the controls (AMB
+  additive currents in A, piston demands in 0.1 mm) and the 16 input
+  channels of the linear part (saturated currents, piston demands, contact
+  and AMB-correction forces).
+
+``Phi`` is block diagonal in the modal states. The stage constraints are
+``Y = C V (zeta + G1 W)``, ``W = w(Y, lambda, U)``, ``0 <= gap = c_t +
+h(lambda) - delta_r`` and the Scholtes relaxation ``lambda gap <= sigma``
+(kN x 0.1 mm, the bound tightened stage by stage), the AMB force within the
+capacity, the AMB displacement away from the pole faces, the radial stroke
+per TDB (``p1^2 + p2^2 <= s^2``: the piston axes are orthonormal), the demand
+rate of the piston bandwidth and, over the final revolution, the rotor inside
+the clearance with a margin; at the last node the rotor at the TDBs and AMBs
+near the contact-free orbit.
+
+The objective is ``int sum lambda^2 dt`` (kN^2 s over the horizon) plus small
+penalties on the controls, their rate and the contact-force rate (a force
+that falls in a few nodes is a release the grid cannot resolve), a penalty on
+coming within
+``proximity_margin_m`` of either TDB (model errors near a contact decide which
+rub the real rotor falls into), and a terminal penalty on the modal distance
+to the contact-free orbit. ``objective = "peak"`` minimises the largest
+stage-wise force instead through a bound on every lambda (a slack of the
+first stage carried along as a state).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ocp.case import Case
+from ocp.model import N_W, OcpModel
+
+FORCE_SCALE_N = 1e3
+DISP_SCALE_M = 1e-4
+N_U = 8
+N_L = 2
+W_FLOORS = np.array([0.1] * 4 + [1e-5] * 4 + [10.0] * 4 + [1.0] * 4)
+Y_FLOORS = np.array([1e-5] * 4 + [0.1] * 8 + [1e-5] * 4 + [1e-7] * 4)
+
+
+@dataclass
+class Layout:
+    """Sizes and offsets of the stage-structured variable vector."""
+
+    n_x: int
+    n_y: int
+    n_nodes: int
+    peak: bool = False
+
+    @property
+    def ns(self) -> int:
+        return self.n_x + N_U + N_L + int(self.peak)
+
+    @property
+    def nc(self) -> int:
+        return self.n_y + N_L + N_U + N_W
+
+    @property
+    def n_vars(self) -> int:
+        return (self.ns + self.nc) * self.n_nodes
+
+    def stage_start(self, k: int) -> int:
+        return (self.ns + self.nc) * k
+
+    def state(self, k: int, name: str = "zeta") -> np.ndarray:
+        off, size = {
+            "zeta": (0, self.n_x),
+            "up": (self.n_x, N_U),
+            "lp": (self.n_x + N_U, N_L),
+            "peak": (self.n_x + N_U + N_L, int(self.peak)),
+        }[name]
+        s = self.stage_start(k) + off
+        return np.arange(s, s + size)
+
+    def control(self, k: int, name: str) -> np.ndarray:
+        off = {"y": 0, "lam": self.n_y, "u": self.n_y + N_L, "w": self.n_y + N_L + N_U}[name]
+        size = {"y": self.n_y, "lam": N_L, "u": N_U, "w": N_W}[name]
+        s = self.stage_start(k) + self.ns + off
+        return np.arange(s, s + size)
+
+    def gather(self, z: np.ndarray, kind: str, name: str) -> np.ndarray:
+        f = self.state if kind == "s" else self.control
+        return np.column_stack([z[f(k, name)] for k in range(self.n_nodes)])
+
+
+@dataclass
+class RecoveryNlp:
+    """An NLP ready for :func:`ocp.solver.solve`: expressions, bounds, scaling, structure."""
+
+    case: Case
+    model: OcpModel
+    layout: Layout
+    nlp: dict
+    lbx: np.ndarray
+    ubx: np.ndarray
+    lbg: np.ndarray
+    ubg: np.ndarray
+    comp_rows: np.ndarray
+    scales: dict[str, np.ndarray]
+    V: np.ndarray
+    Vinv: np.ndarray
+    G1: np.ndarray
+    D: np.ndarray
+    step_s: float
+    simulate_only: bool
+    w_fn: ca.Function
+    gap_fn: ca.Function
+    structure: dict
+
+    def scaled_guess(self, x: np.ndarray, lam_n: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Scaled variables from physical states, forces (N) and controls (``8 x (N+1)``)."""
+        lay, sc = self.layout, self.scales
+        y = self.model.output_map @ x
+        w = np.column_stack([np.asarray(self.w_fn(y[:, k], lam_n[:, k], u[:, k])).ravel() for k in range(x.shape[1])])
+        us = u.copy()
+        us[4:] /= DISP_SCALE_M
+        zeta = (self.Vinv @ x - self.G1 @ w) / sc["zeta"][:, None]
+        z = np.zeros(lay.n_vars)
+        for k in range(lay.n_nodes):
+            z[lay.state(k)] = zeta[:, k]
+            z[lay.state(k, "up")] = us[:, k - 1] if k > 0 else 0.0
+            z[lay.state(k, "lp")] = lam_n[:, max(k - 1, 0)] / FORCE_SCALE_N
+            if lay.peak:
+                z[lay.state(k, "peak")] = float(np.max(lam_n)) / FORCE_SCALE_N
+            z[lay.control(k, "y")] = y[:, k] / sc["y"]
+            z[lay.control(k, "lam")] = lam_n[:, k] / FORCE_SCALE_N
+            z[lay.control(k, "u")] = us[:, k]
+            z[lay.control(k, "w")] = w[:, k] / sc["w"]
+        return z
+
+    def unscale(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        lay = self.layout
+        z = np.asarray(z).ravel()
+        zeta = lay.gather(z, "s", "zeta") * self.scales["zeta"][:, None]
+        w = lay.gather(z, "c", "w") * self.scales["w"][:, None]
+        lam = lay.gather(z, "c", "lam") * FORCE_SCALE_N
+        u = lay.gather(z, "c", "u").copy()
+        u[4:] *= DISP_SCALE_M
+        return self.V @ (zeta + self.G1 @ w) + self.D @ w, lam, u
+
+
+def build_nlp(
+    case: Case,
+    om: OcpModel,
+    x_init: np.ndarray,
+    x_guess: np.ndarray,
+    lam_guess_n: np.ndarray,
+    x_orbit_final: np.ndarray,
+    simulate_only: bool = False,
+    fixed_u: np.ndarray | None = None,
+) -> RecoveryNlp:
+    """Assemble the NLP of ``case``; ``x_guess`` (``n_x`` x ``N + 1``) sets the scaling.
+
+    With ``simulate_only`` the controls are fixed (at ``fixed_u``, physical
+    ``8 x (N + 1)``, or zero) and the objective is zero: a forward simulation
+    of the OCP model, used to check its fidelity.
+    """
+    n = case.n_intervals
+    k_n = n + 1
+    c_out = om.output_map
+    n_y = c_out.shape[0]
+    peak = case.objective == "peak" and not simulate_only
+    h = case.step_s
+    v, phi_m, g0m, g1m, vinv, d_fast = om.modal_discretisation(h)
+    n_s = phi_m.shape[0]
+    lay = Layout(n_s, n_y, k_n, peak)
+    rig = om.rig
+
+    ys = ca.SX.sym("y", n_y)
+    ls = ca.SX.sym("lam", N_L)
+    us = ca.SX.sym("u", N_U)
+    w_fn = ca.Function("w", [ys, ls, us], [om.nonlinear_inputs(ys, ls, us)])
+    gap_fn = ca.Function("gap", [ys, ls], [om.gap(ys, ls)])
+
+    y_guess = c_out @ x_guess
+    w_guess = np.column_stack([np.asarray(w_fn(y_guess[:, k], lam_guess_n[:, k], np.zeros(N_U))).ravel() for k in range(k_n)])
+    zeta_guess = vinv @ x_guess - g1m @ w_guess
+    s_z = np.maximum(np.max(np.abs(zeta_guess), axis=1), 1e-6 * np.max(np.abs(zeta_guess)))
+    s_y = np.maximum(np.max(np.abs(y_guess), axis=1), Y_FLOORS)
+    s_w = np.maximum(np.max(np.abs(w_guess), axis=1), W_FLOORS)
+    scales = {"zeta": s_z, "y": s_y, "w": s_w}
+
+    def dm(a: np.ndarray) -> ca.DM:
+        return ca.sparsify(ca.DM(a))
+
+    # --- one stage, symbolic (scaled variables)
+    zeta = ca.SX.sym("zeta", n_s)
+    up = ca.SX.sym("up", N_U)
+    lp = ca.SX.sym("lp", N_L)
+    tpk = ca.SX.sym("peak", int(peak))
+    y = ca.SX.sym("y", n_y)
+    lam = ca.SX.sym("lam", N_L)
+    u = ca.SX.sym("u", N_U)
+    w = ca.SX.sym("w", N_W)
+    s_vec = ca.vertcat(zeta, up, lp, tpk)
+    c_vec = ca.vertcat(y, lam, u, w)
+    b_w = (phi_m @ g1m + g0m) * s_w[None, :] / s_z[:, None]
+    s_next = ca.vertcat(dm(phi_m * s_z[None, :] / s_z[:, None]) @ zeta + dm(b_w) @ w, u, lam, tpk)
+
+    y_phys = dm(s_y) * y
+    lam_phys = lam * FORCE_SCALE_N
+    u_phys = ca.vertcat(u[0:4], u[4:8] * DISP_SCALE_M)
+    gap = om.gap(y_phys, lam_phys) / DISP_SCALE_M
+    cv = c_out @ v
+    cv_z = cv * s_z[None, :] / s_y[:, None]
+    cv_w = (cv @ g1m + c_out @ d_fast) * s_w[None, :] / s_y[:, None]
+    path = [
+        y - (dm(cv_z) @ zeta + dm(cv_w) @ w),
+        (dm(s_w) * w - om.nonlinear_inputs(y_phys, lam_phys, u_phys)) / dm(s_w),
+        gap,
+        gap * lam,
+    ]
+    n_eq = n_y + N_W
+    comp_offset = n_y + N_W + N_L
+    if not simulate_only:
+        path += [
+            om.amb_force(y_phys) / rig.amb.capacity_per_axis_n,
+            y_phys[0:4] / rig.amb.clearance_m,
+            ca.vertcat(u[4] ** 2 + u[5] ** 2, u[6] ** 2 + u[7] ** 2),
+            u[4:8] - up[4:8],
+            om.relative_radius(y_phys) / DISP_SCALE_M,
+        ]
+        if peak:
+            path.append(lam - tpk)
+    path_e = ca.vertcat(*path)
+    ng = path_e.numel()
+
+    safe = (rig.tdb.clearance_m - case.proximity_margin_m) / DISP_SCALE_M
+    over = om.relative_radius(y_phys) / DISP_SCALE_M - safe
+    prox = ca.sumsqr(0.5 * (over + ca.sqrt(over**2 + 1e-4)))
+    if simulate_only:
+        cost = ca.SX(0.0)
+    else:
+        cost = case.weight_input * ca.sumsqr(u) / k_n + case.weight_proximity * prox / k_n
+        cost += case.weight_input_rate * ca.sumsqr(u - up) / n + case.weight_force_rate * ca.sumsqr(lam - lp) / n
+        if not peak:
+            cost += case.weight_force * h * ca.sumsqr(lam) / case.horizon_s
+    f_stage = ca.Function("stage", [s_vec, c_vec], [s_next, path_e, cost])
+    xi_orb = vinv @ x_orbit_final
+    y_orb = c_out @ x_orbit_final
+    pick = np.r_[12:16, 0:4]
+    last_g = [path_e]
+    last_cost = cost
+    xi_of = dm(s_z) * zeta + dm(g1m) @ (dm(s_w) * w)
+    if not simulate_only:
+        last_g.append(y[pick])
+        last_cost = cost + case.weight_terminal * ca.sumsqr((xi_of - dm(xi_orb)) / dm(s_z)) / n_s
+        if peak:
+            last_cost += tpk[0]
+    f_last = ca.Function("last", [s_vec, c_vec], [ca.vertcat(*last_g), last_cost])
+
+    # --- assemble: [s0 c0 s1 c1 ... sN cN]; g = [dyn0 path0 dyn1 path1 ... pathN]
+    z = ca.MX.sym("z", lay.n_vars)
+    blk = ca.reshape(z, lay.ns + lay.nc, k_n)
+    s_all, c_all = blk[: lay.ns, :], blk[lay.ns :, :]
+    nxt, paths, costs = f_stage.map(n)(s_all[:, :-1], c_all[:, :-1])
+    g_mid = ca.vertcat(s_all[:, 1:] - nxt, paths)
+    g_last, cost_last = f_last(s_all[:, -1], c_all[:, -1])
+    g = ca.vertcat(ca.vec(g_mid), g_last)
+    obj = ca.sum2(costs) + cost_last
+
+    # --- bounds of the stage constraints
+    lb_p = np.r_[np.zeros(n_eq), np.zeros(N_L), -np.inf * np.ones(N_L)]
+    ub_p = np.r_[np.zeros(n_eq), np.inf * np.ones(N_L), case.sigma_start * np.ones(N_L)]
+    rev = case.intervals_per_revolution
+    if not simulate_only:
+        lim = case.amb_displacement_limit_fraction
+        stroke = (case.max_demand_m / DISP_SCALE_M) ** 2
+        rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h / DISP_SCALE_M
+        lb_p = np.r_[lb_p, -np.ones(4), -lim * np.ones(4), -np.inf * np.ones(2), -rate * np.ones(4), -np.inf * np.ones(2)]
+        ub_p = np.r_[ub_p, np.ones(4), lim * np.ones(4), stroke * np.ones(2), rate * np.ones(4), np.inf * np.ones(2)]
+        if peak:
+            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
+            ub_p = np.r_[ub_p, np.zeros(N_L)]
+    lbp = np.tile(lb_p, (k_n, 1))
+    ubp = np.tile(ub_p, (k_n, 1))
+    if not simulate_only:
+        margin = (rig.tdb.clearance_m - case.terminal_clearance_margin_m) / DISP_SCALE_M
+        rad = comp_offset + N_L + 14
+        ubp[k_n - rev :, rad : rad + 2] = margin
+        # the first node is the given rub state: its AMB may sit beyond the limits
+        lbp[0, comp_offset + N_L : comp_offset + N_L + 8] = -np.inf
+        ubp[0, comp_offset + N_L : comp_offset + N_L + 8] = np.inf
+    lbg, ubg, comp_rows = [], [], []
+    row = 0
+    for k in range(k_n):
+        if k < n:
+            lbg.append(np.zeros(lay.ns))
+            ubg.append(np.zeros(lay.ns))
+            row += lay.ns
+        lbg.append(lbp[k])
+        ubg.append(ubp[k])
+        comp_rows += [row + comp_offset + j for j in range(N_L)]
+        row += ng
+    if not simulate_only:
+        tol = case.terminal_orbit_tolerance_m
+        lbg.append((y_orb[pick] - tol) / s_y[pick])
+        ubg.append((y_orb[pick] + tol) / s_y[pick])
+
+    # --- variable bounds; the initial state is fixed through zeta_0 = xi_0 - G1 W_0,
+    # which leaves W_0 free: the first stage's Y constraint then pins xi_0 = V^-1 x_init
+    lbx = -np.inf * np.ones(lay.n_vars)
+    ubx = np.inf * np.ones(lay.n_vars)
+    cur_max = 0.0 if (simulate_only or case.inputs == "tdb") else case.max_current_a
+    dem_max = 0.0 if (simulate_only or case.inputs == "amb") else case.max_demand_m / DISP_SCALE_M
+    for k in range(k_n):
+        lbx[lay.control(k, "lam")] = 0.0
+        iu = lay.control(k, "u")
+        quiet = k == 0 or k >= k_n - rev
+        cm, dmx = (0.0, 0.0) if quiet else (cur_max, dem_max)
+        lbx[iu[:4]], ubx[iu[:4]] = -cm, cm
+        lbx[iu[4:]], ubx[iu[4:]] = -dmx, dmx
+        if simulate_only and fixed_u is not None:
+            lbx[iu] = ubx[iu] = np.r_[fixed_u[:4, k], fixed_u[4:, k] / DISP_SCALE_M]
+    lbx[lay.state(0, "up")] = ubx[lay.state(0, "up")] = 0.0
+    if peak:
+        lbx[lay.state(0, "peak")] = 0.0
+    # xi_0 = V^-1 x_init is imposed as an extra equality of the first stage on zeta_0 + G1 W_0
+    structure = {
+        "N": n,
+        "nx": [lay.ns] * k_n,
+        "nu": [lay.nc] * k_n,
+        "ng": [ng + n_s] + [ng] * (n - 1) + [ng + (0 if simulate_only else len(pick))],
+    }
+    init = ca.Function("init", [s_vec, c_vec], [xi_of / dm(s_z)])
+    g_init = init(s_all[:, 0], c_all[:, 0])
+    # the first stage's path block gets the initial-state rows appended (same stage)
+    first = lay.ns + ng
+    g = ca.vertcat(g[:first], g_init, g[first:])
+    xi0 = (vinv @ x_init) / s_z
+    lbg_all = np.concatenate(lbg)
+    ubg_all = np.concatenate(ubg)
+    lbg_all = np.r_[lbg_all[:first], xi0, lbg_all[first:]]
+    ubg_all = np.r_[ubg_all[:first], xi0, ubg_all[first:]]
+    comp = np.array(comp_rows)
+    comp[comp >= first] += n_s
+    return RecoveryNlp(
+        case, om, lay, {"x": z, "f": obj, "g": g}, lbx, ubx, lbg_all, ubg_all, comp, scales, v, vinv, g1m, d_fast, h,
+        simulate_only, w_fn, gap_fn, structure,
+    )

@@ -1,0 +1,269 @@
+"""The main job: bring a case into rub, solve the recovery OCP, export, replay, compare.
+
+1. the high-fidelity simulator brings the rotor into rub as the case says;
+2. the OCP is solved on the reduced model from that state (a progress line per
+   homotopy stage);
+3. a converged solution is exported in the input-trajectory format (CSV, MAT,
+   NPZ with units and metadata); an unconverged one is reported and never
+   exported;
+4. the trajectory is replayed open-loop in the high-fidelity simulator for the
+   horizon plus ``replay_extra_s`` with the inputs at zero afterwards;
+5. the paper's strategies run from the same rub state for comparison;
+6. a figure and a JSON summary are written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.strategies import synchronous_compensation, tdb_follow
+from model.output import package_version, save_figure, write_json
+from model.progress import log
+from model.rig import Rig
+from model.rotor import RotorModel
+from model.simulation.assembly import SimModel
+from model.simulation.inputs import SimSetup, SpeedProfile
+from model.simulation.result import SimResult
+from model.simulation.runner import SimOptions, simulate
+from model.trajectory import InputTrajectory
+from ocp.case import Case
+from ocp.problem import RecoveryNlp, build_nlp
+from ocp.setup import OcpSetup, prepare, unbalance_of
+from ocp.solver import OcpSolution, options_for, solve
+
+PAPER_STAGGER_S = 0.3
+CONTACT_ON_N = 1.0
+
+
+class NotConverged(RuntimeError):
+    """An OCP that did not converge: reported, never exported."""
+
+
+@dataclass
+class Recovery:
+    case: Case
+    setup: OcpSetup
+    nlp: RecoveryNlp
+    solution: OcpSolution
+    trajectory: InputTrajectory | None = None
+    replay: SimResult | None = None
+    strategies: dict[str, SimResult] = field(default_factory=dict)
+    files: list[str] = field(default_factory=list)
+
+    @property
+    def t0(self) -> float:
+        return self.setup.t0_s
+
+    def predicted_contact_end_s(self) -> float | None:
+        on = np.any(self.solution.lam_n > CONTACT_ON_N, axis=0)
+        return float(self.solution.times_s[np.nonzero(on)[0][-1]]) if on.any() else None
+
+    def summary(self) -> dict[str, Any]:
+        c = self.case
+        out: dict[str, Any] = {
+            "case": c.name,
+            "description": c.description,
+            "paper_label": c.paper_label,
+            "inputs": c.inputs,
+            "rig_hash": self.setup.model.rig.hash,
+            "speed_rad_s": c.speed_rad_s,
+            "unbalance_per_disk_kg": c.unbalance_mass_kg,
+            "ocp_start_s": self.t0,
+            "horizon_s": c.horizon_s,
+            "revolution_s": c.revolution_s,
+            "rub_at_start": {n: float(v) for n, v in zip(("A", "B"), self.setup.rub_state.lam)},
+            "zero_input_reference": _outcome(self.setup.zero_input_run, self.t0),
+            "ocp": {
+                **self.solution.summary(),
+                "intervals": c.n_intervals,
+                "step_s": c.step_s,
+                "predicted_contact_end_s": self.predicted_contact_end_s(),
+                "predicted_peak_contact_force_per_tdb_N": self.solution.lam_n.max(axis=1).tolist(),
+            },
+            "files": self.files,
+        }
+        if self.replay is not None:
+            rep = _outcome(self.replay, self.t0)
+            rep["stays_contact_free_after_inputs"] = self.replay.contact_free_between(self.t0 + c.horizon_s, self.replay.time_s[-1])
+            pred_peak = self.solution.predicted_peak_contact_force_N
+            pred_end = self.predicted_contact_end_s()
+            rep["peak_vs_predicted"] = rep["peak_contact_force_N"] / pred_peak if pred_peak > 0 else None
+            end = rep["time_to_contact_free_s"]
+            rep["contact_end_difference_revolutions"] = (
+                abs(end - pred_end) / c.revolution_s if (end is not None and pred_end is not None) else None
+            )
+            rep["agrees_with_prediction"] = bool(
+                rep["peak_vs_predicted"] is not None
+                and abs(rep["peak_vs_predicted"] - 1.0) <= 0.25
+                and rep["contact_end_difference_revolutions"] is not None
+                and rep["contact_end_difference_revolutions"] <= 1.0
+            )
+            out["replay"] = rep
+        out["strategies"] = {name: _outcome(r, self.t0) for name, r in self.strategies.items()}
+        return out
+
+    def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
+        import matplotlib.pyplot as plt
+
+        om = self.setup.model
+        sol = self.solution
+        fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+        t_ms = sol.times_s * 1e3
+        x = sol.x
+        for j, name in enumerate(("A", "B")):
+            r_pred = np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ x))
+            ax[0, j].plot(t_ms, sol.lam_n[j] / 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
+            ax[1, j].plot(t_ms, r_pred * 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
+            runs = ([("replay", self.replay)] if self.replay is not None else []) + list(self.strategies.items())
+            for label, run in runs:
+                tt = (run.time_s - self.t0) * 1e3
+                lw = 1.0 if label == "replay" else 0.6
+                ax[0, j].plot(tt, run.channels[f"tdb_{name}_contact_force_N"] / 1e3, lw=lw, label=label)
+                ax[1, j].plot(tt, run.channels[f"tdb_{name}_rotor_radius_m"] * 1e3, lw=lw, label=label)
+            ax[0, j].set_title(f"contact force at TDB-{name}", fontsize=9)
+            ax[0, j].set_ylabel("contact force (kN)")
+            ax[1, j].set_title(f"rotor orbit radius at TDB-{name}", fontsize=9)
+            ax[1, j].set_ylabel("radius (mm)")
+            ax[1, j].axhline(om.rig.tdb.clearance_m * 1e3, color="k", ls="--", lw=0.6)
+            ax[1, j].set_xlabel("time after the OCP start (ms)")
+            for a in ax[:, j]:
+                a.axvline(self.case.horizon_s * 1e3, color="0.5", ls=":", lw=0.8)
+                a.grid(True, alpha=0.3)
+                a.set_xlim(-2, (self.case.horizon_s + 0.1) * 1e3)
+        ax[0, 0].legend(fontsize=7)
+        fig.suptitle(
+            f"{self.case.name}: {self.case.description}\nOCP {self.solution.status}; inputs: {self.case.inputs}", fontsize=9
+        )
+        fig.tight_layout()
+        return save_figure(fig, path_stem, pdf)
+
+
+def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
+    stats = run.contact_stats
+    last = [v["last_contact_s"] for v in stats.values() if v["last_contact_s"] is not None]
+    free = run.contact_free_at_end
+    return {
+        "status": run.status,
+        "contact_free_at_end": free,
+        "peak_contact_force_N": max((v["peak_contact_force_N"] for v in stats.values()), default=0.0),
+        "peak_contact_force_per_tdb_N": {n: v["peak_contact_force_N"] for n, v in stats.items()},
+        "time_to_contact_free_s": (max(last) - t0 if last else 0.0) if free else None,
+        "simulated_s": run.simulated_time_s,
+    }
+
+
+def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: bool = True) -> Recovery:
+    if progress:
+        log(f"recover {case.name}: bringing the rotor into rub ({case.disturbance_force_n:g} N on {case.disturbance_station})")
+    su = prepare(case, rig, rotor, sm)
+    if not su.rubbing:
+        raise RuntimeError(f"case {case.name}: the rotor is not in contact at the OCP start; nothing to recover")
+    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    z0 = nlp.scaled_guess(su.x_guess, su.lam_guess_n, _allowed(su.u_guess, case))
+    sol = solve(nlp, z0, options_for(case, progress))
+    return Recovery(case, su, nlp, sol)
+
+
+def _allowed(u: np.ndarray, case: Case) -> np.ndarray:
+    out = u.copy()
+    if case.inputs == "tdb":
+        out[:4] = 0.0
+    if case.inputs == "amb":
+        out[4:] = 0.0
+    return out
+
+
+def trajectory_of(rec: Recovery) -> InputTrajectory:
+    """The optimal inputs in the trajectory format; refuses an unconverged solve."""
+    sol = rec.solution
+    if not sol.success:
+        raise NotConverged(
+            f"OCP for case {rec.case.name} did not converge ({sol.status}; complementarity "
+            f"{sol.complementarity_residual_N:.3g} N / {sol.complementarity_residual_m:.3g} m): not exported"
+        )
+    om = rec.setup.model
+    extra = {}
+    for j, name in enumerate(("A", "B")):
+        extra[f"predicted_tdb_{name}_contact_force_N"] = (sol.lam_n[j], "N")
+        extra[f"predicted_tdb_{name}_rotor_radius_m"] = (np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ sol.x)), "m")
+    meta = {
+        "case": rec.case.name,
+        "solver_status": sol.status,
+        "solver": "ipopt/mumps, Scholtes homotopy",
+        "complementarity_residual_N": sol.complementarity_residual_N,
+        "complementarity_residual_m": sol.complementarity_residual_m,
+        "time_origin_s": rec.t0,
+        "speed_rad_s": rec.case.speed_rad_s,
+        "relev_version": package_version(),
+        "inputs": rec.case.inputs,
+    }
+    return InputTrajectory(sol.times_s, sol.u[:4].T.copy(), sol.u[4:].T.copy(), meta, extra)
+
+
+def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = False) -> SimResult:
+    case = rec.case
+    rig = rec.setup.model.rig
+    setup = SimSetup(
+        case.horizon_s + case.replay_extra_s,
+        SpeedProfile.constant(case.speed_rad_s),
+        unbalance_of(case, rig),
+        True,
+        inputs=[tr.to_table()],
+    )
+    meta = {"rig_hash": rig.hash, "case": case.name, "inputs": "optimal trajectory"}
+    return simulate(sm, setup, SimOptions(progress=progress, progress_label=f"replay {case.name}"), rec.setup.rub_state, meta)
+
+
+def paper_strategies(rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0) -> dict[str, SimResult]:
+    """The paper's strategies from the same rub state: TDBs together, staggered
+    (the rubbing TDB first), and staggered with synchronous AMB compensation of
+    Disks 2 and 3."""
+    case, t0 = rec.case, rec.t0
+    ub = unbalance_of(case, rig)
+    speed = SpeedProfile.constant(case.speed_rad_s)
+    rubbing = rec.setup.rubbing
+    first = rubbing[0]
+    other = [t.name for t in rig.tdb.stations if t.name != first][0]
+    runs = {
+        "tdb_together": [tdb_follow("A", t0), tdb_follow("B", t0)],
+        "tdb_staggered": [tdb_follow(first, t0), tdb_follow(other, t0 + PAPER_STAGGER_S)],
+    }
+    out = {}
+    for name, follow in runs.items():
+        out[name] = simulate(sm, SimSetup(duration_s, speed, ub, True, follow=follow), SimOptions(progress=False), rec.setup.rub_state)
+    sync = synchronous_compensation(rotor, rig, ub.subset(("disk2", "disk3")), case.speed_rad_s, t0 + 0.1, t0 + 0.5)
+    out["tdb_staggered_amb_sync"] = simulate(
+        sm,
+        SimSetup(duration_s, speed, ub, True, follow=runs["tdb_staggered"], inputs=[sync]),
+        SimOptions(progress=False),
+        rec.setup.rub_state,
+    )
+    return out
+
+
+def recover(
+    case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, out_dir: Path, pdf: bool = False, progress: bool = True
+) -> Recovery:
+    """The whole main job for one case; writes into ``out_dir/<case>``."""
+    rec = solve_case(case, rig, rotor, sm, progress)
+    out = Path(out_dir) / f"{case.name}_{case.inputs}"
+    out.mkdir(parents=True, exist_ok=True)
+    if rec.solution.success:
+        rec.trajectory = trajectory_of(rec)
+        rec.files += [str(p) for p in rec.trajectory.write(out / "optimal_inputs", rig)]
+        if progress:
+            log(f"recover {case.name}: replaying the optimal inputs in the high-fidelity simulator")
+        rec.replay = replay(rec, sm, rec.trajectory)
+    elif progress:
+        log(f"recover {case.name}: OCP did not converge ({rec.solution.status}); no trajectory exported")
+    if progress:
+        log(f"recover {case.name}: running the paper's strategies from the same rub state")
+    rec.strategies = paper_strategies(rec, rig, rotor, sm)
+    rec.files += [str(p) for p in rec.plot(out / "recovery", pdf)]
+    summary = rec.summary()
+    write_json(out / "summary.json", summary)
+    return rec

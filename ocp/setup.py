@@ -1,0 +1,115 @@
+"""Everything an OCP needs from the high-fidelity simulator.
+
+* the persistent-rub state at the OCP's start, reached as the paper does (the
+  contact-free orbit, then a disturbance), and its zero-input continuation over
+  the horizon (the reference the OCP must beat);
+* an initial guess sampled at the shooting nodes: with TDB inputs, both TDBs
+  follow the rotor for ``guess_follow_revolutions`` and are released before
+  the final revolution (a heuristic recovery); with AMB inputs only, the
+  zero-input continuation;
+* the contact-free orbit state at the phase of the final node (the terminal
+  target), from a run that never touches the TDBs;
+* all of it projected onto the OCP's reduced coordinates.
+
+Examples
+--------
+>>> from ocp.case import load_case
+>>> c = load_case("m22g")
+>>> round(c.ocp_start_s, 3)
+1.0
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from model.rig import Rig
+from model.rotor import RotorModel
+from model.simulation.assembly import SimModel
+from model.simulation.inputs import Disturbance, FollowSchedule, SimSetup, SpeedProfile
+from model.simulation.result import SimResult
+from model.simulation.runner import SimOptions, SimState, simulate
+from model.unbalance import Unbalance
+from ocp.case import Case
+from ocp.model import OcpModel, build_ocp_model, state_from_simulation
+
+ORBIT_SETTLE_S = 0.3
+
+
+@dataclass
+class OcpSetup:
+    case: Case
+    model: OcpModel
+    rub_state: SimState
+    rub_run: SimResult
+    zero_input_run: SimResult
+    guess_run: SimResult
+    t0_s: float
+    x_init: np.ndarray
+    x_guess: np.ndarray
+    lam_guess_n: np.ndarray
+    u_guess: np.ndarray
+    x_orbit_final: np.ndarray
+    orbit_state: SimState
+
+    @property
+    def rubbing(self) -> list[str]:
+        return [n for n, v in zip(("A", "B"), self.rub_state.lam) if v > 0]
+
+
+def unbalance_of(case: Case, rig: Rig) -> Unbalance:
+    return Unbalance.on_disks(rig, {d: case.unbalance_mass_kg for d in case.disks})
+
+
+def case_disturbance(case: Case) -> Disturbance:
+    return Disturbance(
+        case.disturbance_station,
+        case.disturbance_force_n,
+        case.disturbance_start_s,
+        case.disturbance_duration_s,
+        case.disturbance_direction_deg,
+    )
+
+
+def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimOptions | None = None) -> OcpSetup:
+    """Bring the rotor into rub, sample its continuation and the free orbit."""
+    opt = options or SimOptions(progress=False)
+    ub = unbalance_of(case, rig)
+    speed = SpeedProfile.constant(case.speed_rad_s)
+    t0 = case.ocp_start_s
+    rub = simulate(sm, SimSetup(t0, speed, ub, True, [case_disturbance(case)]), opt)
+    if rub.partial:
+        raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
+    s0 = rub.final_state
+    node_t = t0 + case.step_s * np.arange(case.n_intervals + 1)
+    cont = simulate(sm, SimSetup(case.horizon_s, speed, ub, True), opt, state=s0)
+    follow = []
+    if case.inputs != "amb":
+        stop = t0 + min(case.guess_follow_revolutions, case.horizon_revolutions - 1) * case.revolution_s
+        follow = [FollowSchedule(t.name, t0, stop) for t in rig.tdb.stations]
+    guess = simulate(sm, SimSetup(case.horizon_s, speed, ub, True, follow=follow), opt, state=s0, snapshot_times_s=node_t)
+    om = build_ocp_model(rig, rotor, case.speed_rad_s, {d: case.unbalance_mass_kg for d in case.disks},
+                         case.reduction_cutoff_rad_s)
+    n_full = rotor.n_dof
+    snaps = guess.snapshots
+    if len(snaps) != len(node_t):
+        raise RuntimeError(f"the initial-guess run stopped early: {guess.message}")
+    x_guess = np.column_stack([state_from_simulation(om, s, n_full, case.speed_rad_s * s.t_s) for s in snaps])
+    lam_guess = np.column_stack([s.lam for s in snaps])
+    e = om.axis_tdb
+    u_guess = np.zeros((8, len(snaps)))
+    for k, s in enumerate(snaps):
+        u_guess[4:, k] = np.concatenate([e @ s.demand[2 * j : 2 * j + 2] for j in range(2)])
+    # free orbit at the phase of the final node: same phase modulo one revolution
+    t_final = node_t[-1]
+    n_rev = np.ceil((ORBIT_SETTLE_S) / case.revolution_s)
+    t_orbit = t_final - case.revolution_s * np.floor((t_final - n_rev * case.revolution_s) / case.revolution_s)
+    t_orbit = float(n_rev * case.revolution_s + (t_final % case.revolution_s))
+    free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt)
+    if free.partial or not free.contact_free_between(0.0, t_orbit):
+        raise RuntimeError(f"case {case.name}: no contact-free orbit at {case.speed_rad_s} rad/s to aim for")
+    x_orbit = state_from_simulation(om, free.final_state, n_full, case.speed_rad_s * t_final)
+    x_init = state_from_simulation(om, s0, n_full, case.speed_rad_s * t0)
+    return OcpSetup(case, om, s0, rub, cont, guess, t0, x_init, x_guess, lam_guess, u_guess, x_orbit, free.final_state)

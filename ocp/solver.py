@@ -1,0 +1,220 @@
+"""Solving the recovery NLP: IPOPT (MUMPS) on a warm-started Scholtes homotopy.
+
+The relaxation bound ``sigma`` goes from ``sigma_start`` down to
+``sigma_end`` by ``sigma_factor`` per stage (nosnoc's defaults: 1 to 1e-8 by
+0.1). Only the bounds of the complementarity rows change between stages, so
+the solver is built (and its SX expanded) once; each stage starts from the
+previous primal and dual solution.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from model.progress import log
+from ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
+
+WARM_MU_INIT = 1e-6
+RESIDUAL_GOAL_N = 1.0
+RESIDUAL_GOAL_M = 10e-9
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT and homotopy settings (defaults from the case file when built by :func:`options_for`)."""
+
+    sigma_start: float = 1.0
+    sigma_end: float = 1e-8
+    sigma_factor: float = 0.1
+    tol: float = 1e-6
+    max_iter: int = 300
+    linear_solver: str = "mumps"
+    print_level: int = 0
+    progress: bool = True
+    solver: str = "hybrid"
+
+    def sigmas(self) -> list[float]:
+        n = max(1, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
+        out = [self.sigma_start * self.sigma_factor**k for k in range(n + 1)]
+        out[-1] = min(out[-1], self.sigma_end) if out[-1] > self.sigma_end else out[-1]
+        return out
+
+
+def options_for(case: Any, progress: bool = True) -> SolverOptions:
+    return SolverOptions(case.sigma_start, case.sigma_end, case.sigma_factor, case.ipopt_tol, case.max_iter_per_stage,
+                         progress=progress)
+
+
+@dataclass
+class Stage:
+    sigma: float
+    status: str
+    success: bool
+    iterations: int
+    time_s: float
+    objective: float
+    complementarity_residual_N: float
+    complementarity_residual_m: float
+
+
+@dataclass
+class OcpSolution:
+    stages: list[Stage]
+    z: np.ndarray
+    x: np.ndarray
+    lam_n: np.ndarray
+    u: np.ndarray
+    times_s: np.ndarray
+    build_time_s: float
+    solve_time_s: float
+    n_variables: int
+    n_constraints: int
+    gap_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def status(self) -> str:
+        return self.stages[-1].status if self.stages else "not solved"
+
+    @property
+    def complementarity_residual_N(self) -> float:
+        return self.stages[-1].complementarity_residual_N if self.stages else math.inf
+
+    @property
+    def complementarity_residual_m(self) -> float:
+        return self.stages[-1].complementarity_residual_m if self.stages else math.inf
+
+    @property
+    def success(self) -> bool:
+        """Converged at every stage and complementary within 1 N / 10 nm at the end."""
+        return (
+            bool(self.stages)
+            and all(s.success for s in self.stages)
+            and self.complementarity_residual_N <= RESIDUAL_GOAL_N
+            and self.complementarity_residual_m <= RESIDUAL_GOAL_M
+        )
+
+    @property
+    def predicted_peak_contact_force_N(self) -> float:
+        return float(np.max(self.lam_n)) if self.lam_n.size else 0.0
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "status": self.status,
+            "success": self.success,
+            "stages": [s.__dict__ for s in self.stages],
+            "iterations_per_stage": [s.iterations for s in self.stages],
+            "iterations_total": sum(s.iterations for s in self.stages),
+            "build_time_s": self.build_time_s,
+            "solve_time_s": self.solve_time_s,
+            "n_variables": self.n_variables,
+            "n_constraints": self.n_constraints,
+            "complementarity_residual_N": self.complementarity_residual_N,
+            "complementarity_residual_m": self.complementarity_residual_m,
+            "predicted_peak_contact_force_N": self.predicted_peak_contact_force_N,
+        }
+
+
+def complementarity_residuals(lam_n: np.ndarray, gap_m: np.ndarray) -> tuple[float, float]:
+    """``max min(lambda, gap)`` in N and in m: every node needs lambda <= 1 N or gap <= 10 nm.
+
+    The two numbers are the worst node measured each way: the force where the
+    gap is open by more than the gap goal, and the gap where the force exceeds
+    the force goal.
+    """
+    lam = np.maximum(lam_n, 0.0)
+    gap = np.maximum(gap_m, 0.0)
+    r_n = float(np.max(np.minimum(lam, gap / RESIDUAL_GOAL_M * RESIDUAL_GOAL_N), initial=0.0))
+    r_m = float(np.max(np.minimum(gap, lam / RESIDUAL_GOAL_N * RESIDUAL_GOAL_M), initial=0.0))
+    return r_n, r_m
+
+
+def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, warm: bool) -> ca.Function:
+    """IPOPT or FATROP; ``hybrid`` is FATROP for the first stage (the long one,
+    from the initial guess) and IPOPT, warm-started, for the tightening ones."""
+    use_fatrop = opts.solver == "fatrop" or (opts.solver == "hybrid" and not warm)
+    if use_fatrop:
+        st = nlp.structure
+        fopts: dict[str, Any] = {"print_level": opts.print_level, "tol": opts.tol, "max_iter": opts.max_iter}
+        if warm:
+            fopts["mu_init"] = WARM_MU_INIT
+        return ca.nlpsol(
+            "recovery", "fatrop", nlp.nlp,
+            {"structure_detection": "manual", "N": st["N"], "nx": st["nx"], "nu": st["nu"], "ng": st["ng"],
+             "expand": True, "print_time": 0, "fatrop": fopts},
+        )
+    ipopt = {
+        "ipopt.linear_solver": opts.linear_solver,
+        "ipopt.print_level": opts.print_level,
+        "ipopt.sb": "yes",
+        "ipopt.tol": opts.tol,
+        "ipopt.acceptable_tol": 10 * opts.tol,
+        "ipopt.max_iter": opts.max_iter,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.bound_relax_factor": 0.0,
+        "print_time": 0,
+        "expand": False,
+    }
+    if warm:
+        ipopt.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4})
+    return ca.nlpsol("recovery", "ipopt", nlp.nlp, ipopt)
+
+
+def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
+    t0 = time.perf_counter()
+    solver = _make_solver(nlp, opts, warm=False)
+    build = time.perf_counter() - t0
+    n_var = int(nlp.nlp["x"].numel())
+    n_con = int(nlp.nlp["g"].numel())
+    if opts.progress:
+        log(f"ocp: {n_var} variables, {n_con} constraints, built in {build:.1f} s; homotopy {len(opts.sigmas())} stages")
+    z = np.asarray(z0, dtype=float).copy()
+    lam_g = None
+    lam_x = None
+    stages: list[Stage] = []
+    solve_time = 0.0
+    ubg = nlp.ubg.copy()
+    for k, sigma in enumerate(opts.sigmas()):
+        ubg[nlp.comp_rows] = sigma
+        args: dict[str, Any] = {"x0": z, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": ubg}
+        if lam_g is not None:
+            args["lam_g0"] = lam_g
+            args["lam_x0"] = lam_x
+        ts = time.perf_counter()
+        res = solver(**args)
+        dt = time.perf_counter() - ts
+        solve_time += dt
+        st = solver.stats()
+        z = np.asarray(res["x"]).ravel()
+        lam_g = np.asarray(res["lam_g"]).ravel()
+        lam_x = np.asarray(res["lam_x"]).ravel()
+        x, lam_n, u = nlp.unscale(z)
+        gaps = _gaps(nlp, x, lam_n)
+        r_n, r_m = complementarity_residuals(lam_n, gaps)
+        ok = bool(st.get("success")) or st["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        stages.append(Stage(sigma, st["return_status"], ok, int(st["iter_count"]), dt, float(res["f"]), r_n, r_m))
+        if opts.progress:
+            log(
+                f"ocp stage {k + 1}: sigma={sigma:.0e} {st['return_status']} in {st['iter_count']} it, {dt:.1f} s; "
+                f"peak {lam_n.max():.0f} N; complementarity {r_n:.2g} N / {r_m:.2g} m"
+            )
+        if not ok:
+            break
+        if k == 0:
+            solver = _make_solver(nlp, opts, warm=True)
+    x, lam_n, u = nlp.unscale(z)
+    times = nlp.step_s * np.arange(nlp.layout.n_nodes)
+    return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, _gaps(nlp, x, lam_n))
+
+
+def _gaps(nlp: RecoveryNlp, x: np.ndarray, lam_n: np.ndarray) -> np.ndarray:
+    y = nlp.model.output_map @ x
+    return np.array([np.asarray(nlp.gap_fn(y[:, k], lam_n[:, k])).ravel() for k in range(x.shape[1])]).T
+
+
+__all__ = ["DISP_SCALE_M", "FORCE_SCALE_N", "OcpSolution", "SolverOptions", "solve"]

@@ -1,0 +1,137 @@
+"""The recovery OCP: model consistency, a small solve, export refusal, bad case files."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from model.config import ConfigError
+from model.linear_system import controlled_system
+from ocp.case import CASE_DIR, load_case
+from ocp.model import W_CURRENT, build_ocp_model
+from ocp.recover import NotConverged, Recovery, solve_case, trajectory_of
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="module")
+def om(rig, rotor):
+    return build_ocp_model(rig, rotor, 1170.0, {d.name: 22e-3 for d in rig.disks})
+
+
+def test_linear_part_closes_into_the_designed_loop(rig, om):
+    """With the saturation in its linear range the OCP model is the controlled system."""
+    a = om.A.copy()
+    a += om.B[:, W_CURRENT : W_CURRENT + 4] @ om.command
+    # the unbalance oscillator (+-j Omega) is not part of the loop; the TDB and
+    # piston modes lie above 5000 rad/s
+    keep = [i for i in range(om.n_x) if not om.i_osc.start <= i < om.i_osc.stop]
+    ev = np.sort_complex(np.linalg.eigvals(a[np.ix_(keep, keep)]))
+    ref = np.sort_complex(np.linalg.eigvals(controlled_system(om.reduced, rig).A(1170.0)))
+    ev = ev[np.abs(ev) < 4000]
+    ref = ref[np.abs(ref) < 4000]
+    assert len(ev) == len(ref)
+    assert np.max(np.abs(ev - ref) / np.abs(ref)) < 1e-6
+
+
+def test_first_order_hold_is_exact_for_ramps(om):
+    """A ramp input is represented exactly by the FOH transition."""
+    import scipy.integrate as si
+
+    h = 2e-4
+    phi, g0, g1 = om.discretise(h)
+    x0 = np.zeros(om.n_x)
+    x0[om.i_osc] = [1.0, 0.0]
+    w0 = np.zeros(16)
+    w1 = np.zeros(16)
+    w0[4], w1[4] = 0.0, 5e-5  # a piston demand ramp
+    x1 = phi @ x0 + g0 @ w0 + g1 @ w1
+    sol = si.solve_ivp(lambda t, x: om.A @ x + om.B @ (w0 + (w1 - w0) * t / h), (0, h), x0, method="DOP853",
+                       rtol=1e-12, atol=1e-18)
+    ref = sol.y[:, -1]
+    assert np.allclose(x1, ref, rtol=1e-6, atol=1e-9 * np.abs(ref).max())
+
+
+def test_modal_form_reproduces_the_transition(om):
+    v, phi_m, g0m, g1m, vinv, d = om.modal_discretisation(3e-4)
+    phi, g0, g1 = om.discretise(3e-4)
+    assert np.abs(v @ phi_m @ vinv - phi).max() < 1e-9 * np.abs(phi).max()
+    assert np.count_nonzero(phi_m) < 4 * om.n_x  # block diagonal
+    assert np.allclose(d, 0.0)
+
+
+@pytest.fixture(scope="module")
+def small(rig, rotor, sim_model):
+    case = load_case(DATA / "small_case.toml", rig)
+    return solve_case(case, rig, rotor, sim_model, progress=False)
+
+
+def test_small_ocp_solves_with_complementarity_and_bounds(small, rig):
+    sol = small.solution
+    assert sol.success, sol.summary()
+    assert sol.complementarity_residual_N <= 1.0 and sol.complementarity_residual_m <= 10e-9
+    c = small.case
+    u = sol.u
+    assert np.abs(u[:4]).max() <= c.max_current_a * (1 + 1e-6)
+    radial = np.hypot(u[4::2], u[5::2])
+    assert radial.max() <= c.max_demand_m * (1 + 1e-6)
+    assert np.all(u[:, 0] == 0.0)
+    assert np.abs(u[:, -c.intervals_per_revolution :]).max() < 1e-9
+    assert np.all(sol.lam_n >= -1e-9)
+
+
+def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
+    tr = trajectory_of(small)
+    tr.write(tmp_path / "opt", rig)
+    from model.trajectory import InputTrajectory
+
+    back = InputTrajectory.read(tmp_path / "opt.npz", rig)
+    assert back.metadata["solver_status"] == small.solution.status
+    assert back.metadata["time_origin_s"] == pytest.approx(small.t0)
+    assert np.allclose(back.tdb_demand_m, small.solution.u[4:].T)
+    assert "predicted_tdb_A_contact_force_N" in back.extra
+
+
+def test_unconverged_solve_is_never_exported(small):
+    import dataclasses
+
+    from ocp.solver import Stage
+
+    bad = dataclasses.replace(small.solution, stages=[Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0,
+                                                            5.0, 1e-6)])
+    rec = Recovery(small.case, small.setup, small.nlp, bad)
+    with pytest.raises(NotConverged, match="did not converge"):
+        trajectory_of(rec)
+
+
+BAD = [
+    ("unknown key", "inputs = \"both\"", "inputs = \"both\"\nintputs = 3", "ocp.intputs: unknown key"),
+    ("bad input set", "inputs = \"both\"", "inputs = \"all\"", "ocp.inputs: must be one of"),
+    ("current above bias", "max_current_a = 2.0", "max_current_a = 9.0", "ocp.max_current_a: exceeds the bias current"),
+    ("bad disk", "disks = [\"disk1\", \"disk2\", \"disk3\"]", "disks = [\"disk7\"]", "case.disks: no disk 'disk7'"),
+    ("negative mass", "unbalance_mass_kg = 22.0e-3", "unbalance_mass_kg = -22.0e-3", "case.unbalance_mass_kg: must be positive"),
+]
+
+
+@pytest.mark.parametrize("label,old,new,fragment", BAD, ids=[b[0] for b in BAD])
+def test_bad_case_file_is_refused(tmp_path, rig, label, old, new, fragment):
+    text = (CASE_DIR / "m22g.toml").read_text()
+    assert old in text
+    p = tmp_path / "bad.toml"
+    p.write_text(text.replace(old, new, 1))
+    with pytest.raises(ConfigError) as e:
+        load_case(p, rig)
+    assert str(e.value).startswith(str(p)) and fragment in str(e.value), str(e.value)
+
+
+def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text((CASE_DIR / "m22g.toml").read_text().replace("horizon_revolutions = 6", "horizon_revolutions = 1"))
+    r = subprocess.run([sys.executable, "-m", "relev.cli", "recover", "--case", str(p), "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and "ocp.horizon_revolutions" in r.stderr
