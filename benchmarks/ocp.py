@@ -67,12 +67,15 @@ def main() -> None:
     if args.json:
         print(json.dumps(out, indent=2))
         return
-    print(f"{case.name} with {args.solver}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
-          f"{nlp.layout.ns} states per node, {case.n_intervals} intervals")
+    print(
+        f"{case.name} with {args.solver}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
+        f"{nlp.layout.ns} states per node, {case.n_intervals} intervals"
+    )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
     print("stage  sigma    status                       iterations  time (s)  s/iteration")
     for k, s in enumerate(sol.stages):
-        print(f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  {s.time_s / max(s.iterations, 1):.3f}")
+        per_it = s.time_s / max(s.iterations, 1)
+        print(f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  {per_it:.3f}")
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
 
 

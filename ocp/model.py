@@ -310,8 +310,29 @@ def build_ocp_model(
         tdb_rotor[2 * j : 2 * j + 2, i_q] = bm
         tdb_mass[2 * j : 2 * j + 2, i_tdb.start + 2 * j : i_tdb.start + 2 * j + 2] = np.eye(2)
     return OcpModel(
-        rig, red, w, A, B, nr, nc, i_q, i_v, i_tdb, i_tdbv, i_ctrl, i_cur, i_piston, i_osc,
-        amb_axis, tdb_rotor, tdb_mass, command, ki, kx, HertzLaw.for_rig(rig, contact_form), e,
+        rig,
+        red,
+        w,
+        A,
+        B,
+        nr,
+        nc,
+        i_q,
+        i_v,
+        i_tdb,
+        i_tdbv,
+        i_ctrl,
+        i_cur,
+        i_piston,
+        i_osc,
+        amb_axis,
+        tdb_rotor,
+        tdb_mass,
+        command,
+        ki,
+        kx,
+        HertzLaw.for_rig(rig, contact_form),
+        e,
     )
 
 

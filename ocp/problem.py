@@ -354,6 +354,23 @@ def build_nlp(
     comp = np.array(comp_rows)
     comp[comp >= first] += n_s
     return RecoveryNlp(
-        case, om, lay, {"x": z, "f": obj, "g": g}, lbx, ubx, lbg_all, ubg_all, comp, scales, v, vinv, g1m, d_fast, h,
-        simulate_only, w_fn, gap_fn, structure,
+        case,
+        om,
+        lay,
+        {"x": z, "f": obj, "g": g},
+        lbx,
+        ubx,
+        lbg_all,
+        ubg_all,
+        comp,
+        scales,
+        v,
+        vinv,
+        g1m,
+        d_fast,
+        h,
+        simulate_only,
+        w_fn,
+        gap_fn,
+        structure,
     )

@@ -43,6 +43,10 @@ class NotConverged(RuntimeError):
     """An OCP that did not converge: reported, never exported."""
 
 
+class NothingToRecover(RuntimeError):
+    """The case's disturbance does not leave the rotor in contact."""
+
+
 @dataclass
 class Recovery:
     case: Case
@@ -88,7 +92,9 @@ class Recovery:
         }
         if self.replay is not None:
             rep = _outcome(self.replay, self.t0)
-            rep["stays_contact_free_after_inputs"] = self.replay.contact_free_between(self.t0 + c.horizon_s, self.replay.time_s[-1])
+            rep["stays_contact_free_after_inputs"] = self.replay.contact_free_between(
+                self.t0 + c.horizon_s, self.replay.time_s[-1]
+            )
             pred_peak = self.solution.predicted_peak_contact_force_N
             pred_end = self.predicted_contact_end_s()
             rep["peak_vs_predicted"] = rep["peak_contact_force_N"] / pred_peak if pred_peak > 0 else None
@@ -160,8 +166,11 @@ def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: 
     if progress:
         log(f"recover {case.name}: bringing the rotor into rub ({case.disturbance_force_n:g} N on {case.disturbance_station})")
     su = prepare(case, rig, rotor, sm)
-    if not su.rubbing:
-        raise RuntimeError(f"case {case.name}: the rotor is not in contact at the OCP start; nothing to recover")
+    if not su.rubbing and su.zero_input_run.contact_free_at_end:
+        raise NothingToRecover(
+            f"case {case.name}: after the disturbance the rotor is contact-free by itself "
+            f"(no contact at t = {su.t0_s:g} s nor in the {case.horizon_s * 1e3:.0f} ms after): nothing to recover"
+        )
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
     z0 = nlp.scaled_guess(su.x_guess, su.lam_guess_n, _allowed(su.u_guess, case))
     sol = solve(nlp, z0, options_for(case, progress))
@@ -227,14 +236,16 @@ def paper_strategies(rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, d
     speed = SpeedProfile.constant(case.speed_rad_s)
     rubbing = rec.setup.rubbing
     first = rubbing[0]
-    other = [t.name for t in rig.tdb.stations if t.name != first][0]
+    other = next(t.name for t in rig.tdb.stations if t.name != first)
     runs = {
         "tdb_together": [tdb_follow("A", t0), tdb_follow("B", t0)],
         "tdb_staggered": [tdb_follow(first, t0), tdb_follow(other, t0 + PAPER_STAGGER_S)],
     }
     out = {}
     for name, follow in runs.items():
-        out[name] = simulate(sm, SimSetup(duration_s, speed, ub, True, follow=follow), SimOptions(progress=False), rec.setup.rub_state)
+        out[name] = simulate(
+            sm, SimSetup(duration_s, speed, ub, True, follow=follow), SimOptions(progress=False), rec.setup.rub_state
+        )
     sync = synchronous_compensation(rotor, rig, ub.subset(("disk2", "disk3")), case.speed_rad_s, t0 + 0.1, t0 + 0.5)
     out["tdb_staggered_amb_sync"] = simulate(
         sm,

@@ -90,8 +90,9 @@ def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimO
         stop = t0 + min(case.guess_follow_revolutions, case.horizon_revolutions - 1) * case.revolution_s
         follow = [FollowSchedule(t.name, t0, stop) for t in rig.tdb.stations]
     guess = simulate(sm, SimSetup(case.horizon_s, speed, ub, True, follow=follow), opt, state=s0, snapshot_times_s=node_t)
-    om = build_ocp_model(rig, rotor, case.speed_rad_s, {d: case.unbalance_mass_kg for d in case.disks},
-                         case.reduction_cutoff_rad_s)
+    om = build_ocp_model(
+        rig, rotor, case.speed_rad_s, {d: case.unbalance_mass_kg for d in case.disks}, case.reduction_cutoff_rad_s
+    )
     n_full = rotor.n_dof
     snaps = guess.snapshots
     if len(snaps) != len(node_t):

@@ -47,8 +47,9 @@ class SolverOptions:
 
 
 def options_for(case: Any, progress: bool = True) -> SolverOptions:
-    return SolverOptions(case.sigma_start, case.sigma_end, case.sigma_factor, case.ipopt_tol, case.max_iter_per_stage,
-                         progress=progress)
+    return SolverOptions(
+        case.sigma_start, case.sigma_end, case.sigma_factor, case.ipopt_tol, case.max_iter_per_stage, progress=progress
+    )
 
 
 @dataclass
@@ -144,9 +145,19 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, warm: bool) -> ca.Functi
         if warm:
             fopts["mu_init"] = WARM_MU_INIT
         return ca.nlpsol(
-            "recovery", "fatrop", nlp.nlp,
-            {"structure_detection": "manual", "N": st["N"], "nx": st["nx"], "nu": st["nu"], "ng": st["ng"],
-             "expand": True, "print_time": 0, "fatrop": fopts},
+            "recovery",
+            "fatrop",
+            nlp.nlp,
+            {
+                "structure_detection": "manual",
+                "N": st["N"],
+                "nx": st["nx"],
+                "nu": st["nu"],
+                "ng": st["ng"],
+                "expand": True,
+                "print_time": 0,
+                "fatrop": fopts,
+            },
         )
     ipopt = {
         "ipopt.linear_solver": opts.linear_solver,

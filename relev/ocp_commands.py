@@ -11,7 +11,7 @@ from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
 from ocp.case import load_case
-from ocp.recover import recover
+from ocp.recover import NothingToRecover, recover
 from relev.cli import CommandFailed, emit, out_dir
 
 
@@ -25,7 +25,12 @@ def cmd_recover(args: argparse.Namespace) -> dict[str, Any]:
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
     out = out_dir(args)
-    rec = recover(case, rig, rotor, sm, out, args.pdf, progress=True)
+    try:
+        rec = recover(case, rig, rotor, sm, out, args.pdf, progress=True)
+    except NothingToRecover as exc:
+        msg = str(exc)
+        emit(args, {"case": case.name, "nothing_to_recover": True, "message": msg}, lambda: msg)
+        raise CommandFailed(msg) from None
     s = rec.summary()
     write_json(out / f"{case.name}_{case.inputs}" / "summary.json", s)
     emit(args, s, lambda: recovery_text(s))
@@ -48,9 +53,12 @@ def recovery_text(s: dict[str, Any]) -> str:
         end = r["time_to_contact_free_s"]
         lines.append(
             f"  replay: contact-free at end {r['contact_free_at_end']}, peak {r['peak_contact_force_N']:.0f} N, "
-            f"contact-free after {end * 1e3:.1f} ms" if end is not None else
-            f"  replay: contact-free at end {r['contact_free_at_end']}, peak {r['peak_contact_force_N']:.0f} N"
+            f"contact-free after {end * 1e3:.1f} ms"
+            if end is not None
+            else f"  replay: contact-free at end {r['contact_free_at_end']}, peak {r['peak_contact_force_N']:.0f} N"
         )
     for name, v in s["strategies"].items():
-        lines.append(f"  paper strategy {name}: contact-free at end {v['contact_free_at_end']}, peak {v['peak_contact_force_N']:.0f} N")
+        lines.append(
+            f"  paper strategy {name}: contact-free at end {v['contact_free_at_end']}, peak {v['peak_contact_force_N']:.0f} N"
+        )
     return "\n".join(lines)

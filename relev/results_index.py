@@ -155,6 +155,46 @@ def write_index(root: Path) -> Path:
     cmap = _load(root / "coexistence" / "coexistence.json")
     if cmap:
         lines += ["## Co-existence map (`coexistence/coexistence.png`)", "", "```", *cmap["map"], "```", ""]
+    recs = sorted((root / "recovery").glob("*/summary.json")) if (root / "recovery").exists() else []
+    if recs:
+        lines += [
+            "## Optimal recovery (`recovery/<case>_<inputs>/recovery.png`)",
+            "",
+            "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay: free at end / peak / "
+            "contact-free after | prediction agreement | together | staggered | staggered + sync |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for p in recs:
+            r = json.loads(p.read_text())
+            o = r["ocp"]
+            ocp_cell = f"{'converged' if o['success'] else o['status']}, {o['iterations_per_stage']}, {o['solve_time_s']:.0f} s"
+            rep = r.get("replay")
+            if rep:
+                t = rep["time_to_contact_free_s"]
+                rep_cell = f"{rep['contact_free_at_end']} / {rep['peak_contact_force_N']:.0f} N / " + (
+                    f"{t * 1e3:.1f} ms" if t is not None else "-"
+                )
+                ratio = rep["peak_vs_predicted"]
+                dend = rep["contact_end_difference_revolutions"]
+                agree = (f"peak x{ratio:.2f}, end {dend:.1f} rev" if ratio is not None and dend is not None else "-") + (
+                    " (agrees)" if rep["agrees_with_prediction"] else ""
+                )
+            else:
+                rep_cell, agree = "not exported", "-"
+            st = r["strategies"]
+
+            def cell(name: str, st: dict = st) -> str:
+                v = st.get(name)
+                return "-" if v is None else f"{'free' if v['contact_free_at_end'] else 'rub'}, {v['peak_contact_force_N']:.0f} N"
+
+            lines.append(
+                f"| {r['case']} ({r['paper_label']}) | {r['inputs']} | {ocp_cell} | {o['predicted_peak_contact_force_N']:.0f} N "
+                f"| {rep_cell} | {agree} | {cell('tdb_together')} | {cell('tdb_staggered')} | {cell('tdb_staggered_amb_sync')} |"
+            )
+        for p in sorted((root / "recovery").glob("*_nothing_to_recover.json")):
+            r = json.loads(p.read_text())
+            lines.append(f"\n{r['case']}: {r['message']}")
+        lines.append("")
     notes = root / "NOTES.md"
     if notes.exists():
         lines += [notes.read_text()]

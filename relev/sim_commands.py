@@ -106,11 +106,41 @@ def _scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     return marks
 
 
+RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
+
+
+def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
+    from model.simulation.assembly import build_sim_model
+    from ocp.case import load_case
+    from ocp.recover import NothingToRecover, recover
+
+    rig = load_rig(args.rig)
+    rotor = build_rotor(rig)
+    sm = build_sim_model(rig, rotor)
+    out = {}
+    for name, inputs in RESULT_CASES:
+        log(f"results: recovery {name} ({inputs})")
+        case = load_case(name, rig).with_inputs(inputs)
+        try:
+            out[f"{name}_{inputs}"] = recover(case, rig, rotor, sm, root / "recovery", args.pdf).summary()
+        except NothingToRecover as exc:
+            out[f"{name}_{inputs}"] = {"nothing_to_recover": str(exc)}
+    for name in ("p7p5g", "p10g"):
+        case = load_case(name, rig)
+        try:
+            recover(case, rig, rotor, sm, root / "recovery", args.pdf)
+        except NothingToRecover as exc:
+            msg = {"case": name, "nothing_to_recover": True, "message": str(exc)}
+            write_json(root / "recovery" / f"{name}_nothing_to_recover.json", msg)
+            out[name] = msg
+    return out
+
+
 def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
     from relev import linear_commands as lc
     from relev.results_index import write_index
 
-    parts = args.only or ["amb", "campbell", "bode", "reduce", "scenarios", "map"]
+    parts = args.only or ["amb", "campbell", "bode", "reduce", "scenarios", "map", "recover"]
     root = Path(args.out)
     done: dict[str, Any] = {}
 
@@ -157,6 +187,8 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
                 workers=None,
             )
         )
+    if "recover" in parts:
+        done["recover"] = _results_recover(args, root)
     write_index(root)
     emit(args, {"written": sorted(done)}, lambda: f"results regenerated in {root}: {', '.join(sorted(done))}")
     return done

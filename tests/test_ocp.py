@@ -1,10 +1,9 @@
-"""The recovery OCP: model consistency, a small solve, export refusal, bad case files."""
+"""The recovery OCP: model consistency, the 22 g solve, export refusal, bad case files."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,8 +13,6 @@ from model.linear_system import controlled_system
 from ocp.case import CASE_DIR, load_case
 from ocp.model import W_CURRENT, build_ocp_model
 from ocp.recover import NotConverged, Recovery, solve_case, trajectory_of
-
-DATA = Path(__file__).parent / "data"
 
 
 @pytest.fixture(scope="module")
@@ -50,15 +47,16 @@ def test_first_order_hold_is_exact_for_ramps(om):
     w1 = np.zeros(16)
     w0[4], w1[4] = 0.0, 5e-5  # a piston demand ramp
     x1 = phi @ x0 + g0 @ w0 + g1 @ w1
-    sol = si.solve_ivp(lambda t, x: om.A @ x + om.B @ (w0 + (w1 - w0) * t / h), (0, h), x0, method="DOP853",
-                       rtol=1e-12, atol=1e-18)
+    sol = si.solve_ivp(
+        lambda t, x: om.A @ x + om.B @ (w0 + (w1 - w0) * t / h), (0, h), x0, method="DOP853", rtol=1e-12, atol=1e-18
+    )
     ref = sol.y[:, -1]
     assert np.allclose(x1, ref, rtol=1e-6, atol=1e-9 * np.abs(ref).max())
 
 
 def test_modal_form_reproduces_the_transition(om):
-    v, phi_m, g0m, g1m, vinv, d = om.modal_discretisation(3e-4)
-    phi, g0, g1 = om.discretise(3e-4)
+    v, phi_m, _g0m, _g1m, vinv, d = om.modal_discretisation(3e-4)
+    phi, _g0, _g1 = om.discretise(3e-4)
     assert np.abs(v @ phi_m @ vinv - phi).max() < 1e-9 * np.abs(phi).max()
     assert np.count_nonzero(phi_m) < 4 * om.n_x  # block diagonal
     assert np.allclose(d, 0.0)
@@ -66,7 +64,9 @@ def test_modal_form_reproduces_the_transition(om):
 
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
-    case = load_case(DATA / "small_case.toml", rig)
+    """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
+    intervals stall in the homotopy, so CI solves the real case (about 2 min)."""
+    case = load_case(CASE_DIR / "m22g.toml", rig)
     return solve_case(case, rig, rotor, sim_model, progress=False)
 
 
@@ -101,18 +101,17 @@ def test_unconverged_solve_is_never_exported(small):
 
     from ocp.solver import Stage
 
-    bad = dataclasses.replace(small.solution, stages=[Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0,
-                                                            5.0, 1e-6)])
+    bad = dataclasses.replace(small.solution, stages=[Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0, 5.0, 1e-6)])
     rec = Recovery(small.case, small.setup, small.nlp, bad)
     with pytest.raises(NotConverged, match="did not converge"):
         trajectory_of(rec)
 
 
 BAD = [
-    ("unknown key", "inputs = \"both\"", "inputs = \"both\"\nintputs = 3", "ocp.intputs: unknown key"),
-    ("bad input set", "inputs = \"both\"", "inputs = \"all\"", "ocp.inputs: must be one of"),
+    ("unknown key", 'inputs = "both"', 'inputs = "both"\nintputs = 3', "ocp.intputs: unknown key"),
+    ("bad input set", 'inputs = "both"', 'inputs = "all"', "ocp.inputs: must be one of"),
     ("current above bias", "max_current_a = 2.0", "max_current_a = 9.0", "ocp.max_current_a: exceeds the bias current"),
-    ("bad disk", "disks = [\"disk1\", \"disk2\", \"disk3\"]", "disks = [\"disk7\"]", "case.disks: no disk 'disk7'"),
+    ("bad disk", 'disks = ["disk1", "disk2", "disk3"]', 'disks = ["disk7"]', "case.disks: no disk 'disk7'"),
     ("negative mass", "unbalance_mass_kg = 22.0e-3", "unbalance_mass_kg = -22.0e-3", "case.unbalance_mass_kg: must be positive"),
 ]
 
@@ -131,7 +130,8 @@ def test_bad_case_file_is_refused(tmp_path, rig, label, old, new, fragment):
 def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text((CASE_DIR / "m22g.toml").read_text().replace("horizon_revolutions = 6", "horizon_revolutions = 1"))
-    r = subprocess.run([sys.executable, "-m", "relev.cli", "recover", "--case", str(p), "--out", str(tmp_path)],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "relev.cli", "recover", "--case", str(p), "--out", str(tmp_path)], capture_output=True, text=True
+    )
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "ocp.horizon_revolutions" in r.stderr

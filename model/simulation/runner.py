@@ -322,7 +322,7 @@ def simulate(
     done = 0
     n_rec = 0
     prog = Progress(opt.progress_label, t_end - t_start, "s", opt.progress)
-    snap_steps = sorted({int(round((ts - t_start) / h)) for ts in (snapshot_times_s if snapshot_times_s is not None else [])})
+    snap_steps = sorted({round((ts - t_start) / h) for ts in (snapshot_times_s if snapshot_times_s is not None else [])})
     snap_steps = [k for k in snap_steps if 0 <= k <= n_total]
     snapshots: list[SimState] = []
     if snap_steps and snap_steps[0] == 0:
