@@ -169,7 +169,8 @@ class CoexistenceMap:
         idx = np.vectorize(lambda o: order.index(o))(g).astype(float)
         fig, ax = plt.subplots(figsize=(8, 4.5))
         w, m = self.speeds_rad_s, self.masses_kg * 1e3
-        ax.pcolormesh(_edges(w), _edges(m), idx, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(order) - 0.5, shading="flat")
+        cmap = ListedColormap(colors)
+        ax.pcolormesh(cell_edges(w), cell_edges(m), idx, cmap=cmap, vmin=-0.5, vmax=len(order) - 0.5, shading="flat")
         for k, name in enumerate(order):
             ax.plot([], [], "s", color=colors[k], label=name)
         for p in self.points:
@@ -190,7 +191,8 @@ class CoexistenceMap:
         return save_figure(fig, path_stem, pdf)
 
 
-def _edges(x: np.ndarray) -> np.ndarray:
+def cell_edges(x: np.ndarray) -> np.ndarray:
+    """Cell boundaries around grid values, for ``pcolormesh``."""
     x = np.asarray(x, dtype=float)
     if len(x) == 1:
         return np.array([x[0] - 0.5, x[0] + 0.5])

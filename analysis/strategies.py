@@ -88,3 +88,39 @@ def synchronous_compensation(
     peak = float(np.max(np.abs(c)))
     fraction = min(1.0, limit / peak) if peak > 0 else 1.0
     return SynchronousCurrent(tuple(complex(x) * fraction for x in c), start_s, stop_s, ramp_s, fraction)
+
+
+PAPER_STAGGER_S = 0.3
+"""Delay of the second TDB in the staggered strategy (paper: 1.7 s and 2.0 s)."""
+SYNC_WINDOW_S = (0.1, 0.5)
+"""Synchronous AMB forces, relative to the strategy start (paper: 1.8-2.2 s after a 1.7 s start)."""
+PAPER_STRATEGIES = ("tdb_together", "tdb_staggered", "tdb_staggered_amb_sync")
+
+
+def paper_strategy(
+    name: str,
+    rotor: Rotor,
+    rig: Rig,
+    unbalance: Unbalance,
+    speed_rad_s: float,
+    start_s: float,
+    first_tdb: str,
+    sync_disks: tuple[str, ...] = ("disk2", "disk3"),
+) -> tuple[list[FollowSchedule], list[SynchronousCurrent]]:
+    """The TDB schedules and AMB inputs of one of :data:`PAPER_STRATEGIES`.
+
+    The staggered strategies move ``first_tdb`` (the rubbing one) first and
+    the other :data:`PAPER_STAGGER_S` later; the synchronous currents cancel
+    the unbalance of ``sync_disks`` during :data:`SYNC_WINDOW_S`.
+    """
+    if name not in PAPER_STRATEGIES:
+        raise ValueError(f"unknown strategy {name!r}; expected one of {', '.join(PAPER_STRATEGIES)}")
+    names = [t.name for t in rig.tdb.stations]
+    if name == "tdb_together":
+        return [tdb_follow(t, start_s) for t in names], []
+    follow = [tdb_follow(first_tdb, start_s)] + [tdb_follow(t, start_s + PAPER_STAGGER_S) for t in names if t != first_tdb]
+    if name == "tdb_staggered":
+        return follow, []
+    a, b = SYNC_WINDOW_S
+    sub = unbalance.subset(sync_disks)
+    return follow, [synchronous_compensation(rotor, rig, sub, speed_rad_s, start_s + a, start_s + b)]

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from analysis.strategies import synchronous_compensation, tdb_follow
+from analysis.strategies import PAPER_STRATEGIES, paper_strategy
 from model.output import package_version, save_figure, write_json
 from model.progress import log
 from model.rig import Rig
@@ -35,7 +35,6 @@ from ocp.problem import RecoveryNlp, build_nlp
 from ocp.setup import OcpSetup, prepare, unbalance_of
 from ocp.solver import OcpSolution, options_for, solve
 
-PAPER_STAGGER_S = 0.3
 CONTACT_ON_N = 1.0
 
 
@@ -207,6 +206,9 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
         "complementarity_residual_m": sol.complementarity_residual_m,
         "time_origin_s": rec.t0,
         "speed_rad_s": rec.case.speed_rad_s,
+        "unbalance_mass_kg": rec.case.unbalance_mass_kg,
+        "unbalance_disks": "+".join(rec.case.disks),
+        "rub_tdb": rec.setup.first_tdb,
         "relev_version": package_version(),
         "inputs": rec.case.inputs,
     }
@@ -228,31 +230,16 @@ def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = Fa
 
 
 def paper_strategies(rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0) -> dict[str, SimResult]:
-    """The paper's strategies from the same rub state: TDBs together, staggered
-    (the rubbing TDB first), and staggered with synchronous AMB compensation of
-    Disks 2 and 3."""
+    """The paper's strategies (:data:`analysis.strategies.PAPER_STRATEGIES`)
+    from the same rub state, the rubbing TDB moving first."""
     case, t0 = rec.case, rec.t0
     ub = unbalance_of(case, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
-    rubbing = rec.setup.rubbing
-    first = rubbing[0]
-    other = next(t.name for t in rig.tdb.stations if t.name != first)
-    runs = {
-        "tdb_together": [tdb_follow("A", t0), tdb_follow("B", t0)],
-        "tdb_staggered": [tdb_follow(first, t0), tdb_follow(other, t0 + PAPER_STAGGER_S)],
-    }
     out = {}
-    for name, follow in runs.items():
-        out[name] = simulate(
-            sm, SimSetup(duration_s, speed, ub, True, follow=follow), SimOptions(progress=False), rec.setup.rub_state
-        )
-    sync = synchronous_compensation(rotor, rig, ub.subset(("disk2", "disk3")), case.speed_rad_s, t0 + 0.1, t0 + 0.5)
-    out["tdb_staggered_amb_sync"] = simulate(
-        sm,
-        SimSetup(duration_s, speed, ub, True, follow=runs["tdb_staggered"], inputs=[sync]),
-        SimOptions(progress=False),
-        rec.setup.rub_state,
-    )
+    for name in PAPER_STRATEGIES:
+        follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, t0, rec.setup.first_tdb)
+        setup = SimSetup(duration_s, speed, ub, True, follow=follow, inputs=inputs)
+        out[name] = simulate(sm, setup, SimOptions(progress=False), rec.setup.rub_state)
     return out
 
 

@@ -58,6 +58,15 @@ class OcpSetup:
     def rubbing(self) -> list[str]:
         return [n for n, v in zip(("A", "B"), self.rub_state.lam) if v > 0]
 
+    @property
+    def first_tdb(self) -> str:
+        """The TDB to move first: the one in contact at the start, else the
+        one that takes the most contact force when nothing is done."""
+        if self.rubbing:
+            return self.rubbing[0]
+        t = self.zero_input_run.time_s
+        return self.zero_input_run.most_loaded_tdb(float(t[0]), float(t[-1]))
+
 
 def unbalance_of(case: Case, rig: Rig) -> Unbalance:
     return Unbalance.on_disks(rig, {d: case.unbalance_mass_kg for d in case.disks})

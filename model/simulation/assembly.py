@@ -18,6 +18,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from model.amb import axis_vectors
 from model.controller import actuator_rate_rad_s, controller_ss
 from model.linear_system import amb_axis_maps
 from model.rig import Rig
-from model.rotor import Rotor
+from model.rotor import Rotor, RotorModel, build_rotor
 
 GRAVITY_M_S2 = 9.80665
 
@@ -184,3 +185,14 @@ def discrete_controller(sm: SimModel, step_s: float) -> tuple[np.ndarray, np.nda
     alpha = (1.0 - 0.5 * step_s * wa) / (1.0 + 0.5 * step_s * wa)
     beta = 0.5 * step_s * wa / (1.0 + 0.5 * step_s * wa)
     return phi, gam, c[0].copy(), float(d[0, 0]), alpha, beta
+
+
+@lru_cache(maxsize=4)
+def load_models(rig_path: str | None = None) -> tuple[Rig, RotorModel, SimModel]:
+    """Rig, FE rotor and simulation model from a rig file, kept per process
+    (sweep and robustness workers evaluate many points on one rig)."""
+    from model.rig import load_rig
+
+    rig = load_rig(rig_path)
+    rotor = build_rotor(rig)
+    return rig, rotor, build_sim_model(rig, rotor)

@@ -128,6 +128,11 @@ class SimResult:
         t = self.time_s
         return (t >= t0) & (t <= t1)
 
+    def most_loaded_tdb(self, t0: float, t1: float) -> str:
+        """The TDB with the largest mean contact force over ``[t0, t1]``."""
+        w = self.window(t0, t1)
+        return max(self.tdb_names, key=lambda n: float(np.mean(self.channels[f"tdb_{n}_contact_force_N"][w])))
+
     def contact_free_between(self, t0: float, t1: float) -> bool:
         """No contact at any TDB in ``[t0, t1]``.
 

@@ -1,0 +1,125 @@
+"""The recoverability atlas: per strategy, the outcome over speed x unbalance.
+
+Drawn from a stored sweep table alone. Where the table holds several
+phase patterns, disk sets or disturbances, one atlas is drawn per
+combination (``Atlas.groups``).
+
+Examples
+--------
+>>> rows = [{"speed_rad_s": 900.0, "mass_kg": 0.02, "strategy": "none", "outcome": "no-rub",
+...          "disks": "disk1", "phase_pattern": "in_phase", "disturbance_force_n": 600.0,
+...          "disturbance_duration_s": 0.1, "disturbance_station": "disk2", "disturbance_direction_deg": 90.0}]
+>>> Atlas(rows).counts()
+{'none': {'no-rub': 1}}
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.coexistence import cell_edges
+from model.output import save_figure
+
+OUTCOMES = ("no-free-orbit", "no-rub", "recovered", "not-recovered", "amb-contact", "n/a", "error")
+COLORS = {
+    "no-free-orbit": "#bdbdbd",
+    "no-rub": "#c6dbef",
+    "recovered": "#31a354",
+    "not-recovered": "#de2d26",
+    "amb-contact": "#6a51a3",
+    "n/a": "#ffffff",
+    "error": "#000000",
+}
+GROUP_COLUMNS = (
+    "disks",
+    "phase_pattern",
+    "disturbance_force_n",
+    "disturbance_duration_s",
+    "disturbance_station",
+    "disturbance_direction_deg",
+)
+
+
+class Atlas:
+    def __init__(self, rows: list[dict[str, Any]]) -> None:
+        self.rows = rows
+        self.strategies = list(dict.fromkeys(r["strategy"] for r in rows))
+
+    def groups(self) -> list[tuple[Any, ...]]:
+        return list(dict.fromkeys(tuple(r[c] for c in GROUP_COLUMNS) for r in self.rows))
+
+    def counts(self) -> dict[str, dict[str, int]]:
+        return {s: dict(Counter(r["outcome"] for r in self.rows if r["strategy"] == s)) for s in self.strategies}
+
+    def recovered_only_by(self) -> dict[str, list[tuple[float, float]]]:
+        """(speed, mass) points in rub that exactly one strategy recovered, per strategy."""
+        by_point: dict[tuple[float, float, tuple[Any, ...]], dict[str, str]] = {}
+        for r in self.rows:
+            g = tuple(r[c] for c in GROUP_COLUMNS)
+            by_point.setdefault((r["speed_rad_s"], r["mass_kg"], g), {})[r["strategy"]] = r["outcome"]
+        out: dict[str, list[tuple[float, float]]] = {s: [] for s in self.strategies}
+        for (w, m, _), res in by_point.items():
+            ok = [s for s, o in res.items() if o == "recovered"]
+            if len(ok) == 1:
+                out[ok[0]].append((w, m))
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "n_rows": len(self.rows),
+            "strategies": self.strategies,
+            "outcome_counts": self.counts(),
+            "recovered_only_by": {k: len(v) for k, v in self.recovered_only_by().items()},
+        }
+
+    def plot(self, path_stem: str | Path, pdf: bool = False, marks: list[tuple[float, float, str]] | None = None) -> list[Path]:
+        """One panel per strategy (rows: groups); ``marks`` are (speed, mass, label)."""
+        import matplotlib.pyplot as plt
+        from matplotlib.colors import ListedColormap
+
+        groups = self.groups()
+        ns = len(self.strategies)
+        fig, axes = plt.subplots(
+            len(groups), ns, figsize=(3.2 * ns + 1.5, 3.2 * len(groups) + 0.8), squeeze=False, sharex=True, sharey=True
+        )
+        cmap = ListedColormap([COLORS[o] for o in OUTCOMES])
+        for gi, g in enumerate(groups):
+            rows = [r for r in self.rows if tuple(r[c] for c in GROUP_COLUMNS) == g]
+            speeds = np.unique([r["speed_rad_s"] for r in rows])
+            masses = np.unique([r["mass_kg"] for r in rows])
+            for si, s in enumerate(self.strategies):
+                ax = axes[gi, si]
+                grid = np.full((len(masses), len(speeds)), np.nan)
+                for r in rows:
+                    if r["strategy"] == s:
+                        i = int(np.searchsorted(masses, r["mass_kg"]))
+                        j = int(np.searchsorted(speeds, r["speed_rad_s"]))
+                        grid[i, j] = OUTCOMES.index(r["outcome"]) if r["outcome"] in OUTCOMES else OUTCOMES.index("error")
+                ax.pcolormesh(
+                    cell_edges(speeds),
+                    cell_edges(masses * 1e3),
+                    grid,
+                    cmap=cmap,
+                    vmin=-0.5,
+                    vmax=len(OUTCOMES) - 0.5,
+                    edgecolors="#ffffff",
+                    linewidth=0.3,
+                )
+                for x, y, label in marks or []:
+                    ax.plot(x, y * 1e3, "k*", ms=8)
+                    ax.annotate(label, (x, y * 1e3), textcoords="offset points", xytext=(3, 3), fontsize=6)
+                title = s if len(groups) == 1 else f"{s}\n{g[0]}, {g[1]}, {g[2]:g} N at {g[4]}"
+                ax.set_title(title, fontsize=8)
+                if gi == len(groups) - 1:
+                    ax.set_xlabel("speed (rad/s)")
+                if si == 0:
+                    ax.set_ylabel("unbalance per disk (g at 35 mm)")
+        for o in OUTCOMES:
+            axes[0, -1].plot([], [], "s", color=COLORS[o], mec="k", mew=0.3, label=o)
+        fig.legend(*axes[0, -1].get_legend_handles_labels(), loc="lower center", ncol=len(OUTCOMES), fontsize=7)
+        fig.tight_layout(rect=(0, 0.06, 1, 1))
+        return save_figure(fig, path_stem, pdf)

@@ -1,0 +1,130 @@
+"""Running a sweep on Dask: a local cluster by default, or an existing one.
+
+Points go to the workers as independent tasks; each finished point is
+stored at once (the table is rewritten atomically), so a killed sweep
+resumes where it stopped: points already in the table are not sent again.
+Every point is computed from its own parameters alone, in a single-threaded
+worker, so the table does not depend on the number or order of workers.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from analysis.sweep.point import OptimalRef, evaluate
+from analysis.sweep.spec import SweepSpec
+from analysis.sweep.table import read_meta, read_table, write_meta, write_table
+from model.progress import Progress
+from model.rig import Rig
+
+CONNECT_TIMEOUT_S = 20.0
+
+
+class SchedulerUnreachable(RuntimeError):
+    """No Dask scheduler answered at the given address in time."""
+
+
+class TableMismatch(RuntimeError):
+    """The table on disk was made by another SPEC or rig."""
+
+
+def open_client(scheduler: str | None = None, workers: int | None = None, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
+    """A Dask client: to ``scheduler`` if given, else to a new ``LocalCluster``
+    with one single-threaded worker process per core (or ``workers``)."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout=f"{timeout_s}s")
+        except (OSError, TimeoutError) as exc:
+            raise SchedulerUnreachable(f"no Dask scheduler answered at {scheduler} within {timeout_s:g} s ({exc})") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster)
+
+
+def close_client(client: Any) -> None:
+    cluster = getattr(client, "cluster", None)
+    client.close()
+    if cluster is not None:
+        cluster.close()
+
+
+def dask_map(client: Any, fn: Callable[..., Any], items: Iterable[Any], *args: Any) -> Iterator[tuple[int, Any]]:
+    """``(index, fn(item, *args))`` as the tasks finish, in any order."""
+    from dask.distributed import as_completed
+
+    futures = {client.submit(fn, it, *args, pure=False): k for k, it in enumerate(items)}
+    for fut in as_completed(futures):
+        yield futures[fut], fut.result()
+
+
+@dataclass
+class SweepReport:
+    table: str
+    n_points: int
+    stored_before: int
+    computed: list[str] = field(default_factory=list)
+    failed: int = 0
+    wall_time_s: float = 0.0
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "table": self.table,
+            "n_points": self.n_points,
+            "stored_before": self.stored_before,
+            "computed_points": self.computed,
+            "n_computed": len(self.computed),
+            "failed_points": self.failed,
+            "wall_time_s": self.wall_time_s,
+            "points_per_minute": 60 * len(self.computed) / self.wall_time_s if self.wall_time_s > 0 else None,
+        }
+
+
+def run_sweep(
+    spec: SweepSpec,
+    rig: Rig,
+    table: str | Path,
+    client: Any,
+    progress: bool = True,
+    on_stored: Callable[[int], None] | None = None,
+) -> SweepReport:
+    """Run the points of ``spec`` not yet in ``table`` on ``client``."""
+    t_start = time.perf_counter()
+    table = Path(table)
+    meta = {"spec": spec.path, "spec_hash": spec.text_hash, "rig": rig.name, "rig_hash": rig.hash}
+    rows: list[dict[str, Any]] = []
+    if table.exists():
+        old = read_meta(table)
+        if old is not None and (old.get("spec_hash"), old.get("rig_hash")) != (spec.text_hash, rig.hash):
+            raise TableMismatch(
+                f"{table} was made by another SPEC or rig (spec {old.get('spec_hash')}, rig {old.get('rig_hash')}); "
+                "use another --out or remove it"
+            )
+        rows = read_table(table)
+    write_meta(table, meta)
+    done = {r["point_key"] for r in rows}
+    pending = [p for p in spec.points if p.key not in done]
+    report = SweepReport(str(table), len(spec.points), len(done))
+    optimal = tuple(OptimalRef.read(p, rig) for p in spec.run.optimal_trajectories)
+    prog = Progress(f"sweep {spec.name}", len(pending), "points", progress)
+    prog.update(0, f"{len(done)} already stored")
+    for k, (_, new) in enumerate(dask_map(client, evaluate, pending, spec.run, rig.path, optimal)):
+        rows += new
+        write_table(table, rows, spec.run.strategies)
+        report.computed.append(new[0]["point_key"])
+        report.failed += any(r["outcome"] == "error" for r in new)
+        prog.update(k + 1, f"{k + 1} done, {report.failed} failed")
+        if on_stored is not None:
+            on_stored(k + 1)
+    if not pending and not table.exists():
+        write_table(table, rows, spec.run.strategies)
+    prog.close(f"{len(report.computed)} computed, {report.failed} failed")
+    report.wall_time_s = time.perf_counter() - t_start
+    return report

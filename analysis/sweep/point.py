@@ -1,0 +1,169 @@
+"""One sweep point in the high-fidelity simulator: disturbance, then each strategy.
+
+:func:`evaluate` is a top-level function of plain arguments so that Dask
+workers (other processes, other machines) can run it. It never raises: a
+point that fails is returned as rows whose ``outcome`` is ``error`` with the
+message, so one bad point cannot stop a sweep.
+
+Outcomes per row:
+
+``no-free-orbit``
+    the linear orbit already exceeds the clearance: no contact-free start;
+``no-rub``
+    contact had ended within ``settle_s`` after the disturbance: nothing to recover;
+``recovered``
+    in persistent rub after the disturbance, and contact-free over the last
+    0.2 s of the strategy's run;
+``not-recovered``
+    still in contact at the end of the strategy's run;
+``amb-contact``
+    the rotor reached the AMB pole faces (the simulator stops there);
+``n/a``
+    the strategy does not apply here (an optimal trajectory exists only
+    for the speed and unbalance of its case);
+``error``
+    anything else (the message says what).
+"""
+
+from __future__ import annotations
+
+import math
+import traceback
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from analysis.coexistence import NO_FREE_ORBIT_FRACTION, linear_tdb_orbit
+from analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from analysis.sweep.spec import RunOptions, SweepPoint
+from model.rig import Rig
+from model.simulation.assembly import load_models
+from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile, TimeTable
+from model.simulation.result import FINAL_WINDOW_S, SimResult
+from model.simulation.runner import SimOptions, simulate
+from model.trajectory import InputTrajectory
+from model.unbalance import Unbalance
+
+SPEED_MATCH_RAD_S = 0.5
+MASS_MATCH_KG = 1e-5
+
+
+@dataclass(frozen=True)
+class OptimalRef:
+    """An exported optimal trajectory and the case it was computed for."""
+
+    path: str
+    speed_rad_s: float
+    mass_kg: float
+    disks: str
+
+    @classmethod
+    def read(cls, path: str, rig: Rig) -> OptimalRef:
+        m = InputTrajectory.read(path, rig).metadata
+        return cls(path, float(m["speed_rad_s"]), float(m["unbalance_mass_kg"]), str(m["unbalance_disks"]))
+
+    def applies_to(self, p: SweepPoint) -> bool:
+        return (
+            abs(p.speed_rad_s - self.speed_rad_s) <= SPEED_MATCH_RAD_S
+            and abs(p.mass_kg - self.mass_kg) <= MASS_MATCH_KG
+            and "+".join(p.disks) == self.disks
+            and all(ph == 0.0 for ph in p.phases_deg)
+        )
+
+
+def _rows(point: SweepPoint, run: RunOptions, common: dict[str, Any], per: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    base = {
+        **point.columns(),
+        "disturbance_outcome": "",
+        "rub_tdb": "",
+        "linear_orbit_m": math.nan,
+        "outcome": "",
+        "peak_contact_force_N": math.nan,
+        "mean_contact_force_N": math.nan,
+        "time_to_contact_free_s": math.nan,
+        "message": "",
+    }
+    base.update(common)
+    return [{**base, "strategy": s, **per.get(s, {})} for s in run.strategies]
+
+
+def _stop_kind(res: SimResult) -> str:
+    return "amb-contact" if "AMB" in res.message else "error"
+
+
+def _outcome(res: SimResult, t_start: float) -> dict[str, Any]:
+    if res.partial:
+        return {"outcome": _stop_kind(res), "message": res.message}
+    w = res.window(t_start, float(res.time_s[-1]))
+    forces = np.array([res.channels[f"tdb_{n}_contact_force_N"][w] for n in res.tdb_names])
+    ttf = res.time_to_contact_free(t_start)
+    return {
+        "outcome": "recovered" if res.contact_free_at_end else "not-recovered",
+        "peak_contact_force_N": float(forces.max()),
+        "mean_contact_force_N": float(forces.sum(axis=0).mean()),
+        "time_to_contact_free_s": (ttf - t_start) if ttf is not None else math.nan,
+    }
+
+
+def _shifted(tr: InputTrajectory, t_rub: float, revolution_s: float) -> TimeTable:
+    """The trajectory moved by whole revolutions to start at ``t_rub``, so its
+    phase to the unbalance is the one it was computed for."""
+    table = tr.to_table()
+    n = round((t_rub - table.offset_s) / revolution_s)
+    return TimeTable(table.times_s, table.amb, table.tdb, table.offset_s + n * revolution_s)
+
+
+Row = dict[str, Any]
+
+
+def evaluate(point: SweepPoint, run: RunOptions, rig_path: str | None, optimal: tuple[OptimalRef, ...] = ()) -> list[Row]:
+    """All the rows of one point (one per strategy of ``run``)."""
+    try:
+        return _evaluate(point, run, rig_path, optimal)
+    except Exception as exc:  # a failed point is data, not a crash
+        msg = f"{type(exc).__name__}: {exc}"
+        tb = traceback.format_exc(limit=2).strip().splitlines()[-1]
+        return _rows(point, run, {"outcome": "error", "disturbance_outcome": "error", "message": f"{msg} ({tb})"}, {})
+
+
+def _evaluate(point: SweepPoint, run: RunOptions, rig_path: str | None, optimal: tuple[OptimalRef, ...]) -> list[dict[str, Any]]:
+    rig, rotor, sm = load_models(rig_path)
+    ub = Unbalance.on_disks(rig, {d: point.mass_kg for d in point.disks}, dict(zip(point.disks, point.phases_deg)))
+    lin = linear_tdb_orbit(rig, rotor, ub, point.speed_rad_s)
+    if lin > NO_FREE_ORBIT_FRACTION * rig.tdb.clearance_m:
+        return _rows(point, run, {"disturbance_outcome": "no-free-orbit", "outcome": "no-free-orbit", "linear_orbit_m": lin}, {})
+    opt = SimOptions(step_s=run.step_s, energy_audit=False, progress=False)
+    speed = SpeedProfile.constant(point.speed_rad_s)
+    dist = Disturbance(
+        point.disturbance_station,
+        point.disturbance_force_n,
+        point.disturbance_start_s,
+        point.disturbance_duration_s,
+        point.disturbance_direction_deg,
+    )
+    t_rub = point.disturbance_start_s + point.disturbance_duration_s + run.settle_s
+    res = simulate(sm, SimSetup(t_rub, speed, ub, True, [dist]), opt)
+    if res.partial:
+        stop = {"disturbance_outcome": _stop_kind(res), "outcome": _stop_kind(res), "message": res.message}
+        return _rows(point, run, {**stop, "linear_orbit_m": lin}, {})
+    if res.contact_free_between(t_rub - FINAL_WINDOW_S, t_rub):
+        return _rows(point, run, {"disturbance_outcome": "no-rub", "outcome": "no-rub", "linear_orbit_m": lin}, {})
+    first = res.most_loaded_tdb(t_rub - FINAL_WINDOW_S, t_rub)
+    common = {"disturbance_outcome": "rub", "rub_tdb": first, "linear_orbit_m": lin}
+    per: dict[str, dict[str, Any]] = {}
+    revolution_s = 2 * math.pi / point.speed_rad_s
+    for name in run.strategies:
+        follow, inputs = [], []
+        if name in PAPER_STRATEGIES:
+            follow, inputs = paper_strategy(name, rotor, rig, ub, point.speed_rad_s, t_rub, first)
+        elif name == "optimal":
+            ref = next((o for o in optimal if o.applies_to(point)), None)
+            if ref is None:
+                per[name] = {"outcome": "n/a", "message": "no optimal trajectory for this speed and unbalance"}
+                continue
+            inputs = [_shifted(InputTrajectory.read(ref.path, rig), t_rub, revolution_s)]
+            per[name] = {"message": ref.path}
+        r = simulate(sm, SimSetup(run.strategy_s, speed, ub, True, follow=follow, inputs=inputs), opt, res.final_state)
+        per[name] = {**per.get(name, {}), **_outcome(r, t_rub)}
+    return _rows(point, run, common, per)

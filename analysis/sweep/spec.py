@@ -1,0 +1,259 @@
+"""A sweep specification (SPEC.toml): which points a sweep runs, and how.
+
+A point is one (speed, unbalance, phase pattern, disturbance) combination.
+Every point starts on its contact-free orbit, takes the disturbance, and —
+if a persistent rub follows — is handed to each strategy in turn.
+
+The file::
+
+    [sweep]
+    name = "atlas"
+    [grid]                              # a full grid over these axes
+    speed_rad_s = {start = 850.0, stop = 1420.0, count = 20}   # or a list
+    unbalance_mass_kg = [6e-3, 9e-3]    # mass per unbalanced disk
+    unbalance_disks = [["disk1", "disk2", "disk3"]]            # sets of disks
+    phase_patterns = ["in_phase"]       # names, built in or from [phases]
+    [phases]                            # optional: degrees per disk of the set
+    opposed = [0.0, 180.0, 0.0]
+    [disturbance]                       # each key a value or a list of values
+    force_n = 600.0
+    duration_s = 0.1
+    station = "disk2"
+    direction_deg = 90.0
+    start_s = 0.2
+    [run]
+    settle_s = 0.7                      # watched after the disturbance
+    strategy_s = 1.0                    # each strategy's run
+    step_s = 2e-5
+    strategies = ["none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal"]
+    optimal_trajectories = ["../../results/recovery/m22g_both/optimal_inputs.npz"]
+    [sample]                            # optional: a seeded sample instead of the grid
+    count = 50
+    seed = 1
+
+With ``[sample]`` the points are drawn uniformly within the range of each
+grid axis (continuous for speed and mass, uniform choice for the others)
+from ``numpy.random.default_rng(seed)``, so a SPEC always means the same
+points.
+
+Examples
+--------
+>>> axis = _axis(Table({"s": {"start": 1.0, "stop": 3.0, "count": 3}}, "x.toml"), "s")
+>>> axis
+[1.0, 2.0, 3.0]
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model.config import ConfigError, Table, read_toml
+from model.rig import Rig
+
+STRATEGIES = ("none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal")
+BUILTIN_PHASES = {"in_phase": 0.0}
+"""Built-in phase patterns: every disk at this phase (deg)."""
+SWEEP_DIR = Path(__file__).resolve().parents[1] / "sweeps"
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One point of a sweep. ``key`` names it in the results table."""
+
+    index: int
+    speed_rad_s: float
+    mass_kg: float
+    disks: tuple[str, ...]
+    phase_pattern: str
+    phases_deg: tuple[float, ...]
+    disturbance_force_n: float
+    disturbance_duration_s: float
+    disturbance_station: str
+    disturbance_direction_deg: float
+    disturbance_start_s: float
+
+    @property
+    def key(self) -> str:
+        d = asdict(self)
+        d.pop("index")
+        return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
+
+    def columns(self) -> dict[str, Any]:
+        return {
+            "point_key": self.key,
+            "point_index": self.index,
+            "speed_rad_s": self.speed_rad_s,
+            "mass_kg": self.mass_kg,
+            "disks": "+".join(self.disks),
+            "phase_pattern": self.phase_pattern,
+            "disturbance_force_n": self.disturbance_force_n,
+            "disturbance_duration_s": self.disturbance_duration_s,
+            "disturbance_station": self.disturbance_station,
+            "disturbance_direction_deg": self.disturbance_direction_deg,
+        }
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    settle_s: float
+    strategy_s: float
+    step_s: float
+    strategies: tuple[str, ...]
+    optimal_trajectories: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    name: str
+    description: str
+    path: str
+    points: tuple[SweepPoint, ...]
+    run: RunOptions
+    text_hash: str
+
+    @property
+    def n_rows_per_point(self) -> int:
+        return len(self.run.strategies)
+
+
+def sweep_path(name_or_path: str | Path) -> Path:
+    p = Path(name_or_path)
+    if p.suffix == "" and not p.exists():
+        return SWEEP_DIR / f"{p}.toml"
+    return p
+
+
+def _axis(t: Table, name: str, kind: type = float) -> list[Any]:
+    """A grid axis: a value, a list, or ``{start, stop, count}`` (floats only)."""
+    raw = t.raw(name)
+    if raw is None:
+        raise t.error(name, "missing key")
+    if isinstance(raw, dict):
+        if kind is not float:
+            raise t.error(name, "a {start, stop, count} range is for numbers only")
+        r = Table(raw, t.path, t.key(name))
+        a, b, n = r.number("start"), r.number("stop"), r.integer("count", minimum=1)
+        r.finish()
+        if b < a:
+            raise r.error("stop", "must not be below start")
+        return [float(x) for x in np.linspace(a, b, n)]
+    values = raw if isinstance(raw, list) else [raw]
+    if not values:
+        raise t.error(name, "must not be empty")
+    for v in values:
+        ok = isinstance(v, str) if kind is str else isinstance(v, (int, float)) and not isinstance(v, bool)
+        if not ok:
+            raise t.error(name, f"expected {'strings' if kind is str else 'numbers'}, got {v!r}")
+    return [kind(v) for v in values]
+
+
+def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
+    """Read and check a SPEC file against ``rig``; see the module docstring."""
+    p = sweep_path(name_or_path)
+    data = read_toml(p)
+    root = Table(data, p)
+    s = root.table("sweep")
+    name = s.string("name")
+    description = s.string("description", "")
+    s.finish()
+
+    g = root.table("grid")
+    speeds = _axis(g, "speed_rad_s")
+    if any(w <= 0 for w in speeds):
+        raise g.error("speed_rad_s", "speeds must be positive")
+    masses = _axis(g, "unbalance_mass_kg")
+    if any(m <= 0 for m in masses):
+        raise g.error("unbalance_mass_kg", "masses must be positive")
+    disk_sets = g.raw("unbalance_disks", [[d.name for d in rig.disks]])
+    known = {d.name for d in rig.disks}
+    if not isinstance(disk_sets, list) or not disk_sets or not all(isinstance(x, list) and x for x in disk_sets):
+        raise g.error("unbalance_disks", "expected a list of non-empty lists of disk names")
+    for ds in disk_sets:
+        for d in ds:
+            if d not in known:
+                raise g.error("unbalance_disks", f"no disk {d!r} on rig {rig.name} (has {', '.join(sorted(known))})")
+    patterns = _axis(g, "phase_patterns", str) if g.has("phase_patterns") else ["in_phase"]
+    g.finish()
+
+    ph = root.table("phases", optional=True)
+    custom = {k: ph.numbers(k) for k in list(ph.data)}
+    ph.finish()
+    for pat in patterns:
+        if pat not in custom and pat not in BUILTIN_PHASES:
+            raise g.error("phase_patterns", f"unknown pattern {pat!r}; define it under [phases]")
+        for ds in disk_sets:
+            if pat in custom and len(custom[pat]) != len(ds):
+                raise ph.error(pat, f"gives {len(custom[pat])} phases for a disk set of {len(ds)}")
+
+    d = root.table("disturbance")
+    forces = _axis(d, "force_n")
+    durations = _axis(d, "duration_s")
+    stations = _axis(d, "station", str)
+    directions = _axis(d, "direction_deg")
+    start = d.nonnegative("start_s", 0.2)
+    d.finish()
+    valid_stations = set(rig.station_positions())
+    for st in stations:
+        if st not in valid_stations:
+            raise d.error("station", f"no station {st!r} on rig {rig.name}")
+    if any(f <= 0 for f in forces):
+        raise d.error("force_n", "must be positive")
+    if any(x <= 0 for x in durations):
+        raise d.error("duration_s", "must be positive")
+
+    r = root.table("run")
+    strategies = tuple(r.strings("strategies", list(STRATEGIES)))
+    for st in strategies:
+        if st not in STRATEGIES:
+            raise r.error("strategies", f"unknown strategy {st!r}; expected some of {', '.join(STRATEGIES)}")
+    if len(set(strategies)) != len(strategies):
+        raise r.error("strategies", "lists a strategy twice")
+    traj = []
+    for t in r.strings("optimal_trajectories", []):
+        tp = Path(t) if Path(t).is_absolute() else (p.parent / t)
+        traj.append(str(tp.resolve()))
+    run = RunOptions(
+        r.positive("settle_s", 0.7),
+        r.positive("strategy_s", 1.0),
+        r.positive("step_s", 2e-5),
+        strategies,
+        tuple(traj),
+    )
+    r.finish()
+
+    sample = root.table("sample", optional=True)
+    count = sample.integer("count", 0, minimum=1) if sample.has("count") else 0
+    seed = sample.integer("seed", 0)
+    sample.finish()
+    root.finish()
+
+    def phases_of(pat: str, ds: list[str]) -> tuple[float, ...]:
+        return tuple(custom[pat]) if pat in custom else (BUILTIN_PHASES[pat],) * len(ds)
+
+    axes = [speeds, masses, [tuple(x) for x in disk_sets], patterns, forces, durations, stations, directions]
+    if count:
+        rng = np.random.default_rng(seed)
+        combos = []
+        for _ in range(count):
+            w = float(rng.uniform(min(speeds), max(speeds)))
+            m = float(rng.uniform(min(masses), max(masses)))
+            rest = [a[int(rng.integers(len(a)))] for a in axes[2:]]
+            combos.append((w, m, *rest))
+    else:
+        # mass outermost: the table reads as one speed sweep per unbalance
+        combos = [(w, m, *rest) for m, w, *rest in itertools.product(masses, speeds, *axes[2:])]
+    points = tuple(
+        SweepPoint(i, w, m, ds, pat, phases_of(pat, list(ds)), f, dur, st, dirn, start)
+        for i, (w, m, ds, pat, f, dur, st, dirn) in enumerate(combos)
+    )
+    keys = {pt.key for pt in points}
+    if len(keys) != len(points):
+        raise ConfigError(p, "grid", "two points of the sweep are identical")
+    return SweepSpec(name, description, str(p), points, run, hashlib.sha1(p.read_bytes()).hexdigest()[:16])
