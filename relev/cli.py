@@ -27,6 +27,10 @@ class CommandFailed(Exception):
     """A run that completed but did not achieve its goal (exit code 1)."""
 
 
+class BadInput(Exception):
+    """A bad argument other than a file's key (a table, a scheduler address): exit code 2."""
+
+
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument("--rig", metavar="FILE", help="rig TOML file (default: the embedded Bath rig)")
     p.add_argument("--out", metavar="DIR", default=out_default, help=f"output directory (default: {out_default})")
@@ -34,10 +38,16 @@ def _common(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument("--pdf", action="store_true", help="write PDF figures beside the PNG ones")
 
 
+def _dask(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
+    p.add_argument("--workers", type=int, help="local cluster workers (default: one per core)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from relev import linear_commands as lc
     from relev import ocp_commands as oc
     from relev import sim_commands as sc
+    from relev import sweep_commands as wc
 
     p = argparse.ArgumentParser(
         prog="relev",
@@ -106,6 +116,28 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--objective", choices=("energy", "peak"), help="integral of lambda^2 or the peak force (epigraph)")
     c.set_defaults(func=oc.cmd_recover)
 
+    c = sub.add_parser("sweep", help="speed x unbalance x disturbance x strategy sweep on Dask (resumable)")
+    _common(c, "out/sweep")
+    c.add_argument("spec", help="sweep SPEC: a name in analysis/sweeps or a TOML file")
+    _dask(c)
+    c.set_defaults(func=wc.cmd_sweep)
+
+    c = sub.add_parser("atlas", help="draw the recoverability atlas from a stored sweep table")
+    _common(c, "out/sweep")
+    c.add_argument("table", help="a sweep results table (CSV)")
+    c.set_defaults(func=wc.cmd_atlas)
+
+    c = sub.add_parser("robustness", help="success rate of the optimal trajectory under seeded perturbations, on Dask")
+    _common(c, "out/robustness")
+    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
+    c.add_argument("--samples", type=int, default=200, help="number of perturbed samples (default 200)")
+    c.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    c.add_argument("--trajectory", metavar="FILE", help="the exported optimal inputs (default: from --recovery-dir)")
+    c.add_argument("--recovery-dir", default="results/recovery", help="where 'relev recover' wrote the case")
+    c.add_argument("--step", type=float, default=1e-5, help="simulator step, s (default 1e-5)")
+    _dask(c)
+    c.set_defaults(func=wc.cmd_robustness)
+
     c = sub.add_parser("results", help="regenerate the committed results/ (figures, summaries, index)")
     _common(c, "results")
     c.add_argument("--only", nargs="+", help="only these parts (amb campbell bode reduce scenarios map ...)")
@@ -129,6 +161,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, TrajectoryError, TimeSeriesError) as exc:
         sys.stderr.write(f"relev: error: {exc}\n")
         return EXIT_BAD_INPUT
+    except BadInput as exc:
+        sys.stderr.write(f"relev: error: {exc}\n")
+        return EXIT_BAD_INPUT
     except CommandFailed as exc:
         sys.stderr.write(f"relev: {exc}\n")
         return EXIT_FAILED
@@ -145,4 +180,8 @@ def out_dir(args: argparse.Namespace) -> Path:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # Run the imported module, not this __main__ copy: the commands raise
+    # relev.cli's exception classes, which this copy would not catch.
+    from relev import cli
+
+    raise SystemExit(cli.main())

@@ -90,13 +90,14 @@ def cmd_map(args: argparse.Namespace) -> dict[str, Any]:
     )
     out = out_dir(args)
     d = m.to_dict()
-    d["figures"] = [str(p) for p in m.plot(out / "coexistence", args.pdf, marks=_scenario_marks(args.rig))]
+    d["figures"] = [str(p) for p in m.plot(out / "coexistence", args.pdf, marks=scenario_marks(args.rig))]
     write_json(out / "coexistence.json", d)
     emit(args, d, m.text)
     return d
 
 
-def _scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
+def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
+    """(speed, unbalance, name) of the constant-speed paper scenarios, for maps."""
     rig = load_rig(rig_path)
     marks = []
     for name in ("fig4", "fig5", "fig6", "fig7"):

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+import relev  # noqa: F401  (first: single-threaded BLAS, as under the CLI)
+
+# isort: split
+
 from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model

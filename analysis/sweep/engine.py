@@ -23,7 +23,7 @@ from analysis.sweep.table import read_meta, read_table, write_meta, write_table
 from model.progress import Progress
 from model.rig import Rig
 
-CONNECT_TIMEOUT_S = 20.0
+CONNECT_TIMEOUT_S = 10.0
 
 
 class SchedulerUnreachable(RuntimeError):

@@ -75,6 +75,7 @@ class OptimalRef:
 def _rows(point: SweepPoint, run: RunOptions, common: dict[str, Any], per: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     base = {
         **point.columns(),
+        "strategy": "",
         "disturbance_outcome": "",
         "rub_tdb": "",
         "linear_orbit_m": math.nan,
