@@ -38,6 +38,12 @@ class SolverOptions:
     print_level: int = 0
     progress: bool = True
     solver: str = "hybrid"
+    fatrop_down_to_sigma: float = 1.0
+    """With ``hybrid``: FATROP for the stages with sigma at or above this (the
+    first, long one from the initial guess: FATROP's Riccati step costs a
+    quarter of IPOPT/MUMPS's), IPOPT below it. Taking FATROP down to 1e-2
+    made the m22g homotopy stall for more than 10 minutes. A failed FATROP
+    stage is retried with IPOPT from the same point."""
 
     def sigmas(self) -> list[float]:
         n = max(1, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
@@ -62,6 +68,8 @@ class Stage:
     objective: float
     complementarity_residual_N: float
     complementarity_residual_m: float
+    solver: str = ""
+    """The solver that finished the stage (with its failed attempts counted in time and iterations)."""
 
 
 @dataclass
@@ -135,11 +143,15 @@ def complementarity_residuals(lam_n: np.ndarray, gap_m: np.ndarray) -> tuple[flo
     return r_n, r_m
 
 
-def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, warm: bool) -> ca.Function:
-    """IPOPT or FATROP; ``hybrid`` is FATROP for the first stage (the long one,
-    from the initial guess) and IPOPT, warm-started, for the tightening ones."""
-    use_fatrop = opts.solver == "fatrop" or (opts.solver == "hybrid" and not warm)
-    if use_fatrop:
+def _kind(opts: SolverOptions, sigma: float) -> str:
+    if opts.solver == "hybrid":
+        return "fatrop" if sigma >= opts.fatrop_down_to_sigma * (1 - 1e-9) else "ipopt"
+    return opts.solver
+
+
+def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -> ca.Function:
+    """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP."""
+    if kind == "fatrop":
         st = nlp.structure
         fopts: dict[str, Any] = {"print_level": opts.print_level, "tol": opts.tol, "max_iter": opts.max_iter}
         if warm:
@@ -169,7 +181,7 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, warm: bool) -> ca.Functi
         "ipopt.mu_strategy": "adaptive",
         "ipopt.bound_relax_factor": 0.0,
         "print_time": 0,
-        "expand": False,
+        "expand": True,
     }
     if warm:
         ipopt.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4})
@@ -177,47 +189,68 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, warm: bool) -> ca.Functi
 
 
 def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
-    t0 = time.perf_counter()
-    solver = _make_solver(nlp, opts, warm=False)
-    build = time.perf_counter() - t0
+    sigmas = opts.sigmas()
+    solvers: dict[tuple[str, bool], ca.Function] = {}
+    build = 0.0
+
+    def solver_for(kind: str, warm: bool) -> ca.Function:
+        nonlocal build
+        if (kind, warm) not in solvers:
+            t = time.perf_counter()
+            solvers[kind, warm] = _make_solver(nlp, opts, kind, warm)
+            build += time.perf_counter() - t
+        return solvers[kind, warm]
+
+    solver_for(_kind(opts, sigmas[0]), False)
     n_var = int(nlp.nlp["x"].numel())
     n_con = int(nlp.nlp["g"].numel())
     if opts.progress:
-        log(f"ocp: {n_var} variables, {n_con} constraints, built in {build:.1f} s; homotopy {len(opts.sigmas())} stages")
+        log(f"ocp: {n_var} variables, {n_con} constraints, built in {build:.1f} s; homotopy {len(sigmas)} stages")
     z = np.asarray(z0, dtype=float).copy()
-    lam_g = None
-    lam_x = None
+    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
     stages: list[Stage] = []
     solve_time = 0.0
     ubg = nlp.ubg.copy()
-    for k, sigma in enumerate(opts.sigmas()):
+    for k, sigma in enumerate(sigmas):
         ubg[nlp.comp_rows] = sigma
-        args: dict[str, Any] = {"x0": z, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": ubg}
-        if lam_g is not None:
-            args["lam_g0"] = lam_g
-            args["lam_x0"] = lam_x
-        ts = time.perf_counter()
-        res = solver(**args)
-        dt = time.perf_counter() - ts
-        solve_time += dt
-        st = solver.stats()
+        kinds = [_kind(opts, sigma)]
+        if kinds[0] == "fatrop" and opts.solver == "hybrid":
+            kinds.append("ipopt")
+        stage_time, stage_iters = 0.0, 0
+        for kind in kinds:
+            args: dict[str, Any] = {"x0": z, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": ubg}
+            if lam_g is not None:
+                args["lam_g0"] = lam_g
+                args["lam_x0"] = lam_x
+            solver = solver_for(kind, lam_g is not None)
+            ts = time.perf_counter()
+            res = solver(**args)
+            dt = time.perf_counter() - ts
+            solve_time += dt
+            stage_time += dt
+            st = solver.stats()
+            stage_iters += int(st["iter_count"])
+            status = str(st["return_status"])
+            ok = bool(st.get("success")) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+            if ok or kind == kinds[-1]:
+                break
+            if opts.progress:
+                log(f"ocp stage {k + 1}: {kind} stopped ({status}, {st['iter_count']} it, {dt:.1f} s); retrying with IPOPT")
         z = np.asarray(res["x"]).ravel()
         lam_g = np.asarray(res["lam_g"]).ravel()
         lam_x = np.asarray(res["lam_x"]).ravel()
         x, lam_n, u = nlp.unscale(z)
         gaps = _gaps(nlp, x, lam_n)
         r_n, r_m = complementarity_residuals(lam_n, gaps)
-        ok = bool(st.get("success")) or st["return_status"] in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-        stages.append(Stage(sigma, st["return_status"], ok, int(st["iter_count"]), dt, float(res["f"]), r_n, r_m))
+        stages.append(Stage(sigma, status, ok, stage_iters, stage_time, float(res["f"]), r_n, r_m, kind))
         if opts.progress:
             log(
-                f"ocp stage {k + 1}: sigma={sigma:.0e} {st['return_status']} in {st['iter_count']} it, {dt:.1f} s; "
+                f"ocp stage {k + 1}: sigma={sigma:.0e} {kind} {status} in {stage_iters} it, {stage_time:.1f} s; "
                 f"peak {lam_n.max():.0f} N; complementarity {r_n:.2g} N / {r_m:.2g} m"
             )
         if not ok:
             break
-        if k == 0:
-            solver = _make_solver(nlp, opts, warm=True)
     x, lam_n, u = nlp.unscale(z)
     times = nlp.step_s * np.arange(nlp.layout.n_nodes)
     return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, _gaps(nlp, x, lam_n))

@@ -6,7 +6,17 @@ import json
 from pathlib import Path
 from typing import Any
 
+from analysis.sweep.atlas import OUTCOMES as ATLAS_OUTCOMES
 from model.output import write_text
+
+
+def _table_head(title: str, header: str, intro: list[str] | None = None) -> list[str]:
+    """A section title, optional intro paragraphs and a Markdown table header."""
+    lines = [title, ""]
+    for par in intro or []:
+        lines += [par, ""]
+    n = header.count("|") - 1
+    return [*lines, header, "|" + "---|" * n]
 
 
 def _load(p: Path) -> dict[str, Any] | None:
@@ -48,12 +58,9 @@ def write_index(root: Path) -> Path:
     ]
     camp = _load(root / "campbell" / "campbell.json")
     if camp:
-        lines += [
-            "## Critical speeds (`campbell/campbell.png`)",
-            "",
-            "| mode | relev, k_me/c_me | relev, designed loop | paper |",
-            "|---|---|---|---|",
-        ]
+        lines += _table_head(
+            "## Critical speeds (`campbell/campbell.png`)", "| mode | relev, k_me/c_me | relev, designed loop | paper |"
+        )
         paper = {("flexural", 1): "840", ("flexural", 2): "2200"}
         loop = {(c["kind"], c["index"]): c for c in camp["critical_speeds_designed_loop"]}
         for c in camp["critical_speeds"]:
@@ -69,12 +76,10 @@ def write_index(root: Path) -> Path:
         lines.append("")
     fig2 = _load(root / "figure2" / "figure2_equivalent.json")
     if fig2:
-        lines += [
+        lines += _table_head(
             "## Figure 2: unbalance response at the TDBs (`figure2/figure2_equivalent.png`)",
-            "",
             "| case | TDB | peak | above 0.4 mm (rad/s) |",
-            "|---|---|---|---|",
-        ]
+        )
         for case, sts in fig2["cases"].items():
             for st, v in sts.items():
                 bands = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in v["bands_above_clearance_rad_s"]) or "none"
@@ -110,12 +115,10 @@ def write_index(root: Path) -> Path:
         ]
     scen = sorted((root / "scenarios").glob("*_summary.json")) if (root / "scenarios").exists() else []
     if scen:
-        lines += [
+        lines += _table_head(
             "## Scenarios (`scenarios/figN.png`)",
-            "",
             "| scenario | case | paper | relev | TDB-A peak / final mean | TDB-B peak / final mean |",
-            "|---|---|---|---|---|---|",
-        ]
+        )
         for p in scen:
             s = json.loads(p.read_text())
             cells = []
@@ -132,12 +135,9 @@ def write_index(root: Path) -> Path:
             )
         lines.append("")
     if scen:
-        lines += [
-            "### Magnitudes beside the paper's",
-            "",
-            "| scenario | window | TDB | mean contact force | max rotor radius | paper |",
-            "|---|---|---|---|---|---|",
-        ]
+        lines += _table_head(
+            "### Magnitudes beside the paper's", "| scenario | window | TDB | mean contact force | max rotor radius | paper |"
+        )
         for p in scen:
             s = json.loads(p.read_text())
             pv = s.get("paper_values", {})
@@ -157,13 +157,11 @@ def write_index(root: Path) -> Path:
         lines += ["## Co-existence map (`coexistence/coexistence.png`)", "", "```", *cmap["map"], "```", ""]
     recs = sorted((root / "recovery").glob("*/summary.json")) if (root / "recovery").exists() else []
     if recs:
-        lines += [
+        lines += _table_head(
             "## Optimal recovery (`recovery/<case>_<inputs>/recovery.png`)",
-            "",
             "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay: free at end / peak / "
             "contact-free after | prediction agreement | together | staggered | staggered + sync |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
+        )
         for p in recs:
             r = json.loads(p.read_text())
             o = r["ocp"]
@@ -194,6 +192,45 @@ def write_index(root: Path) -> Path:
         for p in sorted((root / "recovery").glob("*_nothing_to_recover.json")):
             r = json.loads(p.read_text())
             lines.append(f"\n{r['case']}: {r['message']}")
+        lines.append("")
+    atlas = _load(root / "atlas" / "atlas_summary.json")
+    if atlas:
+        a = atlas["atlas"]
+        lines += _table_head(
+            "## Recoverability atlas (`atlas/atlas_atlas.png`, table `atlas/atlas.csv`, SPEC `analysis/sweeps/atlas.toml`)",
+            "| strategy | " + " | ".join(ATLAS_OUTCOMES) + " | recovered only by it |",
+            [f"{atlas['n_points']} points x {len(a['strategies'])} strategies. Rows per strategy and outcome:"],
+        )
+        for st in a["strategies"]:
+            c = a["outcome_counts"][st]
+            lines.append(
+                f"| {st} | " + " | ".join(str(c.get(o, 0)) for o in ATLAS_OUTCOMES) + f" | {a['recovered_only_by'][st]} |"
+            )
+        lines.append("")
+    robs = sorted((root / "robustness").glob("robustness_*.json")) if (root / "robustness").exists() else []
+    if robs:
+        lines += _table_head(
+            "## Robustness of the optimal trajectory (`robustness/robustness_<case>.png`)",
+            "| case | samples in rub / drawn | optimal | together | staggered | staggered + sync |",
+            [
+                "Unbalance x U(0.8, 1.2) and +-30 deg per disk, start within one revolution, friction 0.1-0.2. "
+                "Success: no contact over the final 0.5 s."
+            ],
+        )
+        for p in robs:
+            r = json.loads(p.read_text())
+            st = r["strategies"]
+
+            def rate(name: str, st: dict = st) -> str:
+                v = st[name]
+                lo, hi = v["ci95"]
+                return f"{100 * v['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+
+            n_rub = st["optimal"]["samples_in_rub"]
+            lines.append(
+                f"| {r['case']} | {n_rub} / {r['samples']} | {rate('optimal')} | {rate('tdb_together')} | "
+                f"{rate('tdb_staggered')} | {rate('tdb_staggered_amb_sync')} |"
+            )
         lines.append("")
     notes = root / "NOTES.md"
     if notes.exists():

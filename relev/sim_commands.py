@@ -107,6 +107,9 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     return marks
 
 
+RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
+ROBUSTNESS_CASES = ("m22g", "m24g")
+ROBUSTNESS_SAMPLES = 200
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
 
 
@@ -141,7 +144,7 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
     from relev import linear_commands as lc
     from relev.results_index import write_index
 
-    parts = args.only or ["amb", "campbell", "bode", "reduce", "scenarios", "map", "recover"]
+    parts = args.only or list(RESULT_PARTS)
     root = Path(args.out)
     done: dict[str, Any] = {}
 
@@ -190,6 +193,19 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
         )
     if "recover" in parts:
         done["recover"] = _results_recover(args, root)
+    if "atlas" in parts:
+        from relev import sweep_commands as wc
+
+        log("results: recoverability atlas")
+        done["atlas"] = wc.cmd_sweep(sub("atlas", spec="atlas", scheduler=None, workers=None))
+    if "robustness" in parts:
+        from relev import sweep_commands as wc
+
+        for name in ROBUSTNESS_CASES:
+            log(f"results: robustness {name}")
+            ns = sub("robustness", case=name, samples=ROBUSTNESS_SAMPLES, seed=0, trajectory=None, step=1e-5)
+            ns.recovery_dir, ns.scheduler, ns.workers = str(root / "recovery"), None, None
+            done[f"robustness_{name}"] = wc.cmd_robustness(ns)
     write_index(root)
     emit(args, {"written": sorted(done)}, lambda: f"results regenerated in {root}: {', '.join(sorted(done))}")
     return done

@@ -135,3 +135,24 @@ def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
     )
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "ocp.horizon_revolutions" in r.stderr
+
+
+def test_robustness_identity_sample_reproduces_the_replay(small, rig, sim_model, tmp_path):
+    """A sample with no perturbation is the replay of the exported trajectory."""
+    from ocp.recover import replay
+    from ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
+
+    tr = trajectory_of(small)
+    path = tr.write(tmp_path / "opt", rig, formats=("npz",))[0]
+    nominal = replay(small, sim_model, tr)
+    identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient)
+    row = run_sample(identity, Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5))
+    assert row["rub"] and row["rub_tdb"] == small.setup.first_tdb
+    assert row["optimal_success"] == nominal.contact_free_at_end
+    peak = max(nominal.channels[f"tdb_{n}_contact_force_N"].max() for n in nominal.tdb_names)
+    assert row["optimal_peak_N"] == pytest.approx(peak, rel=1e-6)
+    assert Perturbation.draw(5, 3, 3, 0.005) == Perturbation.draw(5, 3, 3, 0.005) != Perturbation.draw(5, 4, 3, 0.005)
+    rates = Robustness("m22g", 0, [row]).rates()
+    assert rates["optimal"]["samples_in_rub"] == 1
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and 0.2 < hi < 0.35
