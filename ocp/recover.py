@@ -154,7 +154,7 @@ def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
     return {
         "status": run.status,
         "contact_free_at_end": free,
-        "peak_contact_force_N": max((v["peak_contact_force_N"] for v in stats.values()), default=0.0),
+        "peak_contact_force_N": run.peak_contact_force_N,
         "peak_contact_force_per_tdb_N": {n: v["peak_contact_force_N"] for n, v in stats.items()},
         "time_to_contact_free_s": (max(last) - t0 if last else 0.0) if free else None,
         "simulated_s": run.simulated_time_s,

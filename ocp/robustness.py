@@ -104,11 +104,6 @@ def _success(res: SimResult) -> bool:
     return (not res.partial) and res.contact_free_between(t1 - SUCCESS_WINDOW_S, t1)
 
 
-def _peak(res: SimResult, t0: float) -> float:
-    w = res.window(t0, float(res.time_s[-1]))
-    return float(max(res.channels[f"tdb_{n}_contact_force_N"][w].max() for n in res.tdb_names))
-
-
 def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     """One perturbed sample: rub, then the optimal trajectory and each paper strategy."""
     rig, rotor, sm_nominal = load_models(job.rig_path)
@@ -139,13 +134,13 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     dur = p.start_shift_s + case.horizon_s + SUCCESS_WINDOW_S
     r = simulate(sm, SimSetup(dur, speed, ub, True, inputs=[shifted]), opt, rub.final_state)
     row["optimal_success"] = _success(r)
-    row["optimal_peak_N"] = _peak(r, start)
+    row["optimal_peak_N"] = r.peak_contact_force_N
     for name in PAPER_STRATEGIES:
         follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, start, first)
         setup = SimSetup(p.start_shift_s + PAPER_RUN_S, speed, ub, True, follow=follow, inputs=inputs)
         r = simulate(sm, setup, opt, rub.final_state)
         row[f"{name}_success"] = _success(r)
-        row[f"{name}_peak_N"] = _peak(r, start)
+        row[f"{name}_peak_N"] = r.peak_contact_force_N
     return row
 
 
@@ -180,7 +175,8 @@ class Robustness:
             "case": self.case,
             "seed": self.seed,
             "samples": len(self.rows),
-            "samples_without_rub": sum(not r["rub"] for r in self.rows),
+            "samples_without_rub": sum(not r["rub"] and not r["message"] for r in self.rows),
+            "samples_failed_before_strategies": [r["message"] for r in self.rows if r["message"]],
             "perturbations": {
                 "mass_factor": MASS_RANGE,
                 "phase_deg": [-PHASE_RANGE_DEG, PHASE_RANGE_DEG],

@@ -137,20 +137,43 @@ def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
     assert "Traceback" not in r.stderr and "ocp.horizon_revolutions" in r.stderr
 
 
-def test_robustness_identity_sample_reproduces_the_replay(small, rig, sim_model, tmp_path):
-    """A sample with no perturbation is the replay of the exported trajectory."""
+@pytest.fixture(scope="module")
+def replayed(small, rig, sim_model, tmp_path_factory):
+    """The exported trajectory read back from its file and replayed."""
+    from model.trajectory import InputTrajectory
     from ocp.recover import replay
+
+    path = trajectory_of(small).write(tmp_path_factory.mktemp("traj") / "opt", rig, formats=("npz",))[0]
+    tr = InputTrajectory.read(path, rig)
+    return path, tr, replay(small, sim_model, tr)
+
+
+def test_replay_applies_the_files_inputs(replayed, rig):
+    from model.trajectory import amb_axes
+
+    _, tr, run = replayed
+    t = run.time_s - tr.metadata["time_origin_s"]
+    inside = (t >= 0) & (t <= tr.times_s[-1])
+    for k, ax in enumerate(amb_axes(rig)):
+        want = np.interp(t[inside], tr.times_s, tr.amb_current_a[:, k])
+        assert np.allclose(run.channels[f"amb_{ax}_input_A"][inside], want, atol=1e-9)
+    for j, name in enumerate(("A", "B")):
+        radial = np.hypot(*(np.interp(t[inside], tr.times_s, tr.tdb_demand_m[:, 2 * j + c]) for c in (0, 1)))
+        demand = np.hypot(run.channels[f"tdb_{name}_piston_demand_x_m"], run.channels[f"tdb_{name}_piston_demand_y_m"])
+        assert np.allclose(demand[inside], radial, atol=1e-12)
+    assert np.abs(run.channels["amb_A+45_input_A"][t > tr.times_s[-1] + 1e-4]).max() == 0.0
+
+
+def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
+    """A sample with no perturbation is the replay of the exported trajectory."""
     from ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
 
-    tr = trajectory_of(small)
-    path = tr.write(tmp_path / "opt", rig, formats=("npz",))[0]
-    nominal = replay(small, sim_model, tr)
+    path, _, nominal = replayed
     identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient)
     row = run_sample(identity, Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5))
     assert row["rub"] and row["rub_tdb"] == small.setup.first_tdb
     assert row["optimal_success"] == nominal.contact_free_at_end
-    peak = max(nominal.channels[f"tdb_{n}_contact_force_N"].max() for n in nominal.tdb_names)
-    assert row["optimal_peak_N"] == pytest.approx(peak, rel=1e-6)
+    assert row["optimal_peak_N"] == pytest.approx(nominal.peak_contact_force_N, rel=1e-6)
     assert Perturbation.draw(5, 3, 3, 0.005) == Perturbation.draw(5, 3, 3, 0.005) != Perturbation.draw(5, 4, 3, 0.005)
     rates = Robustness("m22g", 0, [row]).rates()
     assert rates["optimal"]["samples_in_rub"] == 1

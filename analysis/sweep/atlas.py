@@ -109,7 +109,7 @@ class Atlas:
                     edgecolors="#ffffff",
                     linewidth=0.3,
                 )
-                for x, y, label in marks or []:
+                for (x, y), label in _grouped(marks or [], speeds, masses).items():
                     ax.plot(x, y * 1e3, "k*", ms=8)
                     ax.annotate(label, (x, y * 1e3), textcoords="offset points", xytext=(3, 3), fontsize=6)
                 title = s if len(groups) == 1 else f"{s}\n{g[0]}, {g[1]}, {g[2]:g} N at {g[4]}"
@@ -123,3 +123,12 @@ class Atlas:
         fig.legend(*axes[0, -1].get_legend_handles_labels(), loc="lower center", ncol=len(OUTCOMES), fontsize=7)
         fig.tight_layout(rect=(0, 0.06, 1, 1))
         return save_figure(fig, path_stem, pdf)
+
+
+def _grouped(marks: list[tuple[float, float, str]], speeds: np.ndarray, masses: np.ndarray) -> dict[tuple[float, float], str]:
+    """Marks inside the grid, one label per point (several names joined)."""
+    out: dict[tuple[float, float], list[str]] = {}
+    for x, y, label in marks:
+        if speeds.min() <= x <= speeds.max() and masses.min() <= y <= masses.max():
+            out.setdefault((x, y), []).append(label)
+    return {k: ", ".join(v) for k, v in out.items()}

@@ -101,7 +101,7 @@ def _outcome(res: SimResult, t_start: float) -> dict[str, Any]:
     ttf = res.time_to_contact_free(t_start)
     return {
         "outcome": "recovered" if res.contact_free_at_end else "not-recovered",
-        "peak_contact_force_N": float(forces.max()),
+        "peak_contact_force_N": res.peak_contact_force_N,
         "mean_contact_force_N": float(forces.sum(axis=0).mean()),
         "time_to_contact_free_s": (ttf - t_start) if ttf is not None else math.nan,
     }

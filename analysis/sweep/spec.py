@@ -218,6 +218,8 @@ def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
     traj = []
     for t in r.strings("optimal_trajectories", []):
         tp = Path(t) if Path(t).is_absolute() else (p.parent / t)
+        if not tp.exists():
+            raise r.error("optimal_trajectories", f"no file {tp} (export it with 'relev recover' first)")
         traj.append(str(tp.resolve()))
     run = RunOptions(
         r.positive("settle_s", 0.7),

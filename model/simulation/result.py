@@ -128,6 +128,12 @@ class SimResult:
         t = self.time_s
         return (t >= t0) & (t <= t1)
 
+    @property
+    def peak_contact_force_N(self) -> float:
+        """The largest contact force of the run at any TDB, from the per-step
+        record (the recorded channels may skip the peak of a short impact)."""
+        return max((float(v["peak_contact_force_N"]) for v in self.contact_stats.values()), default=0.0)
+
     def most_loaded_tdb(self, t0: float, t1: float) -> str:
         """The TDB with the largest mean contact force over ``[t0, t1]``."""
         w = self.window(t0, t1)
