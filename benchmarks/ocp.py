@@ -1,6 +1,6 @@
 """OCP performance: NLP size, iterations and time per homotopy stage, per case.
 
-Run: ``python benchmarks/ocp.py [--case m24g] [--solver ipopt|fatrop] [--json]``.
+Run: ``python benchmarks/ocp.py [--case m22g] [--solver hybrid|ipopt|fatrop] [--json]``.
 The high-fidelity preparation (bringing the rotor into rub, the initial
 guess) is timed apart from the solve.
 """
@@ -16,11 +16,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import relev  # noqa: F401  (single-threaded BLAS, as under the CLI)
+
+# isort: split
+
 from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
 from ocp.case import load_case
 from ocp.problem import build_nlp
+from ocp.recover import initial_guess
 from ocp.setup import prepare
 from ocp.solver import options_for, solve
 
@@ -29,8 +34,8 @@ GOAL_S = 60.0
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--case", default="m24g")
-    ap.add_argument("--solver", default="ipopt", choices=("ipopt", "fatrop"))
+    ap.add_argument("--case", default="m22g")
+    ap.add_argument("--solver", default="hybrid", choices=("hybrid", "ipopt", "fatrop"))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     rig = load_rig()
@@ -43,7 +48,7 @@ def main() -> None:
     t0 = time.perf_counter()
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
     t_build = time.perf_counter() - t0
-    z0 = nlp.scaled_guess(su.x_guess, su.lam_guess_n, su.u_guess)
+    z0 = initial_guess(nlp, su)
     opts = dataclasses.replace(options_for(case, progress=not args.json), solver=args.solver)
     sol = solve(nlp, z0, opts)
     total = t_build + sol.build_time_s + sol.solve_time_s

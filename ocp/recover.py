@@ -171,18 +171,19 @@ def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: 
             f"(no contact at t = {su.t0_s:g} s nor in the {case.horizon_s * 1e3:.0f} ms after): nothing to recover"
         )
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
-    z0 = nlp.scaled_guess(su.x_guess, su.lam_guess_n, _allowed(su.u_guess, case))
-    sol = solve(nlp, z0, options_for(case, progress))
+    sol = solve(nlp, initial_guess(nlp, su), options_for(case, progress))
     return Recovery(case, su, nlp, sol)
 
 
-def _allowed(u: np.ndarray, case: Case) -> np.ndarray:
-    out = u.copy()
-    if case.inputs == "tdb":
-        out[:4] = 0.0
-    if case.inputs == "amb":
-        out[4:] = 0.0
-    return out
+def initial_guess(nlp: RecoveryNlp, su: OcpSetup) -> np.ndarray:
+    """The scaled NLP start from the simulated guess, with the inputs the
+    case does not use set to zero."""
+    u = su.u_guess.copy()
+    if su.case.inputs == "tdb":
+        u[:4] = 0.0
+    if su.case.inputs == "amb":
+        u[4:] = 0.0
+    return nlp.scaled_guess(su.x_guess, su.lam_guess_n, u)
 
 
 def trajectory_of(rec: Recovery) -> InputTrajectory:

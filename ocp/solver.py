@@ -181,7 +181,11 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
         "ipopt.mu_strategy": "adaptive",
         "ipopt.bound_relax_factor": 0.0,
         "print_time": 0,
-        "expand": True,
+        # Not expanded: the IPOPT stages then follow the path the committed
+        # results were made on. With expand=True (same functions, different
+        # rounding) the 22 g stage at sigma = 0.1 took more than 300
+        # iterations: the homotopy is that sensitive, see results/NOTES.md.
+        "expand": False,
     }
     if warm:
         ipopt.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4})
