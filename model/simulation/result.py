@@ -170,6 +170,9 @@ class SimResult:
         return max(last) if last else after_s
 
     def tdb_summary(self, windows: dict[str, tuple[float, float]] | None = None) -> dict[str, Any]:
+        """Per TDB: the whole-run peak from the per-step record, and per window
+        the statistics of the recorded samples. A window's peak is taken every
+        ``record_every`` steps and can miss the top of a short impact."""
         out = {}
         t = self.time_s
         windows = dict(windows or {})
