@@ -47,6 +47,7 @@ BAD = [
     ("bad station", 'station = "disk2"', 'station = "disk9"', "disturbance.station: no station"),
     ("bad range", "count = 4}", "count = 0}", "grid.speed_rad_s.count: must be at least 1"),
     ("negative mass", "[18e-3,", "[-18e-3,", "grid.unbalance_mass_kg: masses must be positive"),
+    ("no trajectory", "step_s = 4e-5", 'step_s = 4e-5\noptimal_trajectories = ["x.npz"]', "run.optimal_trajectories: no file"),
 ]
 
 

@@ -26,7 +26,7 @@ The file::
     strategy_s = 1.0                    # each strategy's run
     step_s = 2e-5
     strategies = ["none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal"]
-    optimal_trajectories = ["../../results/recovery/m22g_both/optimal_inputs.npz"]
+    optimal_trajectories = ["results/recovery/m22g_both/optimal_inputs.npz"]   # from the working directory
     [sample]                            # optional: a seeded sample instead of the grid
     count = 50
     seed = 1
@@ -217,7 +217,9 @@ def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
         raise r.error("strategies", "lists a strategy twice")
     traj = []
     for t in r.strings("optimal_trajectories", []):
-        tp = Path(t) if Path(t).is_absolute() else (p.parent / t)
+        # relative to the working directory (the repository root, where
+        # 'relev recover' writes), else to the SPEC's folder
+        tp = Path(t) if Path(t).is_absolute() or Path(t).exists() else (p.parent / t)
         if not tp.exists():
             raise r.error("optimal_trajectories", f"no file {tp} (export it with 'relev recover' first)")
         traj.append(str(tp.resolve()))
