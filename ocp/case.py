@@ -85,6 +85,8 @@ class Case:
     max_iter_per_stage: int
     replay_extra_s: float
     guess_follow_revolutions: int
+    solver: str = "hybrid"
+    """``hybrid`` (FATROP first stage, IPOPT after), ``ipopt`` or ``fatrop``; see :mod:`ocp.solver`."""
 
     @property
     def revolution_s(self) -> float:
@@ -185,6 +187,7 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         max_iter_per_stage=o.integer("max_iter_per_stage", 300, minimum=1),
         replay_extra_s=o.positive("replay_extra_s", 0.5),
         guess_follow_revolutions=o.integer("guess_follow_revolutions", 3, minimum=0),
+        solver=o.string("solver", "hybrid", choices=("hybrid", "ipopt", "fatrop")),
     )
     o.finish()
     root.finish()

@@ -54,7 +54,13 @@ class SolverOptions:
 
 def options_for(case: Any, progress: bool = True) -> SolverOptions:
     return SolverOptions(
-        case.sigma_start, case.sigma_end, case.sigma_factor, case.ipopt_tol, case.max_iter_per_stage, progress=progress
+        case.sigma_start,
+        case.sigma_end,
+        case.sigma_factor,
+        case.ipopt_tol,
+        case.max_iter_per_stage,
+        progress=progress,
+        solver=case.solver,
     )
 
 
