@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 import relev  # noqa: F401  (first: single-threaded BLAS, as under the CLI)
 
 # isort: split
 
+from model.config import ConfigError
 from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
@@ -26,3 +29,20 @@ def rotor(rig):
 @pytest.fixture(scope="session")
 def sim_model(rig, rotor):
     return build_sim_model(rig, rotor)
+
+
+@pytest.fixture
+def refused(tmp_path):
+    """``refused(good, old, new, load, fragment)``: edit a good input file once,
+    load it, and require one ConfigError naming the edited file and ``fragment``."""
+
+    def check(good: Path, old: str, new: str, load, fragment: str) -> None:
+        text = Path(good).read_text()
+        assert old in text
+        p = tmp_path / "bad.toml"
+        p.write_text(text.replace(old, new, 1))
+        with pytest.raises(ConfigError) as e:
+            load(p)
+        assert str(e.value).startswith(str(p)) and fragment in str(e.value), str(e.value)
+
+    return check

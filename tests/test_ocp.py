@@ -8,7 +8,6 @@ import sys
 import numpy as np
 import pytest
 
-from model.config import ConfigError
 from model.linear_system import controlled_system
 from ocp.case import CASE_DIR, load_case
 from ocp.model import W_CURRENT, build_ocp_model
@@ -117,14 +116,8 @@ BAD = [
 
 
 @pytest.mark.parametrize("label,old,new,fragment", BAD, ids=[b[0] for b in BAD])
-def test_bad_case_file_is_refused(tmp_path, rig, label, old, new, fragment):
-    text = (CASE_DIR / "m22g.toml").read_text()
-    assert old in text
-    p = tmp_path / "bad.toml"
-    p.write_text(text.replace(old, new, 1))
-    with pytest.raises(ConfigError) as e:
-        load_case(p, rig)
-    assert str(e.value).startswith(str(p)) and fragment in str(e.value), str(e.value)
+def test_bad_case_file_is_refused(refused, rig, label, old, new, fragment):
+    refused(CASE_DIR / "m22g.toml", old, new, lambda p: load_case(p, rig), fragment)
 
 
 def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):

@@ -8,7 +8,6 @@ import sys
 import pytest
 
 from analysis.scenario import SCENARIO_DIR, load_scenario
-from model.config import ConfigError
 
 NAMES = ["fig3", "fig4", "fig5", "fig6", "fig7"]
 
@@ -46,14 +45,8 @@ BAD = [
 
 
 @pytest.mark.parametrize("label,old,new,fragment", BAD, ids=[b[0] for b in BAD])
-def test_bad_scenario_is_refused(tmp_path, rig, label, old, new, fragment):
-    text = (SCENARIO_DIR / "fig5.toml").read_text()
-    assert old in text
-    p = tmp_path / "bad.toml"
-    p.write_text(text.replace(old, new, 1))
-    with pytest.raises(ConfigError) as e:
-        load_scenario(p, rig)
-    assert str(e.value).startswith(str(p)) and fragment in str(e.value), str(e.value)
+def test_bad_scenario_is_refused(refused, rig, label, old, new, fragment):
+    refused(SCENARIO_DIR / "fig5.toml", old, new, lambda p: load_scenario(p, rig), fragment)
 
 
 def test_cli_refuses_a_bad_scenario_with_exit_2(tmp_path):

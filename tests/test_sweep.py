@@ -15,7 +15,6 @@ import pytest
 from analysis.sweep.point import evaluate
 from analysis.sweep.spec import SWEEP_DIR, load_spec
 from analysis.sweep.table import read_table, write_table
-from model.config import ConfigError
 
 TINY = SWEEP_DIR / "tiny.toml"
 
@@ -52,14 +51,8 @@ BAD = [
 
 
 @pytest.mark.parametrize("label,old,new,fragment", BAD, ids=[b[0] for b in BAD])
-def test_bad_spec_names_the_key(tmp_path, rig, label, old, new, fragment):
-    text = TINY.read_text()
-    assert old in text
-    p = tmp_path / "bad.toml"
-    p.write_text(text.replace(old, new, 1))
-    with pytest.raises(ConfigError) as e:
-        load_spec(p, rig)
-    assert str(e.value).startswith(str(p)) and fragment in str(e.value), str(e.value)
+def test_bad_spec_names_the_key(refused, rig, label, old, new, fragment):
+    refused(TINY, old, new, lambda p: load_spec(p, rig), fragment)
 
 
 def test_cli_refuses_a_bad_spec_with_exit_2(tmp_path):

@@ -133,8 +133,6 @@ def sweep_path(name_or_path: str | Path) -> Path:
 def _axis(t: Table, name: str, kind: type = float) -> list[Any]:
     """A grid axis: a value, a list, or ``{start, stop, count}`` (floats only)."""
     raw = t.raw(name)
-    if raw is None:
-        raise t.error(name, "missing key")
     if isinstance(raw, dict):
         if kind is not float:
             raise t.error(name, "a {start, stop, count} range is for numbers only")
