@@ -33,7 +33,7 @@ from model.trajectory import InputTrajectory
 from ocp.case import Case
 from ocp.problem import RecoveryNlp, build_nlp
 from ocp.setup import OcpSetup, prepare, unbalance_of
-from ocp.solver import OcpSolution, options_for, solve
+from ocp.solver import OcpSolution, SolverOptions, options_for, solve
 
 CONTACT_ON_N = 1.0
 
@@ -170,8 +170,15 @@ def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: 
             f"case {case.name}: after the disturbance the rotor is contact-free by itself "
             f"(no contact at t = {su.t0_s:g} s nor in the {case.horizon_s * 1e3:.0f} ms after): nothing to recover"
         )
+    return solve_setup(su, progress)
+
+
+def solve_setup(su: OcpSetup, progress: bool = True, options: SolverOptions | None = None) -> Recovery:
+    """Build and solve the case's NLP from a prepared setup (solver options
+    from the case unless given)."""
+    case = su.case
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
-    sol = solve(nlp, initial_guess(nlp, su), options_for(case, progress))
+    sol = solve(nlp, initial_guess(nlp, su), options or options_for(case, progress))
     return Recovery(case, su, nlp, sol)
 
 

@@ -7,12 +7,31 @@ Each sample perturbs what the OCP took as known:
 * the TDB friction coefficient (U(0.1, 0.2)).
 
 The rotor is brought into rub with the perturbed unbalance and friction
-(the case's disturbance), then the trajectory — computed for the nominal
-case — is replayed open-loop, and the paper's strategies are run from the
-same state with the same delay. A sample whose rotor is contact-free before
-any strategy starts is counted apart (``no-rub``) and left out of the rates.
-Success is no contact over the final :data:`SUCCESS_WINDOW_S` of the run
-(for the optimal trajectory: the 0.5 s after its inputs end).
+(the case's disturbance). The strategy is asked for at ``t0 + start shift``
+and then played three ways:
+
+``optimal``
+    the trajectory computed for the nominal case, open-loop, from the
+    request on: what the issue asks for;
+``optimal_keyphasor``
+    the same trajectory, held back to the next instant in phase with the
+    one it was computed for (a keyphasor trigger, at most one revolution);
+``optimal_replanned``
+    the closed-loop element: at the keyphasor instant the plant state is
+    measured and the case's OCP is solved again from it, on the planner's
+    nominal model (nominal unbalance and friction: the planner does not
+    know the perturbation), with the nominal trajectory as the initial
+    guess; the new solution is played. Full-state measurement is assumed,
+    and the solve is taken as instantaneous (it takes minutes: this measures
+    what re-planning could achieve, not a real-time controller). It runs on
+    the first ``Job.replan_samples`` samples only; a solve that does not
+    converge counts as a failure.
+
+The paper's strategies run from the same state with the same request time.
+A sample whose rotor is contact-free before any strategy starts is counted
+apart (``no-rub``) and left out of the rates. Success is no contact over the
+final :data:`SUCCESS_WINDOW_S` of the run (for an optimal trajectory: the
+0.5 s after its inputs end).
 
 Sample ``k`` is drawn from ``numpy.random.default_rng([seed, k])``, so a
 sample does not depend on how many are drawn or where they run.
@@ -27,7 +46,9 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,22 +57,27 @@ from typing import Any
 import numpy as np
 
 from analysis.strategies import PAPER_STRATEGIES, paper_strategy
-from model.output import save_figure
+from model.output import save_figure, write_json
 from model.progress import Progress
-from model.rig import load_rig
-from model.simulation.assembly import load_models
+from model.rig import Rig, load_rig
+from model.rotor import RotorModel
+from model.simulation.assembly import SimModel, load_models
 from model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
 from model.simulation.result import FINAL_WINDOW_S, SimResult
 from model.simulation.runner import SimOptions, simulate
 from model.trajectory import InputTrajectory
 from model.unbalance import Unbalance
-from ocp.case import load_case
-from ocp.setup import case_disturbance
+from ocp.case import Case, load_case
+from ocp.recover import solve_setup, trajectory_of
+from ocp.setup import case_disturbance, plan_from
+from ocp.solver import SolverOptions, options_for
 
 MASS_RANGE = (0.8, 1.2)
 PHASE_RANGE_DEG = 30.0
 MU_RANGE = (0.1, 0.2)
 SUCCESS_WINDOW_S = 0.5
+REPLAN_STAGE_WALL_S = (100.0, 200.0)
+REPLAN_MAX_ITER = 500
 PAPER_RUN_S = 1.0
 Z95 = 1.959963984540054
 
@@ -97,6 +123,7 @@ class Job:
     rig_path: str | None
     trajectory_path: str
     step_s: float
+    replan_samples: int = 0
 
 
 def _success(res: SimResult) -> bool:
@@ -104,8 +131,32 @@ def _success(res: SimResult) -> bool:
     return (not res.partial) and res.contact_free_between(t1 - SUCCESS_WINDOW_S, t1)
 
 
+def keyphasor_start_s(t_request_s: float, t_reference_s: float, revolution_s: float) -> float:
+    """The first instant at or after ``t_request_s`` in phase with ``t_reference_s``.
+
+    >>> round(keyphasor_start_s(1.3, 1.0, 0.25), 6)
+    1.5
+    """
+    n = math.ceil((t_request_s - t_reference_s) / revolution_s - 1e-9)
+    return t_reference_s + max(n, 0) * revolution_s
+
+
+def _replay(
+    sm: SimModel, speed: SpeedProfile, ub: Unbalance, table: TimeTable, end_s: float, opt: SimOptions, state: Any
+) -> SimResult:
+    """Play ``table`` on ``sm`` from ``state`` until ``end_s``."""
+    return simulate(sm, SimSetup(end_s - state.t_s, speed, ub, True, inputs=[table]), opt, state)
+
+
+def _record(row: dict[str, Any], name: str, run: SimResult) -> None:
+    row[f"{name}_success"] = _success(run)
+    row[f"{name}_peak_N"] = run.peak_contact_force_N
+
+
 def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
-    """One perturbed sample: rub, then the optimal trajectory and each paper strategy."""
+    """One perturbed sample: rub, then the optimal trajectory (open-loop,
+    keyphasor-triggered and, for the first samples, re-planned) and each
+    paper strategy."""
     rig, rotor, sm_nominal = load_models(job.rig_path)
     rig_mu = dataclasses.replace(rig, tdb=dataclasses.replace(rig.tdb, friction_coefficient=p.friction_coefficient))
     sm = dataclasses.replace(sm_nominal, rig=rig_mu)
@@ -128,20 +179,93 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     row["rub"] = True
     first = rub.most_loaded_tdb(t0 - FINAL_WINDOW_S, t0)
     row["rub_tdb"] = first
-    tr = InputTrajectory.read(job.trajectory_path, rig).to_table()
+    tr = InputTrajectory.read(job.trajectory_path, rig)
+    table = tr.to_table()
+    t_ref = table.offset_s
     start = t0 + p.start_shift_s
-    shifted = TimeTable(tr.times_s, tr.amb, tr.tdb, tr.offset_s + p.start_shift_s)
-    dur = p.start_shift_s + case.horizon_s + SUCCESS_WINDOW_S
-    r = simulate(sm, SimSetup(dur, speed, ub, True, inputs=[shifted]), opt, rub.final_state)
-    row["optimal_success"] = _success(r)
-    row["optimal_peak_N"] = r.peak_contact_force_N
+    span = float(table.times_s[-1])
+    shifted = dataclasses.replace(table, offset_s=t_ref + p.start_shift_s)
+    _record(row, "optimal", _replay(sm, speed, ub, shifted, start + span + SUCCESS_WINDOW_S, opt, rub.final_state))
+    t_key = keyphasor_start_s(start, t_ref, case.revolution_s)
+    keyed = dataclasses.replace(table, offset_s=t_key)
+    _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + SUCCESS_WINDOW_S, opt, rub.final_state))
+    if p.index < job.replan_samples:
+        row.update(_replanned(case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
     for name in PAPER_STRATEGIES:
         follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, start, first)
         setup = SimSetup(p.start_shift_s + PAPER_RUN_S, speed, ub, True, follow=follow, inputs=inputs)
-        r = simulate(sm, setup, opt, rub.final_state)
-        row[f"{name}_success"] = _success(r)
-        row[f"{name}_peak_N"] = r.peak_contact_force_N
+        _record(row, name, simulate(sm, setup, opt, rub.final_state))
     return row
+
+
+def replan_options(case: Case) -> list[SolverOptions]:
+    """Solver settings of a re-plan, tried in turn until one converges.
+
+    * IPOPT throughout: FATROP's restoration phase ran for more than 10
+      minutes from perturbed rub states without returning (its iteration
+      limit does not bound it).
+    * First a short homotopy from sigma = 1e-2, since the guess (the nominal
+      trajectory) is already near complementary: from the 22 g rub state one
+      revolution late it converged in 150 iterations where the full
+      homotopy took more than 300 at sigma = 0.1. From other states that
+      first stage does not converge in its time, so:
+    * then the case's full homotopy from sigma = 1.
+    * Each stage is held to :data:`REPLAN_MAX_ITER` iterations and a wall
+      time (:data:`REPLAN_STAGE_WALL_S`), so a sample's solve is bounded.
+    """
+    base = dataclasses.replace(options_for(case, False), solver="ipopt", max_iter=REPLAN_MAX_ITER)
+    short, full = REPLAN_STAGE_WALL_S
+    return [
+        dataclasses.replace(base, sigma_start=1e-2, max_wall_time_s=short),
+        dataclasses.replace(base, max_wall_time_s=full),
+    ]
+
+
+def _replanned(
+    case: Case,
+    models: tuple[Rig, RotorModel, SimModel],
+    sm_plant: SimModel,
+    ub: Unbalance,
+    rub: SimResult,
+    keyed: TimeTable,
+    opt: SimOptions,
+) -> dict[str, Any]:
+    """The closed-loop arm: measure the plant at the keyphasor instant
+    ``keyed.offset_s``, re-solve from there (the nominal trajectory as the
+    initial guess), play the new solution."""
+    rig, rotor, sm_planner = models
+    speed = SpeedProfile.constant(case.speed_rad_s)
+    t_key = keyed.offset_s
+    measured = rub
+    if t_key > rub.final_state.t_s + 1e-12:
+        measured = simulate(sm_plant, SimSetup(t_key - rub.final_state.t_s, speed, ub, True), opt, rub.final_state)
+    out: dict[str, Any] = {"optimal_replanned_success": False, "optimal_replanned_peak_N": None}
+    wall = time.perf_counter()
+    try:
+        su = plan_from(case, rig, rotor, sm_planner, measured, opt, guess_inputs=keyed)
+        attempts = []
+        for options in replan_options(case):
+            rec = solve_setup(su, progress=False, options=options)
+            attempts.append([st.iterations for st in rec.solution.stages])
+            if rec.solution.success:
+                break
+    except RuntimeError as e:
+        return {**out, "replan_converged": False, "replan_message": str(e)}
+    sol = rec.solution
+    out.update(
+        replan_converged=sol.success,
+        replan_status=sol.status,
+        replan_attempt=len(attempts) - 1,
+        replan_iterations=attempts,
+        replan_solve_s=time.perf_counter() - wall,
+        replan_predicted_peak_N=sol.predicted_peak_contact_force_N,
+    )
+    if not sol.success:
+        return out
+    table = trajectory_of(rec).to_table()
+    run = _replay(sm_plant, speed, ub, table, t_key + case.horizon_s + SUCCESS_WINDOW_S, opt, measured.final_state)
+    peak = max(run.peak_contact_force_N, measured.peak_contact_force_N if measured is not rub else 0.0)
+    return {**out, "optimal_replanned_success": _success(run), "optimal_replanned_peak_N": peak}
 
 
 @dataclass
@@ -152,23 +276,39 @@ class Robustness:
 
     @property
     def strategies(self) -> list[str]:
-        return ["optimal", *PAPER_STRATEGIES]
+        replanned = any("optimal_replanned_success" in r for r in self.rows)
+        return ["optimal", "optimal_keyphasor", *(["optimal_replanned"] if replanned else []), *PAPER_STRATEGIES]
 
-    def rates(self) -> dict[str, dict[str, Any]]:
-        rub = [r for r in self.rows if r["rub"]]
+    def rates(self, only_replanned: bool = False) -> dict[str, dict[str, Any]]:
+        """Success rates over the samples in rub (with ``only_replanned``:
+        over those that also ran the re-planned arm, for a paired comparison)."""
+        rub = [r for r in self.rows if r["rub"] and (not only_replanned or "optimal_replanned_success" in r)]
         out = {}
         for s in self.strategies:
-            k = sum(bool(r[f"{s}_success"]) for r in rub)
-            lo, hi = wilson_interval(k, len(rub))
-            peaks = [r[f"{s}_peak_N"] for r in rub]
+            mine = [r for r in rub if f"{s}_success" in r]
+            k = sum(bool(r[f"{s}_success"]) for r in mine)
+            lo, hi = wilson_interval(k, len(mine))
+            peaks = [r[f"{s}_peak_N"] for r in mine if r[f"{s}_peak_N"] is not None]
             out[s] = {
                 "successes": k,
-                "samples_in_rub": len(rub),
-                "success_rate": k / len(rub) if rub else math.nan,
+                "samples_in_rub": len(mine),
+                "success_rate": k / len(mine) if mine else math.nan,
                 "ci95": [lo, hi],
                 "median_peak_contact_force_N": float(np.median(peaks)) if peaks else math.nan,
             }
         return out
+
+    def replan_summary(self) -> dict[str, Any] | None:
+        rows = [r for r in self.rows if r["rub"] and "replan_converged" in r]
+        if not rows:
+            return None
+        times = [r["replan_solve_s"] for r in rows if "replan_solve_s" in r]
+        return {
+            "samples": len(rows),
+            "converged": sum(bool(r["replan_converged"]) for r in rows),
+            "median_solve_time_s": float(np.median(times)) if times else math.nan,
+            "paired_rates": self.rates(only_replanned=True),
+        }
 
     def summary(self) -> dict[str, Any]:
         return {
@@ -185,6 +325,7 @@ class Robustness:
             },
             "success_window_s": SUCCESS_WINDOW_S,
             "strategies": self.rates(),
+            "replanned": self.replan_summary(),
         }
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
@@ -197,29 +338,50 @@ class Robustness:
         r = np.array([rates[n]["success_rate"] for n in names])
         lo = np.array([rates[n]["ci95"][0] for n in names])
         hi = np.array([rates[n]["ci95"][1] for n in names])
-        ax.bar(x, 100 * r, color=["#31a354", "#9ecae1", "#6baed6", "#3182bd"])
+        greens = ["#31a354", "#74c476", "#006d2c"][: len(names) - len(PAPER_STRATEGIES)]
+        ax.bar(x, 100 * r, color=[*greens, "#9ecae1", "#6baed6", "#3182bd"])
         ax.errorbar(x, 100 * r, yerr=[100 * (r - lo), 100 * (hi - r)], fmt="none", ecolor="k", capsize=4)
         ax.axhline(90, color="k", ls=":", lw=0.8)
         ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=7)
         ax.set_ylabel("success rate (%), 95 % Wilson CI")
-        n = rates[names[0]]["samples_in_rub"]
-        ax.set_title(f"case {self.case}: {n} perturbed samples in rub (seed {self.seed})", fontsize=9)
+        for xi, n in zip(x, (rates[k]["samples_in_rub"] for k in names)):
+            ax.text(xi, 101, f"n={n}", ha="center", fontsize=6)
+        ax.set_title(f"case {self.case}: perturbed samples in rub (seed {self.seed})", fontsize=9)
         ax.set_ylim(0, 105)
         fig.tight_layout()
         return save_figure(fig, path_stem, pdf)
 
 
-def robustness(job: Job, samples: int, seed: int, mapper: Mapper, progress: bool = True) -> Robustness:
-    """Run ``samples`` perturbed samples through ``mapper`` (e.g. Dask)."""
+def robustness(
+    job: Job, samples: int, seed: int, mapper: Mapper, progress: bool = True, checkpoint: str | Path | None = None
+) -> Robustness:
+    """Run ``samples`` perturbed samples through ``mapper`` (e.g. Dask).
+
+    With ``checkpoint``, every finished sample is written there at once
+    (atomically), and a run started again with the same job and seed
+    computes only the samples not yet stored.
+    """
     rig = load_rig(job.rig_path)
     case = load_case(job.case_path, rig)
     draws = [Perturbation.draw(seed, k, len(case.disks), case.revolution_s) for k in range(samples)]
     rows: list[dict[str, Any] | None] = [None] * samples
+    key = {"job": dataclasses.asdict(job), "seed": seed}
+    if checkpoint is not None and Path(checkpoint).exists():
+        stored = json.loads(Path(checkpoint).read_text())
+        if stored.get("key") == key:
+            for r in stored["rows"]:
+                if r["index"] < samples:
+                    rows[r["index"]] = r
+    todo = [d for d in draws if rows[d.index] is None]
     prog = Progress(f"robustness {case.name}", samples, "samples", progress)
-    failed = 0
-    for done, (k, row) in enumerate(mapper(run_sample, draws, job), start=1):
-        rows[k] = row
+    failed = sum(bool(r["message"]) for r in rows if r is not None)
+    done = samples - len(todo)
+    for k, row in mapper(run_sample, todo, job):
+        rows[todo[k].index] = row
+        done += 1
         failed += bool(row["message"])
+        if checkpoint is not None:
+            write_json(checkpoint, {"key": key, "rows": [r for r in rows if r is not None]})
         prog.update(done, f"{done} done, {failed} failed")
     prog.close()
     return Robustness(case.name, seed, [r for r in rows if r is not None])

@@ -28,7 +28,7 @@ import numpy as np
 from model.rig import Rig
 from model.rotor import RotorModel
 from model.simulation.assembly import SimModel
-from model.simulation.inputs import Disturbance, FollowSchedule, SimSetup, SpeedProfile
+from model.simulation.inputs import Disturbance, FollowSchedule, SimSetup, SpeedProfile, TimeTable
 from model.simulation.result import SimResult
 from model.simulation.runner import SimOptions, SimState, simulate
 from model.unbalance import Unbalance
@@ -83,22 +83,50 @@ def case_disturbance(case: Case) -> Disturbance:
 
 
 def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimOptions | None = None) -> OcpSetup:
-    """Bring the rotor into rub, sample its continuation and the free orbit."""
+    """Bring the rotor into rub as the case says, then :func:`plan_from` that state."""
     opt = options or SimOptions(progress=False)
     ub = unbalance_of(case, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
-    t0 = case.ocp_start_s
-    rub = simulate(sm, SimSetup(t0, speed, ub, True, [case_disturbance(case)]), opt)
+    rub = simulate(sm, SimSetup(case.ocp_start_s, speed, ub, True, [case_disturbance(case)]), opt)
     if rub.partial:
         raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
+    return plan_from(case, rig, rotor, sm, rub, opt)
+
+
+def plan_from(
+    case: Case,
+    rig: Rig,
+    rotor: RotorModel,
+    sm: SimModel,
+    rub: SimResult,
+    options: SimOptions | None = None,
+    guess_inputs: TimeTable | None = None,
+) -> OcpSetup:
+    """Everything the OCP needs to start from the final state of ``rub``.
+
+    ``sm`` and ``rig`` are the planner's model of the plant: the case's
+    nominal unbalance and friction, whatever produced ``rub``. That is what
+    a re-plan from a measured state (:mod:`ocp.robustness`) relies on.
+
+    ``guess_inputs`` (for instance a trajectory solved before) replaces the
+    follow-the-rotor heuristic of the initial guess: the guess is then the
+    planner's simulation of those inputs from the measured state.
+    """
+    opt = options or SimOptions(progress=False)
+    ub = unbalance_of(case, rig)
+    speed = SpeedProfile.constant(case.speed_rad_s)
     s0 = rub.final_state
+    t0 = float(s0.t_s)
     node_t = t0 + case.step_s * np.arange(case.n_intervals + 1)
     cont = simulate(sm, SimSetup(case.horizon_s, speed, ub, True), opt, state=s0)
     follow = []
-    if case.inputs != "amb":
+    if case.inputs != "amb" and guess_inputs is None:
         stop = t0 + min(case.guess_follow_revolutions, case.horizon_revolutions - 1) * case.revolution_s
         follow = [FollowSchedule(t.name, t0, stop) for t in rig.tdb.stations]
-    guess = simulate(sm, SimSetup(case.horizon_s, speed, ub, True, follow=follow), opt, state=s0, snapshot_times_s=node_t)
+    inputs = [] if guess_inputs is None else [guess_inputs]
+    guess = simulate(
+        sm, SimSetup(case.horizon_s, speed, ub, True, follow=follow, inputs=inputs), opt, state=s0, snapshot_times_s=node_t
+    )
     om = build_ocp_model(
         rig, rotor, case.speed_rad_s, {d: case.unbalance_mass_kg for d in case.disks}, case.reduction_cutoff_rad_s
     )
@@ -110,12 +138,14 @@ def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimO
     lam_guess = np.column_stack([s.lam for s in snaps])
     e = om.axis_tdb
     u_guess = np.zeros((8, len(snaps)))
+    amb = None if guess_inputs is None else guess_inputs.amb_current_a(node_t, case.speed_rad_s * node_t)
+    if amb is not None:
+        u_guess[:4] = amb.T
     for k, s in enumerate(snaps):
         u_guess[4:, k] = np.concatenate([e @ s.demand[2 * j : 2 * j + 2] for j in range(2)])
     # free orbit at the phase of the final node: same phase modulo one revolution
     t_final = node_t[-1]
     n_rev = np.ceil((ORBIT_SETTLE_S) / case.revolution_s)
-    t_orbit = t_final - case.revolution_s * np.floor((t_final - n_rev * case.revolution_s) / case.revolution_s)
     t_orbit = float(n_rev * case.revolution_s + (t_final % case.revolution_s))
     free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt)
     if free.partial or not free.contact_free_between(0.0, t_orbit):

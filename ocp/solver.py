@@ -44,6 +44,9 @@ class SolverOptions:
     quarter of IPOPT/MUMPS's), IPOPT below it. Taking FATROP down to 1e-2
     made the m22g homotopy stall for more than 10 minutes. A failed FATROP
     stage is retried with IPOPT from the same point."""
+    max_wall_time_s: float | None = None
+    """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
+    solve that must not hold up the rest, such as a re-plan in a study."""
 
     def sigmas(self) -> list[float]:
         n = max(1, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
@@ -193,6 +196,8 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
         # iterations: the homotopy is that sensitive, see results/NOTES.md.
         "expand": False,
     }
+    if opts.max_wall_time_s is not None:
+        ipopt["ipopt.max_wall_time"] = float(opts.max_wall_time_s)
     if warm:
         ipopt.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4})
     return ca.nlpsol("recovery", "ipopt", nlp.nlp, ipopt)

@@ -135,6 +135,13 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--trajectory", metavar="FILE", help="the exported optimal inputs (default: from --recovery-dir)")
     c.add_argument("--recovery-dir", default="results/recovery", help="where 'relev recover' wrote the case")
     c.add_argument("--step", type=float, default=1e-5, help="simulator step, s (default 1e-5)")
+    c.add_argument(
+        "--replan-samples",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also re-solve the OCP from the measured state on the first N samples (about 2 min each; default 0)",
+    )
     _dask(c)
     c.set_defaults(func=wc.cmd_robustness)
 

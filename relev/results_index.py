@@ -211,10 +211,12 @@ def write_index(root: Path) -> Path:
     if robs:
         lines += _table_head(
             "## Robustness of the optimal trajectory (`robustness/robustness_<case>.png`)",
-            "| case | samples in rub / drawn | optimal | together | staggered | staggered + sync |",
+            "| case | samples in rub / drawn | optimal (open-loop) | keyphasor-triggered | re-planned (closed loop) "
+            "| together | staggered | staggered + sync |",
             [
                 "Unbalance x U(0.8, 1.2) and +-30 deg per disk, start within one revolution, friction 0.1-0.2. "
-                "Success: no contact over the final 0.5 s."
+                "Success: no contact over the final 0.5 s. Rates with their 95 % Wilson interval; the re-planned "
+                "arm runs on the first samples only (its n is given)."
             ],
         )
         for p in robs:
@@ -222,14 +224,17 @@ def write_index(root: Path) -> Path:
             st = r["strategies"]
 
             def rate(name: str, st: dict = st) -> str:
+                if name not in st:
+                    return "not run"
                 v = st[name]
                 lo, hi = v["ci95"]
-                return f"{100 * v['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]"
+                return f"{100 * v['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] (n={v['samples_in_rub']})"
 
             n_rub = st["optimal"]["samples_in_rub"]
             lines.append(
-                f"| {r['case']} | {n_rub} / {r['samples']} | {rate('optimal')} | {rate('tdb_together')} | "
-                f"{rate('tdb_staggered')} | {rate('tdb_staggered_amb_sync')} |"
+                f"| {r['case']} | {n_rub} / {r['samples']} | {rate('optimal')} | {rate('optimal_keyphasor')} | "
+                f"{rate('optimal_replanned')} | {rate('tdb_together')} | {rate('tdb_staggered')} | "
+                f"{rate('tdb_staggered_amb_sync')} |"
             )
         lines.append("")
     notes = root / "NOTES.md"

@@ -84,16 +84,21 @@ def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
     traj = Path(args.trajectory) if args.trajectory else Path(args.recovery_dir) / f"{case.name}_both" / "optimal_inputs.npz"
     if not traj.exists():
         raise CommandFailed(f"no exported optimal trajectory at {traj}: run 'relev recover --case {case.name}' first")
-    job = Job(str(case_path(args.case)), args.rig, str(traj.resolve()), args.step)
+    if args.replan_samples < 0 or args.samples < 1:
+        raise BadInput("--samples must be at least 1 and --replan-samples at least 0")
+    job = Job(str(case_path(args.case)), args.rig, str(traj.resolve()), args.step, args.replan_samples)
+    stem = out / f"robustness_{case.name}"
+    # finished samples survive a killed run: the same command resumes them
+    partial = stem.with_suffix(".partial.json")
     client = _client(args)
     try:
-        res = robustness(job, args.samples, args.seed, lambda fn, items, *a: dask_map(client, fn, items, *a))
+        res = robustness(job, args.samples, args.seed, lambda fn, items, *a: dask_map(client, fn, items, *a), checkpoint=partial)
     finally:
         close_client(client)
     s = {**res.summary(), "trajectory": str(traj)}
-    stem = out / f"robustness_{case.name}"
     s["figures"] = [str(f) for f in res.plot(stem, args.pdf)]
     write_json(stem.with_suffix(".json"), {**s, "samples_table": res.rows})
+    partial.unlink(missing_ok=True)
     emit(
         args,
         s,

@@ -167,8 +167,43 @@ def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
     assert row["rub"] and row["rub_tdb"] == small.setup.first_tdb
     assert row["optimal_success"] == nominal.contact_free_at_end
     assert row["optimal_peak_N"] == pytest.approx(nominal.peak_contact_force_N, rel=1e-6)
+    # with no start shift the keyphasor trigger fires at once: the same run
+    assert row["optimal_keyphasor_success"] == row["optimal_success"]
+    assert row["optimal_keyphasor_peak_N"] == pytest.approx(row["optimal_peak_N"], rel=1e-12)
+    assert "optimal_replanned_success" not in row
     assert Perturbation.draw(5, 3, 3, 0.005) == Perturbation.draw(5, 3, 3, 0.005) != Perturbation.draw(5, 4, 3, 0.005)
     rates = Robustness("m22g", 0, [row]).rates()
     assert rates["optimal"]["samples_in_rub"] == 1
     lo, hi = wilson_interval(0, 10)
     assert lo == 0.0 and 0.2 < hi < 0.35
+
+
+def test_plan_from_the_rub_run_is_the_prepared_setup(small, rig, rotor, sim_model):
+    """Re-planning starts from a measured state through the same code path
+    the main job takes: from the main job's own rub run it gives its setup."""
+    from ocp.setup import plan_from
+
+    su = small.setup
+    again = plan_from(small.case, rig, rotor, sim_model, su.rub_run)
+    assert again.t0_s == su.t0_s
+    for name in ("x_init", "x_guess", "lam_guess_n", "u_guess", "x_orbit_final"):
+        assert np.array_equal(getattr(again, name), getattr(su, name)), name
+
+
+def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(replayed, rig, monkeypatch):
+    import dataclasses
+
+    import ocp.robustness as rb
+
+    path, _, _ = replayed
+    capped = rb.replan_options
+    monkeypatch.setattr(rb, "replan_options", lambda case: [dataclasses.replace(o, max_iter=1) for o in capped(case)])
+    shifted = rb.Perturbation(0, (1.0,) * 3, (0.0,) * 3, 1e-3, rig.tdb.friction_coefficient)
+    row = rb.run_sample(shifted, rb.Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5, replan_samples=1))
+    assert row["rub"] and row["replan_converged"] is False and len(row["replan_iterations"]) == 2
+    assert row["optimal_replanned_success"] is False and row["optimal_replanned_peak_N"] is None
+    res = rb.Robustness("m22g", 0, [row, {**row, "index": 1}, {k: v for k, v in row.items() if "replan" not in k}])
+    assert res.strategies[:3] == ["optimal", "optimal_keyphasor", "optimal_replanned"]
+    rates = res.rates()
+    assert rates["optimal"]["samples_in_rub"] == 3 and rates["optimal_replanned"]["samples_in_rub"] == 2
+    assert res.replan_summary()["paired_rates"]["optimal"]["samples_in_rub"] == 2
