@@ -78,14 +78,14 @@ def cmd_atlas(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
+    if args.replan_samples < 0 or args.samples < 1:
+        raise BadInput("--samples must be at least 1 and --replan-samples at least 0")
     rig = load_rig(args.rig)
     case = load_case(args.case, rig)
     out = out_dir(args)
     traj = Path(args.trajectory) if args.trajectory else Path(args.recovery_dir) / f"{case.name}_both" / "optimal_inputs.npz"
     if not traj.exists():
         raise CommandFailed(f"no exported optimal trajectory at {traj}: run 'relev recover --case {case.name}' first")
-    if args.replan_samples < 0 or args.samples < 1:
-        raise BadInput("--samples must be at least 1 and --replan-samples at least 0")
     job = Job(str(case_path(args.case)), args.rig, str(traj.resolve()), args.step, args.replan_samples)
     stem = out / f"robustness_{case.name}"
     # finished samples survive a killed run: the same command resumes them

@@ -207,3 +207,32 @@ def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(replayed, r
     rates = res.rates()
     assert rates["optimal"]["samples_in_rub"] == 3 and rates["optimal_replanned"]["samples_in_rub"] == 2
     assert res.replan_summary()["paired_rates"]["optimal"]["samples_in_rub"] == 2
+
+
+def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
+    """The mapper stands in for the simulations: this checks the bookkeeping."""
+    import dataclasses
+    import json
+
+    from ocp.robustness import Job, robustness
+
+    job = Job(str(CASE_DIR / "m22g.toml"), None, "unused.npz", 1e-5)
+    seen: list[int] = []
+
+    def mapper(fn, items, _job, stop=None):
+        for k, p in enumerate(items):
+            if len(seen) == stop:
+                raise KeyboardInterrupt
+            seen.append(p.index)
+            yield k, {**dataclasses.asdict(p), "rub": False, "message": ""}
+
+    ck = tmp_path / "ck.json"
+    with pytest.raises(KeyboardInterrupt):
+        robustness(job, 6, 0, lambda fn, items, j: mapper(fn, items, j, stop=4), progress=False, checkpoint=ck)
+    resumed = robustness(job, 6, 0, mapper, progress=False, checkpoint=ck)
+    assert seen == [0, 1, 2, 3, 4, 5]
+    whole = robustness(job, 6, 0, mapper, progress=False)
+    assert json.loads(json.dumps(resumed.rows)) == json.loads(json.dumps(whole.rows))
+    seen.clear()
+    robustness(job, 6, 1, mapper, progress=False, checkpoint=ck)  # another seed: nothing reused
+    assert seen == list(range(6))

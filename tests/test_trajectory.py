@@ -117,3 +117,17 @@ def test_timeseries_carries_units_and_metadata(tmp_path):
         back = TimeSeries.read(p)
         assert back.units["f_N"] == "N" and back.metadata["rig_hash"] == "abc"
         assert list(back.channels) == ["time_s", "f_N"]
+
+
+def test_atomic_write_leaves_a_readable_file_and_no_temporary(tmp_path):
+    from model.output import atomic_write
+
+    def fail(f):
+        f.write(b"half")
+        raise OSError("disk full")
+
+    p = atomic_write(tmp_path / "a.json", lambda f: f.write(b"{}"))
+    assert p.read_bytes() == b"{}" and p.stat().st_mode & 0o777 == 0o644
+    with pytest.raises(OSError, match="disk full"):
+        atomic_write(p, fail)
+    assert p.read_bytes() == b"{}" and [q.name for q in tmp_path.iterdir()] == ["a.json"]
