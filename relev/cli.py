@@ -147,7 +147,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     c = sub.add_parser("results", help="regenerate the committed results/ (figures, summaries, index)")
     _common(c, "results")
-    c.add_argument("--only", nargs="+", help="only these parts (amb campbell bode reduce scenarios map ...)")
+    c.add_argument(
+        "--only",
+        nargs="+",
+        help="only these parts (amb campbell bode reduce scenarios map recover atlas robustness; index: the index alone)",
+    )
     c.set_defaults(func=sc.cmd_results)
     return p
 

@@ -19,7 +19,7 @@ from model.rotor import build_rotor
 from model.simulation.inputs import Disturbance
 from model.simulation.runner import SimOptions
 from model.trajectory import InputTrajectory
-from relev.cli import CommandFailed, emit, out_dir
+from relev.cli import BadInput, CommandFailed, emit, out_dir
 
 
 def sim_options(args: argparse.Namespace, label: str) -> SimOptions:
@@ -110,6 +110,8 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
 RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
 ROBUSTNESS_CASES = ("m22g", "m24g")
 ROBUSTNESS_SAMPLES = 200
+# each re-planned sample is one OCP solve (2-10 min): the closed-loop arm runs on the first few
+ROBUSTNESS_REPLAN_SAMPLES = {"m22g": 30, "m24g": 6}
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
 
 
@@ -145,6 +147,9 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
     from relev.results_index import write_index
 
     parts = args.only or list(RESULT_PARTS)
+    unknown = sorted(set(parts) - {*RESULT_PARTS, "index"})
+    if unknown:
+        raise BadInput(f"--only: unknown part(s) {', '.join(unknown)}; choose from {', '.join(RESULT_PARTS)} or index")
     root = Path(args.out)
     done: dict[str, Any] = {}
 
@@ -203,7 +208,15 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
 
         for name in ROBUSTNESS_CASES:
             log(f"results: robustness {name}")
-            ns = sub("robustness", case=name, samples=ROBUSTNESS_SAMPLES, seed=0, trajectory=None, step=1e-5)
+            ns = sub(
+                "robustness",
+                case=name,
+                samples=ROBUSTNESS_SAMPLES,
+                seed=0,
+                trajectory=None,
+                step=1e-5,
+                replan_samples=ROBUSTNESS_REPLAN_SAMPLES[name],
+            )
             ns.recovery_dir, ns.scheduler, ns.workers = str(root / "recovery"), None, None
             done[f"robustness_{name}"] = wc.cmd_robustness(ns)
     write_index(root)

@@ -31,3 +31,15 @@ def test_missing_inputs_file_is_a_clear_error(tmp_path):
     r = relev("simulate", "fig5", "--inputs", str(tmp_path / "none.csv"), "--out", str(tmp_path))
     assert r.returncode == 2
     assert "none.csv" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_bad_command_arguments_exit_2_with_one_message(tmp_path):
+    cases = [
+        (("results", "--only", "campbel", "--out", str(tmp_path)), "campbel"),
+        (("robustness", "--case", "m22g", "--samples", "0", "--out", str(tmp_path)), "--samples"),
+    ]
+    for args, fragment in cases:
+        r = relev(*args)
+        assert r.returncode == 2, r.stderr
+        assert fragment in r.stderr and "Traceback" not in r.stderr
+    assert list(tmp_path.iterdir()) == []
