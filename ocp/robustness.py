@@ -365,13 +365,18 @@ def robustness(
     case = load_case(job.case_path, rig)
     draws = [Perturbation.draw(seed, k, len(case.disks), case.revolution_s) for k in range(samples)]
     rows: list[dict[str, Any] | None] = [None] * samples
-    key = {"job": dataclasses.asdict(job), "seed": seed}
+    # the number of re-planned samples is not in the key: a stored row serves
+    # if it has the arms the job asks of it (and loses those it does not)
+    key = {"job": dataclasses.asdict(dataclasses.replace(job, replan_samples=0)), "seed": seed}
     if checkpoint is not None and Path(checkpoint).exists():
         stored = json.loads(Path(checkpoint).read_text())
         if stored.get("key") == key:
             for r in stored["rows"]:
-                if r["index"] < samples:
-                    rows[r["index"]] = r
+                k = r["index"]
+                replanned = "replan_converged" in r
+                if k >= samples or (k < job.replan_samples and r["rub"] and not replanned):
+                    continue
+                rows[k] = r if k < job.replan_samples else {n: v for n, v in r.items() if "replan" not in n}
     todo = [d for d in draws if rows[d.index] is None]
     prog = Progress(f"robustness {case.name}", samples, "samples", progress)
     failed = sum(bool(r["message"]) for r in rows if r is not None)

@@ -219,12 +219,15 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
     job = Job(str(CASE_DIR / "m22g.toml"), None, "unused.npz", 1e-5)
     seen: list[int] = []
 
-    def mapper(fn, items, _job, stop=None):
+    def mapper(fn, items, job_, stop=None):
         for k, p in enumerate(items):
             if len(seen) == stop:
                 raise KeyboardInterrupt
             seen.append(p.index)
-            yield k, {**dataclasses.asdict(p), "rub": False, "message": ""}
+            row = {**dataclasses.asdict(p), "rub": True, "message": "", "optimal_success": False}
+            if p.index < job_.replan_samples:
+                row["replan_converged"] = False
+            yield k, row
 
     ck = tmp_path / "ck.json"
     with pytest.raises(KeyboardInterrupt):
@@ -236,3 +239,10 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
     seen.clear()
     robustness(job, 6, 1, mapper, progress=False, checkpoint=ck)  # another seed: nothing reused
     assert seen == list(range(6))
+    # more re-planned samples: only those that lack the arm are run again; fewer: none
+    seen.clear()
+    more = robustness(dataclasses.replace(job, replan_samples=2), 6, 1, mapper, progress=False, checkpoint=ck)
+    assert seen == [0, 1] and sum("replan_converged" in r for r in more.rows) == 2
+    seen.clear()
+    fewer = robustness(dataclasses.replace(job, replan_samples=1), 6, 1, mapper, progress=False, checkpoint=ck)
+    assert seen == [] and [r["index"] for r in fewer.rows if "replan_converged" in r] == [0]
