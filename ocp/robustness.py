@@ -92,7 +92,8 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
+    # exact ends where rounding would leave 1e-17 on a bound that is 0 or 1
+    return (0.0 if successes == 0 else max(0.0, mid - half), 1.0 if successes == n else min(1.0, mid + half))
 
 
 @dataclass(frozen=True)
@@ -329,25 +330,31 @@ class Robustness:
         }
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
+        """Success rates with their intervals; with a re-planned arm, a second
+        panel compares every strategy on the samples that ran it."""
         import matplotlib.pyplot as plt
 
-        rates = self.rates()
-        fig, ax = plt.subplots(figsize=(6, 3.5))
-        names = list(rates)
-        x = np.arange(len(names))
-        r = np.array([rates[n]["success_rate"] for n in names])
-        lo = np.array([rates[n]["ci95"][0] for n in names])
-        hi = np.array([rates[n]["ci95"][1] for n in names])
-        greens = ["#31a354", "#74c476", "#006d2c"][: len(names) - len(PAPER_STRATEGIES)]
-        ax.bar(x, 100 * r, color=[*greens, "#9ecae1", "#6baed6", "#3182bd"])
-        ax.errorbar(x, 100 * r, yerr=[100 * (r - lo), 100 * (hi - r)], fmt="none", ecolor="k", capsize=4)
-        ax.axhline(90, color="k", ls=":", lw=0.8)
-        ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=7)
-        ax.set_ylabel("success rate (%), 95 % Wilson CI")
-        for xi, n in zip(x, (rates[k]["samples_in_rub"] for k in names)):
-            ax.text(xi, 101, f"n={n}", ha="center", fontsize=6)
-        ax.set_title(f"case {self.case}: perturbed samples in rub (seed {self.seed})", fontsize=9)
-        ax.set_ylim(0, 105)
+        panels = [(self.rates(), "all samples in rub")]
+        if self.replan_summary() is not None:
+            panels.append((self.rates(only_replanned=True), "the samples that ran the re-plan"))
+        fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 3.6), squeeze=False)
+        for ax, (rates, label) in zip(axes[0], panels):
+            names = list(rates)
+            x = np.arange(len(names))
+            r = np.array([rates[n]["success_rate"] for n in names])
+            lo = np.array([rates[n]["ci95"][0] for n in names])
+            hi = np.array([rates[n]["ci95"][1] for n in names])
+            greens = ["#31a354", "#74c476", "#006d2c"][: len(names) - len(PAPER_STRATEGIES)]
+            ax.bar(x, 100 * r, color=[*greens, "#9ecae1", "#6baed6", "#3182bd"])
+            err = np.clip([100 * (r - lo), 100 * (hi - r)], 0.0, None)
+            ax.errorbar(x, 100 * r, yerr=err, fmt="none", ecolor="k", capsize=4)
+            ax.axhline(90, color="k", ls=":", lw=0.8)
+            ax.set_xticks(x, [n.replace("_", "\n") for n in names], fontsize=7)
+            ax.set_ylabel("success rate (%), 95 % Wilson CI")
+            for xi, n in zip(x, (rates[k]["samples_in_rub"] for k in names)):
+                ax.text(xi, 106, f"n={n}", ha="center", fontsize=6)
+            ax.set_title(f"case {self.case} (seed {self.seed}): {label}", fontsize=9)
+            ax.set_ylim(0, 112)
         fig.tight_layout()
         return save_figure(fig, path_stem, pdf)
 
