@@ -219,6 +219,7 @@ def write_index(root: Path) -> Path:
                 "arm runs on the first samples only (its n is given)."
             ],
         )
+        replan_lines: list[str] = []
         for p in robs:
             r = json.loads(p.read_text())
             st = r["strategies"]
@@ -236,6 +237,14 @@ def write_index(root: Path) -> Path:
                 f"{rate('optimal_replanned')} | {rate('tdb_together')} | {rate('tdb_staggered')} | "
                 f"{rate('tdb_staggered_amb_sync')} |"
             )
+            rp = r.get("replanned")
+            if rp:
+                paired = ", ".join(f"{k} {v['successes']}/{v['samples_in_rub']}" for k, v in rp["paired_rates"].items())
+                replan_lines.append(
+                    f"- {r['case']}: {rp['converged']} of {rp['samples']} re-plans converged "
+                    f"(median {rp['median_solve_time_s']:.0f} s per solve). On those samples: {paired}."
+                )
+        lines += ["", *replan_lines] if replan_lines else []
         lines.append("")
     notes = root / "NOTES.md"
     if notes.exists():
