@@ -111,7 +111,7 @@ RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recove
 ROBUSTNESS_CASES = ("m22g", "m24g")
 ROBUSTNESS_SAMPLES = 200
 # each re-planned sample is one OCP solve (2-10 min): the closed-loop arm runs on the first few
-ROBUSTNESS_REPLAN_SAMPLES = {"m22g": 30, "m24g": 6}
+ROBUSTNESS_REPLAN_SAMPLES = {"m22g": 16, "m24g": 4}
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
 
 
