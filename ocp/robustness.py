@@ -46,6 +46,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import math
 import time
@@ -374,7 +375,13 @@ def robustness(
     rows: list[dict[str, Any] | None] = [None] * samples
     # the number of re-planned samples is not in the key: a stored row serves
     # if it has the arms the job asks of it (and loses those it does not)
-    key = {"job": dataclasses.asdict(dataclasses.replace(job, replan_samples=0)), "seed": seed}
+    traj = Path(job.trajectory_path)
+    key = {
+        "job": dataclasses.asdict(dataclasses.replace(job, replan_samples=0)),
+        "seed": seed,
+        # a trajectory solved again under the same name must not reuse old rows
+        "trajectory_sha256": hashlib.sha256(traj.read_bytes()).hexdigest() if traj.exists() else None,
+    }
     if checkpoint is not None and Path(checkpoint).exists():
         stored = json.loads(Path(checkpoint).read_text())
         if stored.get("key") == key:

@@ -110,7 +110,7 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
 RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
 ROBUSTNESS_CASES = ("m22g", "m24g")
 ROBUSTNESS_SAMPLES = 200
-# each re-planned sample is one OCP solve (2-10 min): the closed-loop arm runs on the first few
+# each re-planned sample is one OCP solve (4-9 min, two at once on 2 cores): the closed-loop arm runs on the first few
 ROBUSTNESS_REPLAN_SAMPLES = {"m22g": 16, "m24g": 4}
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
 

@@ -216,7 +216,9 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
 
     from ocp.robustness import Job, robustness
 
-    job = Job(str(CASE_DIR / "m22g.toml"), None, "unused.npz", 1e-5)
+    traj = tmp_path / "inputs.npz"
+    traj.write_bytes(b"first")
+    job = Job(str(CASE_DIR / "m22g.toml"), None, str(traj), 1e-5)
     seen: list[int] = []
 
     def mapper(fn, items, job_, stop=None):
@@ -246,3 +248,6 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
     seen.clear()
     fewer = robustness(dataclasses.replace(job, replan_samples=1), 6, 1, mapper, progress=False, checkpoint=ck)
     assert seen == [] and [r["index"] for r in fewer.rows if "replan_converged" in r] == [0]
+    traj.write_bytes(b"solved again")  # same file name, other trajectory: nothing reused
+    robustness(job, 6, 1, mapper, progress=False, checkpoint=ck)
+    assert seen == list(range(6))
