@@ -56,6 +56,8 @@ class Recovery:
     replay: SimResult | None = None
     strategies: dict[str, SimResult] = field(default_factory=dict)
     files: list[str] = field(default_factory=list)
+    attempts: list[OcpSolution] = field(default_factory=list)
+    """Every solve of the NLP, the last being ``solution``."""
 
     @property
     def t0(self) -> float:
@@ -173,13 +175,19 @@ def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: 
     return solve_setup(su, progress)
 
 
-def solve_setup(su: OcpSetup, progress: bool = True, options: SolverOptions | None = None) -> Recovery:
-    """Build and solve the case's NLP from a prepared setup (solver options
-    from the case unless given)."""
+def solve_setup(su: OcpSetup, progress: bool = True, attempts: list[SolverOptions] | None = None) -> Recovery:
+    """Build the case's NLP from a prepared setup once and solve it: with the
+    case's solver options, or with each of ``attempts`` in turn until one
+    converges (the recovery then holds the last solution)."""
     case = su.case
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
-    sol = solve(nlp, initial_guess(nlp, su), options or options_for(case, progress))
-    return Recovery(case, su, nlp, sol)
+    z0 = initial_guess(nlp, su)
+    solutions = []
+    for options in attempts or [options_for(case, progress)]:
+        solutions.append(solve(nlp, z0, options))
+        if solutions[-1].success:
+            break
+    return Recovery(case, su, nlp, solutions[-1], attempts=solutions)
 
 
 def initial_guess(nlp: RecoveryNlp, su: OcpSetup) -> np.ndarray:

@@ -245,20 +245,15 @@ def _replanned(
     wall = time.perf_counter()
     try:
         su = plan_from(case, rig, rotor, sm_planner, measured, opt, guess_inputs=keyed)
-        attempts = []
-        for options in replan_options(case):
-            rec = solve_setup(su, progress=False, options=options)
-            attempts.append([st.iterations for st in rec.solution.stages])
-            if rec.solution.success:
-                break
+        rec = solve_setup(su, progress=False, attempts=replan_options(case))
     except RuntimeError as e:
         return {**out, "replan_converged": False, "replan_message": str(e)}
     sol = rec.solution
     out.update(
         replan_converged=sol.success,
         replan_status=sol.status,
-        replan_attempt=len(attempts) - 1,
-        replan_iterations=attempts,
+        replan_attempt=len(rec.attempts) - 1,
+        replan_iterations=[[st.iterations for st in a.stages] for a in rec.attempts],
         replan_solve_s=time.perf_counter() - wall,
         replan_predicted_peak_N=sol.predicted_peak_contact_force_N,
     )

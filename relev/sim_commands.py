@@ -108,10 +108,10 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
 
 
 RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
-ROBUSTNESS_CASES = ("m22g", "m24g")
 ROBUSTNESS_SAMPLES = 200
-# each re-planned sample is one OCP solve (4-9 min, two at once on 2 cores): the closed-loop arm runs on the first few
-ROBUSTNESS_REPLAN_SAMPLES = {"m22g": 16, "m24g": 4}
+# case -> re-planned samples: each is one OCP solve (4-9 min, two at once on 2 cores),
+# so the closed-loop arm runs on the first few
+ROBUSTNESS_CASES = {"m22g": 16, "m24g": 4}
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
 
 
@@ -206,7 +206,7 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
     if "robustness" in parts:
         from relev import sweep_commands as wc
 
-        for name in ROBUSTNESS_CASES:
+        for name, replanned in ROBUSTNESS_CASES.items():
             log(f"results: robustness {name}")
             ns = sub(
                 "robustness",
@@ -215,7 +215,7 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
                 seed=0,
                 trajectory=None,
                 step=1e-5,
-                replan_samples=ROBUSTNESS_REPLAN_SAMPLES[name],
+                replan_samples=replanned,
             )
             ns.recovery_dir, ns.scheduler, ns.workers = str(root / "recovery"), None, None
             done[f"robustness_{name}"] = wc.cmd_robustness(ns)
