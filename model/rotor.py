@@ -62,6 +62,22 @@ class Rotor(Protocol):
     def translation_map(self, station: str) -> np.ndarray: ...
 
 
+GRAVITY_M_S2 = 9.80665
+
+
+def gravity_load(rotor: Rotor) -> np.ndarray:
+    """Generalised weight force (N) on the rotor's coordinates, gravity along -y.
+
+    ``f = -g M r_y`` with ``r_y`` the unit vertical translation of the full FE
+    model (exact for the consistent mass matrix), projected through
+    ``expansion`` for a reduced rotor.
+    """
+    full_mass = getattr(rotor, "full", rotor).M
+    r_y_full = np.zeros(full_mass.shape[0])
+    r_y_full[1::DOF_PER_NODE] = 1.0
+    return -GRAVITY_M_S2 * rotor.expansion.T @ (full_mass @ r_y_full)
+
+
 @dataclass(frozen=True)
 class RotorModel:
     """Assembled free-free rotor.

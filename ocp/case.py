@@ -21,6 +21,9 @@ limits, weights and the homotopy. Example::
     [ocp]
     horizon_revolutions = 8
     intervals_per_revolution = 24
+    contact_revolutions = 1    # contact allowed, on a finer grid, only in the first revolutions
+    contact_intervals_per_revolution = 96
+    free_clearance_margin_m = 25e-6  # then the rotor keeps this far from the TDBs
     inputs = "both"            # "amb", "tdb" or "both"
 
 Examples
@@ -34,6 +37,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from pathlib import Path
+
+import numpy as np
 
 from model.config import ConfigError, Table, read_toml
 from model.rig import Rig
@@ -87,6 +92,24 @@ class Case:
     guess_follow_revolutions: int
     solver: str = "hybrid"
     """``hybrid`` (FATROP first stage, IPOPT after), ``ipopt`` or ``fatrop``; see :mod:`ocp.solver`."""
+    contact_revolutions: int = 0
+    """With ``n > 0`` the first ``n`` revolutions form the *contact window*: the
+    only place where the OCP may use contact, on ``contact_intervals_per_revolution``
+    intervals per revolution. After it the contact force is zero and the rotor
+    stays inside the clearance at the nodes and at ``inter_samples`` instants
+    inside each interval. ``0``: one uniform grid, contact allowed throughout
+    (checked at the nodes only)."""
+    contact_intervals_per_revolution: int = 96
+    inter_samples: int = 3
+    free_clearance_margin_m: float = 25e-6
+    """After the contact window the rotor stays this far inside the clearance,
+    at the nodes and between them: a contact the plan grazes is one the plant,
+    slightly different, hits (a 1.4 kN impact deflects the TDB support 23 um)."""
+
+    @property
+    def fine_intervals(self) -> int:
+        """Intervals of the contact window (0 without one)."""
+        return self.contact_revolutions * self.contact_intervals_per_revolution
 
     @property
     def revolution_s(self) -> float:
@@ -96,15 +119,27 @@ class Case:
 
     @property
     def step_s(self) -> float:
+        """The interval outside the contact window (everywhere without one)."""
         return self.revolution_s / self.intervals_per_revolution
 
     @property
     def n_intervals(self) -> int:
-        return self.horizon_revolutions * self.intervals_per_revolution
+        return self.fine_intervals + (self.horizon_revolutions - self.contact_revolutions) * self.intervals_per_revolution
+
+    @property
+    def steps_s(self) -> np.ndarray:
+        """Length of each interval (s): the contact window's, then the others."""
+        fine = self.revolution_s / max(self.contact_intervals_per_revolution, 1)
+        return np.r_[np.full(self.fine_intervals, fine), np.full(self.n_intervals - self.fine_intervals, self.step_s)]
+
+    @property
+    def node_times_s(self) -> np.ndarray:
+        """Times of the shooting nodes after the OCP start (s)."""
+        return np.r_[0.0, np.cumsum(self.steps_s)]
 
     @property
     def horizon_s(self) -> float:
-        return self.n_intervals * self.step_s
+        return self.horizon_revolutions * self.revolution_s
 
     @property
     def ocp_start_s(self) -> float:
@@ -188,11 +223,17 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         replay_extra_s=o.positive("replay_extra_s", 0.5),
         guess_follow_revolutions=o.integer("guess_follow_revolutions", 3, minimum=0),
         solver=o.string("solver", "hybrid", choices=("hybrid", "ipopt", "fatrop")),
+        contact_revolutions=o.integer("contact_revolutions", 0, minimum=0),
+        contact_intervals_per_revolution=o.integer("contact_intervals_per_revolution", 96, minimum=4),
+        inter_samples=o.integer("inter_samples", 3, minimum=1),
+        free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", 25e-6),
     )
     o.finish()
     root.finish()
     if case.sigma_end > case.sigma_start:
         raise ConfigError(p, "ocp.sigma_end", "must not exceed sigma_start")
+    if case.contact_revolutions > case.horizon_revolutions - 1:
+        raise ConfigError(p, "ocp.contact_revolutions", "must leave the final revolution outside the contact window")
     if case.max_demand_m > 1.0:
         raise ConfigError(p, "ocp.max_demand_m", "is in metres; 1e-4 is the paper's 0.1 mm stroke")
     if rig is not None:

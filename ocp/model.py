@@ -16,7 +16,11 @@ Everything linear at constant speed is one LTI system ``x' = A x + B w``:
 The nonlinear parts enter through ``w``: the saturated current command
 (feedback plus the OCP's additive current), the piston demands, the contact
 forces at the TDBs, and the difference between the AMB force law (eq. 7) and
-its linearisation, evaluated at the actual displacement and current. The
+its linearisation, evaluated at the actual displacement and current; and a
+constant channel for the weight of the rotor and of the TDB masses. The
+plant's AMB integrators hold the rotor up against its weight, so without it
+a state taken from the simulator rises (about 60 um at the AMBs within
+10 ms of the 22 g case). The
 saturation matters: in a persistent rub the AMB next to the rubbing TDB is
 driven far into it, and without it the model loses the rub by itself. ``w`` is taken piecewise linear between the
 shooting nodes, and the linear part is discretised exactly for that (first-
@@ -47,12 +51,12 @@ from model.controller import actuator_rate_rad_s, controller_ss
 from model.linear_system import amb_axis_maps
 from model.reduction import ReducedRotor, reduce_rotor
 from model.rig import Rig
-from model.rotor import RotorModel
+from model.rotor import GRAVITY_M_S2, RotorModel, gravity_load
 from model.unbalance import Unbalance
 
-# layout of the input vector w
-W_CURRENT, W_DEMAND, W_CONTACT, W_AMB_NL = 0, 4, 8, 12
-N_W = 16
+# layout of the input vector w; the last channel is the constant 1 that carries the weights
+W_CURRENT, W_DEMAND, W_CONTACT, W_AMB_NL, W_GRAVITY = 0, 4, 8, 12, 16
+N_W = 17
 SATURATION_ROUNDING_A = 0.02
 FAST_MODE_RAD_S = float("inf")
 
@@ -116,7 +120,7 @@ class OcpModel:
         return np.vstack([self.amb_axis, cur, self.command, self.tdb_rotor, self.tdb_mass])
 
     def modal_discretisation(
-        self, step_s: float, fast_rad_s: float | None = None
+        self, step_s: float, fast_rad_s: float | None = None, fraction: float = 1.0
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The FOH transition in real modal coordinates, fast modes made quasi-static.
 
@@ -130,10 +134,31 @@ class OcpModel:
         controller's filter poles led IPOPT to a different local optimum whose
         replay fell into the mirror rub (see the OCP issue notes).
 
+        ``fraction`` < 1 gives the state at ``fraction * step_s`` into an
+        interval whose inputs still ramp over the whole ``step_s`` (the
+        instants between the nodes where the OCP checks the clearance).
+
         Returns ``(V_s, Phi, G0, G1, W_s, D)`` with ``x = V_s xi_s + D w`` and
         ``xi_s = W_s x`` (the slow rows of ``V^-1``); ``Phi`` is block diagonal.
         """
-        fast = fast_rad_s if fast_rad_s is not None else FAST_MODE_RAD_S
+        v, vinv, at, bt, slow = self._modal_basis(fast_rad_s if fast_rad_s is not None else FAST_MODE_RAD_S)
+        a_ss = at[np.ix_(slow, slow)]
+        b_s = bt[slow]
+        a_ff = at[np.ix_(~slow, ~slow)]
+        d = -v[:, ~slow] @ np.linalg.solve(a_ff, bt[~slow]) if (~slow).any() else np.zeros((self.n_x, N_W))
+        n, m = int(slow.sum()), N_W
+        big = np.zeros((n + 2 * m, n + 2 * m))
+        big[:n, :n] = a_ss * step_s
+        big[:n, n : n + m] = b_s * step_s
+        big[n : n + m, n + m :] = np.eye(m)
+        e = sla.expm(big * fraction)
+        phi = e[:n, :n]
+        phi[np.abs(phi) < 1e-11 * np.abs(phi).max()] = 0.0
+        ga, gb = e[:n, n : n + m], e[:n, n + m :]
+        return v[:, slow], phi, ga - gb, gb, vinv[slow], d
+
+    def _modal_basis(self, fast: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(V, V^-1, A~, B~, slow)``: real modal basis of ``A``, normalised columns."""
         lam, vec = np.linalg.eig(self.A)
         cols, mags = [], []
         used = np.zeros(len(lam), dtype=bool)
@@ -153,24 +178,7 @@ class OcpModel:
         v = np.column_stack(cols)
         v /= np.linalg.norm(v, axis=0)
         vinv = np.linalg.inv(v)
-        mags = np.array(mags)
-        slow = mags <= fast
-        at = vinv @ self.A @ v
-        bt = vinv @ self.B
-        a_ss = at[np.ix_(slow, slow)]
-        b_s = bt[slow]
-        a_ff = at[np.ix_(~slow, ~slow)]
-        d = -v[:, ~slow] @ np.linalg.solve(a_ff, bt[~slow]) if (~slow).any() else np.zeros((self.n_x, N_W))
-        n, m = int(slow.sum()), N_W
-        big = np.zeros((n + 2 * m, n + 2 * m))
-        big[:n, :n] = a_ss * step_s
-        big[:n, n : n + m] = b_s * step_s
-        big[n : n + m, n + m :] = np.eye(m)
-        e = sla.expm(big)
-        phi = e[:n, :n]
-        phi[np.abs(phi) < 1e-11 * np.abs(phi).max()] = 0.0
-        ga, gb = e[:n, n : n + m], e[:n, n + m :]
-        return v[:, slow], phi, ga - gb, gb, vinv[slow], d
+        return v, vinv, vinv @ self.A @ v, vinv @ self.B, np.array(mags) <= fast
 
     def nonlinear_inputs(self, y: ca.SX, lam: ca.SX, controls: ca.SX) -> ca.SX:
         """``w(y, lambda, u)`` from the outputs ``y = output_map @ x`` (see module docstring).
@@ -196,7 +204,7 @@ class OcpModel:
             nx, ny = dx / r, dy / r
             # friction opposes the slip of the spinning journal: along -t, t = rot90(n)
             fc += [-lam[j] * (nx - mu * ny), -lam[j] * (ny + mu * nx)]
-        return ca.vertcat(u_sat, controls[4:8], ca.vertcat(*fc), df)
+        return ca.vertcat(u_sat, controls[4:8], ca.vertcat(*fc), df, 1.0)
 
     def relative_radius(self, y: ca.SX) -> ca.SX:
         return ca.vertcat(
@@ -264,6 +272,7 @@ def build_ocp_model(
     A[i_v, i_v] = -minv @ c_rotor
     A[i_v, i_cur] = minv @ (ki * s_axes.T)
     B[i_v, W_AMB_NL : W_AMB_NL + 4] = minv @ s_axes.T
+    B[i_v, W_GRAVITY] = minv @ gravity_load(red)
     tdb_maps = [red.translation_map(f"tdb_{s.name}") for s in tp.stations]
     for j, bm in enumerate(tdb_maps):
         B[i_v, W_CONTACT + 2 * j : W_CONTACT + 2 * j + 2] = minv @ bm.T
@@ -280,6 +289,7 @@ def build_ocp_model(
     A[i_tdbv, i_piston] = (k_t - c_t * wp) / m_t * to_xy
     B[i_tdbv, W_DEMAND : W_DEMAND + 4] = c_t * wp / m_t * to_xy
     B[i_tdbv, W_CONTACT : W_CONTACT + 4] = -np.eye(4) / m_t
+    B[i_tdbv.start + 1 : i_tdbv.stop : 2, W_GRAVITY] = -GRAVITY_M_S2
     # pistons per axis
     A[i_piston, i_piston] = -wp * np.eye(4)
     B[i_piston, W_DEMAND : W_DEMAND + 4] = wp * np.eye(4)

@@ -14,9 +14,9 @@ node ``k`` (``N + 1`` of them):
 * the *controls* ``c_k = [Y, lambda, U, W]``: the outputs the nonlinear terms
   need (AMB axis displacements, currents, feedback commands, rotor and TDB
   positions at each TDB), the normal contact forces (kN), the controls (AMB
-  additive currents in A, piston demands in 0.1 mm) and the 16 input
+  additive currents in A, piston demands in 0.1 mm) and the 17 input
   channels of the linear part (saturated currents, piston demands, contact
-  and AMB-correction forces).
+  and AMB-correction forces, the constant of the weights).
 
 ``Phi`` is block diagonal in the modal states. The stage constraints are
 ``Y = C V (zeta + G1 W)``, ``W = w(Y, lambda, U)``, ``0 <= gap = c_t +
@@ -27,6 +27,17 @@ per TDB (``p1^2 + p2^2 <= s^2``: the piston axes are orthonormal), the demand
 rate of the piston bandwidth and, over the final revolution, the rotor inside
 the clearance with a margin; at the last node the rotor at the TDBs and AMBs
 near the contact-free orbit.
+
+The grid may be uneven (:attr:`ocp.case.Case.steps_s`). With a contact
+window, contact is resolved on its fine intervals and forbidden after it:
+there the contact force is zero and the rotor stays ``free_clearance_margin_m``
+inside the clearance at the nodes and at ``inter_samples`` instants inside
+each interval. The state there is exact for the piecewise-linear inputs, and
+each instant needs the next node's inputs, so the part known at the interval's
+start is carried into the next stage as the state ``sub`` (four coordinates
+per instant: the rotor relative to each TDB); the stage structure stays.
+Without those checks a coarse plan can pass the rotor through the TDB between
+two nodes.
 
 The objective is ``int sum lambda^2 dt`` (kN^2 s over the horizon) plus small
 penalties on the controls, their rate and the contact-force rate (a force
@@ -52,8 +63,9 @@ from ocp.model import N_W, OcpModel
 FORCE_SCALE_N = 1e3
 DISP_SCALE_M = 1e-4
 N_U = 8
+STROKE_FILL = 1.0 - 1e-3
 N_L = 2
-W_FLOORS = np.array([0.1] * 4 + [1e-5] * 4 + [10.0] * 4 + [1.0] * 4)
+W_FLOORS = np.array([0.1] * 4 + [1e-5] * 4 + [10.0] * 4 + [1.0] * 4 + [1.0])
 Y_FLOORS = np.array([1e-5] * 4 + [0.1] * 8 + [1e-5] * 4 + [1e-7] * 4)
 
 
@@ -65,10 +77,12 @@ class Layout:
     n_y: int
     n_nodes: int
     peak: bool = False
+    n_sub: int = 0
+    """Carried parts of the clearance checks between the nodes (see :func:`build_nlp`)."""
 
     @property
     def ns(self) -> int:
-        return self.n_x + N_U + N_L + int(self.peak)
+        return self.n_x + N_U + N_L + int(self.peak) + self.n_sub
 
     @property
     def nc(self) -> int:
@@ -87,6 +101,7 @@ class Layout:
             "up": (self.n_x, N_U),
             "lp": (self.n_x + N_U, N_L),
             "peak": (self.n_x + N_U + N_L, int(self.peak)),
+            "sub": (self.n_x + N_U + N_L + int(self.peak), self.n_sub),
         }[name]
         s = self.stage_start(k) + off
         return np.arange(s, s + size)
@@ -118,9 +133,11 @@ class RecoveryNlp:
     scales: dict[str, np.ndarray]
     V: np.ndarray
     Vinv: np.ndarray
-    G1: np.ndarray
+    G1: list[np.ndarray]
+    """Per node, the FOH input matrix of the interval that ends there."""
     D: np.ndarray
-    step_s: float
+    times_s: np.ndarray
+    """Node times after the OCP start (s)."""
     simulate_only: bool
     w_fn: ca.Function
     gap_fn: ca.Function
@@ -133,7 +150,7 @@ class RecoveryNlp:
         w = np.column_stack([np.asarray(self.w_fn(y[:, k], lam_n[:, k], u[:, k])).ravel() for k in range(x.shape[1])])
         us = u.copy()
         us[4:] /= DISP_SCALE_M
-        zeta = (self.Vinv @ x - self.G1 @ w) / sc["zeta"][:, None]
+        zeta = np.column_stack([self.Vinv @ x[:, k] - self.G1[k] @ w[:, k] for k in range(x.shape[1])]) / sc["zeta"][:, None]
         z = np.zeros(lay.n_vars)
         for k in range(lay.n_nodes):
             z[lay.state(k)] = zeta[:, k]
@@ -155,7 +172,8 @@ class RecoveryNlp:
         lam = lay.gather(z, "c", "lam") * FORCE_SCALE_N
         u = lay.gather(z, "c", "u").copy()
         u[4:] *= DISP_SCALE_M
-        return self.V @ (zeta + self.G1 @ w) + self.D @ w, lam, u
+        xi = np.column_stack([zeta[:, k] + self.G1[k] @ w[:, k] for k in range(w.shape[1])])
+        return self.V @ xi + self.D @ w, lam, u
 
 
 def build_nlp(
@@ -174,15 +192,24 @@ def build_nlp(
     ``8 x (N + 1)``, or zero) and the objective is zero: a forward simulation
     of the OCP model, used to check its fidelity.
     """
-    n = case.n_intervals
+    steps = case.steps_s
+    n = len(steps)
     k_n = n + 1
+    # per node: the interval that ends there (the first node: the first interval) and the one that starts there
+    h_in = np.r_[steps[0], steps]
+    h_out = np.r_[steps, steps[-1]]
+    n_fine = case.fine_intervals
+    window = case.contact_revolutions > 0 and not simulate_only
+    fractions = np.arange(1, case.inter_samples + 1) / (case.inter_samples + 1) if window else np.zeros(0)
     c_out = om.output_map
     n_y = c_out.shape[0]
     peak = case.objective == "peak" and not simulate_only
-    h = case.step_s
-    v, phi_m, g0m, g1m, vinv, d_fast = om.modal_discretisation(h)
-    n_s = phi_m.shape[0]
-    lay = Layout(n_s, n_y, k_n, peak)
+    mats = {h: om.modal_discretisation(h) for h in np.unique(steps)}
+    v, _, _, _, vinv, d_fast = mats[steps[0]]
+    subs = {h: [om.modal_discretisation(h, fraction=f)[1:4] for f in fractions] for h in mats}
+    g1_node = [mats[h][3] for h in h_in]
+    n_s = vinv.shape[0]
+    lay = Layout(n_s, n_y, k_n, peak, 4 * len(fractions))
     rig = om.rig
 
     ys = ca.SX.sym("y", n_y)
@@ -193,7 +220,7 @@ def build_nlp(
 
     y_guess = c_out @ x_guess
     w_guess = np.column_stack([np.asarray(w_fn(y_guess[:, k], lam_guess_n[:, k], np.zeros(N_U))).ravel() for k in range(k_n)])
-    zeta_guess = vinv @ x_guess - g1m @ w_guess
+    zeta_guess = np.column_stack([vinv @ x_guess[:, k] - g1_node[k] @ w_guess[:, k] for k in range(k_n)])
     s_z = np.maximum(np.max(np.abs(zeta_guess), axis=1), 1e-6 * np.max(np.abs(zeta_guess)))
     s_y = np.maximum(np.max(np.abs(y_guess), axis=1), Y_FLOORS)
     s_w = np.maximum(np.max(np.abs(w_guess), axis=1), W_FLOORS)
@@ -202,104 +229,158 @@ def build_nlp(
     def dm(a: np.ndarray) -> ca.DM:
         return ca.sparsify(ca.DM(a))
 
-    # --- one stage, symbolic (scaled variables)
+    # --- one stage, symbolic (scaled variables); p = [force weight, input weight, rate weight]
     zeta = ca.SX.sym("zeta", n_s)
     up = ca.SX.sym("up", N_U)
     lp = ca.SX.sym("lp", N_L)
     tpk = ca.SX.sym("peak", int(peak))
+    sub = ca.SX.sym("sub", lay.n_sub)
     y = ca.SX.sym("y", n_y)
     lam = ca.SX.sym("lam", N_L)
     u = ca.SX.sym("u", N_U)
     w = ca.SX.sym("w", N_W)
-    s_vec = ca.vertcat(zeta, up, lp, tpk)
+    par = ca.SX.sym("p", 3)
+    s_vec = ca.vertcat(zeta, up, lp, tpk, sub)
     c_vec = ca.vertcat(y, lam, u, w)
-    b_w = (phi_m @ g1m + g0m) * s_w[None, :] / s_z[:, None]
-    s_next = ca.vertcat(dm(phi_m * s_z[None, :] / s_z[:, None]) @ zeta + dm(b_w) @ w, u, lam, tpk)
-
     y_phys = dm(s_y) * y
     lam_phys = lam * FORCE_SCALE_N
     u_phys = ca.vertcat(u[0:4], u[4:8] * DISP_SCALE_M)
-    gap = om.gap(y_phys, lam_phys) / DISP_SCALE_M
+    w_phys = dm(s_w) * w
     cv = c_out @ v
-    cv_z = cv * s_z[None, :] / s_y[:, None]
-    cv_w = (cv @ g1m + c_out @ d_fast) * s_w[None, :] / s_y[:, None]
-    path = [
-        y - (dm(cv_z) @ zeta + dm(cv_w) @ w),
-        (dm(s_w) * w - om.nonlinear_inputs(y_phys, lam_phys, u_phys)) / dm(s_w),
-        gap,
-        gap * lam,
-    ]
-    n_eq = n_y + N_W
-    comp_offset = n_y + N_W + N_L
-    if not simulate_only:
-        path += [
-            om.amb_force(y_phys) / rig.amb.capacity_per_axis_n,
-            y_phys[0:4] / rig.amb.clearance_m,
-            ca.vertcat(u[4] ** 2 + u[5] ** 2, u[6] ** 2 + u[7] ** 2),
-            u[4:8] - up[4:8],
-            om.relative_radius(y_phys) / DISP_SCALE_M,
-        ]
-        if peak:
-            path.append(lam - tpk)
-    path_e = ca.vertcat(*path)
-    ng = path_e.numel()
+    c_rel_v = (om.tdb_rotor - om.tdb_mass) @ v
 
     safe = (rig.tdb.clearance_m - case.proximity_margin_m) / DISP_SCALE_M
     over = om.relative_radius(y_phys) / DISP_SCALE_M - safe
     prox = ca.sumsqr(0.5 * (over + ca.sqrt(over**2 + 1e-4)))
+    n_ref = case.horizon_revolutions * case.intervals_per_revolution
     if simulate_only:
         cost = ca.SX(0.0)
     else:
-        cost = case.weight_input * ca.sumsqr(u) / k_n + case.weight_proximity * prox / k_n
-        cost += case.weight_input_rate * ca.sumsqr(u - up) / n + case.weight_force_rate * ca.sumsqr(lam - lp) / n
+        cost = (case.weight_input * ca.sumsqr(u) + case.weight_proximity * prox) * par[1] / (n_ref + 1)
+        cost += (case.weight_input_rate * ca.sumsqr(u - up) + case.weight_force_rate * ca.sumsqr(lam - lp)) * par[2] / n_ref
         if not peak:
-            cost += case.weight_force * h * ca.sumsqr(lam) / case.horizon_s
-    f_stage = ca.Function("stage", [s_vec, c_vec], [s_next, path_e, cost])
+            cost += case.weight_force * par[0] * ca.sumsqr(lam) / case.horizon_s
+
+    def stage_path(hi: float) -> tuple[list[ca.SX], ca.SX]:
+        """The stage constraints at a node reached through an interval of ``hi``, and ``xi`` there."""
+        g1 = mats[hi][3]
+        cv_z = cv * s_z[None, :] / s_y[:, None]
+        cv_w = (cv @ g1 + c_out @ d_fast) * s_w[None, :] / s_y[:, None]
+        gap = om.gap(y_phys, lam_phys) / DISP_SCALE_M
+        path = [
+            y - (dm(cv_z) @ zeta + dm(cv_w) @ w),
+            (w_phys - om.nonlinear_inputs(y_phys, lam_phys, u_phys)) / dm(s_w),
+            gap,
+            gap * lam,
+        ]
+        if not simulate_only:
+            path += [
+                om.amb_force(y_phys) / rig.amb.capacity_per_axis_n,
+                y_phys[0:4] / rig.amb.clearance_m,
+                ca.vertcat(u[4] ** 2 + u[5] ** 2, u[6] ** 2 + u[7] ** 2),
+                u[4:8] - up[4:8],
+                om.relative_radius(y_phys) / DISP_SCALE_M,
+            ]
+            if peak:
+                path.append(lam - tpk)
+        # the clearance between the nodes of the interval that ends here: the part
+        # of the previous node carried in ``sub`` plus this node's inputs
+        for i, (_, _, g1_s) in enumerate(subs[hi]):
+            rel = sub[4 * i : 4 * i + 4] + dm(c_rel_v @ g1_s / DISP_SCALE_M) @ w_phys
+            path.append(ca.vertcat(rel[0] ** 2 + rel[1] ** 2, rel[2] ** 2 + rel[3] ** 2))
+        return path, dm(s_z) * zeta + dm(g1) @ w_phys
+
+    def stage_fn(hi: float, ho: float) -> ca.Function:
+        path, xi = stage_path(hi)
+        phi, g0 = mats[ho][1:3]
+        b_w = (phi @ mats[hi][3] + g0) * s_w[None, :] / s_z[:, None]
+        zeta_next = dm(phi * s_z[None, :] / s_z[:, None]) @ zeta + dm(b_w) @ w
+        sub_next = [
+            dm(c_rel_v @ phi_s / DISP_SCALE_M) @ xi + dm(c_rel_v @ g0_s / DISP_SCALE_M) @ w_phys for phi_s, g0_s, _ in subs[ho]
+        ]
+        s_next = ca.vertcat(zeta_next, u, lam, tpk, *sub_next)
+        return ca.Function("stage", [s_vec, c_vec, par], [s_next, ca.vertcat(*path), cost])
+
+    path_last, xi_last = stage_path(h_in[-1])
+    ng = ca.vertcat(*path_last).numel()
+    n_eq = n_y + N_W
+    comp_offset = n_y + N_W + N_L
     xi_orb = vinv @ x_orbit_final
     y_orb = c_out @ x_orbit_final
     pick = np.r_[12:16, 0:4]
-    last_g = [path_e]
+    last_g = list(path_last)
     last_cost = cost
-    xi_of = dm(s_z) * zeta + dm(g1m) @ (dm(s_w) * w)
     if not simulate_only:
         last_g.append(y[pick])
-        last_cost = cost + case.weight_terminal * ca.sumsqr((xi_of - dm(xi_orb)) / dm(s_z)) / n_s
+        last_cost = cost + case.weight_terminal * ca.sumsqr((xi_last - dm(xi_orb)) / dm(s_z)) / n_s
         if peak:
             last_cost += tpk[0]
-    f_last = ca.Function("last", [s_vec, c_vec], [ca.vertcat(*last_g), last_cost])
+    f_last = ca.Function("last", [s_vec, c_vec, par], [ca.vertcat(*last_g), last_cost])
+
+    # per-node weights: the time each node stands for, relative to the outer step
+    h_ref = case.step_s
+    node_dt = 0.5 * (h_in + h_out)
+    params = np.vstack([node_dt, node_dt / h_ref, h_ref / h_in])
 
     # --- assemble: [s0 c0 s1 c1 ... sN cN]; g = [dyn0 path0 dyn1 path1 ... pathN]
     z = ca.MX.sym("z", lay.n_vars)
     blk = ca.reshape(z, lay.ns + lay.nc, k_n)
     s_all, c_all = blk[: lay.ns, :], blk[lay.ns :, :]
-    nxt, paths, costs = f_stage.map(n)(s_all[:, :-1], c_all[:, :-1])
-    g_mid = ca.vertcat(s_all[:, 1:] - nxt, paths)
-    g_last, cost_last = f_last(s_all[:, -1], c_all[:, -1])
+    p_all = ca.DM(params)
+    nxt, paths, costs = [], [], []
+    start = 0
+    while start < n:
+        key = (h_in[start], h_out[start])
+        stop = start + 1
+        while stop < n and (h_in[stop], h_out[stop]) == key:
+            stop += 1
+        f = stage_fn(*key).map(stop - start)
+        a_, b_, c_ = f(s_all[:, start:stop], c_all[:, start:stop], p_all[:, start:stop])
+        nxt.append(a_)
+        paths.append(b_)
+        costs.append(c_)
+        start = stop
+    g_mid = ca.vertcat(s_all[:, 1:] - ca.horzcat(*nxt), ca.horzcat(*paths))
+    g_last, cost_last = f_last(s_all[:, -1], c_all[:, -1], p_all[:, -1])
     g = ca.vertcat(ca.vec(g_mid), g_last)
-    obj = ca.sum2(costs) + cost_last
+    obj = sum(ca.sum2(c) for c in costs) + cost_last
 
     # --- bounds of the stage constraints
     lb_p = np.r_[np.zeros(n_eq), np.zeros(N_L), -np.inf * np.ones(N_L)]
     ub_p = np.r_[np.zeros(n_eq), np.inf * np.ones(N_L), case.sigma_start * np.ones(N_L)]
     rev = case.intervals_per_revolution
+    n_sub_rows = 2 * len(fractions)
     if not simulate_only:
         lim = case.amb_displacement_limit_fraction
-        stroke = (case.max_demand_m / DISP_SCALE_M) ** 2
-        rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h / DISP_SCALE_M
-        lb_p = np.r_[lb_p, -np.ones(4), -lim * np.ones(4), -np.inf * np.ones(2), -rate * np.ones(4), -np.inf * np.ones(2)]
-        ub_p = np.r_[ub_p, np.ones(4), lim * np.ones(4), stroke * np.ones(2), rate * np.ones(4), np.inf * np.ones(2)]
+        # a hair inside the stroke: IPOPT meets inequalities only to its
+        # tolerance, and the exported trajectory must not exceed the actuator
+        stroke = (STROKE_FILL * case.max_demand_m / DISP_SCALE_M) ** 2
+        lb_p = np.r_[lb_p, -np.ones(4), -lim * np.ones(4), -np.inf * np.ones(2), np.zeros(4), -np.inf * np.ones(2)]
+        ub_p = np.r_[ub_p, np.ones(4), lim * np.ones(4), stroke * np.ones(2), np.zeros(4), np.inf * np.ones(2)]
         if peak:
             lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
             ub_p = np.r_[ub_p, np.zeros(N_L)]
+    lb_p = np.r_[lb_p, -np.inf * np.ones(n_sub_rows)]
+    ub_p = np.r_[ub_p, np.inf * np.ones(n_sub_rows)]
     lbp = np.tile(lb_p, (k_n, 1))
     ubp = np.tile(ub_p, (k_n, 1))
     if not simulate_only:
+        # the demand rate the piston bandwidth allows over the interval that ends at the node
+        rate_rows = comp_offset + N_L + 10
+        rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h_in / DISP_SCALE_M
+        lbp[:, rate_rows : rate_rows + 4] = -rate[:, None]
+        ubp[:, rate_rows : rate_rows + 4] = rate[:, None]
         margin = (rig.tdb.clearance_m - case.terminal_clearance_margin_m) / DISP_SCALE_M
         rad = comp_offset + N_L + 14
         ubp[k_n - rev :, rad : rad + 2] = margin
         # the first node is the given rub state: its AMB may sit beyond the limits
         lbp[0, comp_offset + N_L : comp_offset + N_L + 8] = -np.inf
         ubp[0, comp_offset + N_L : comp_offset + N_L + 8] = np.inf
+    if window:
+        free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
+        rad = comp_offset + N_L + 14
+        ubp[n_fine:, rad : rad + 2] = np.minimum(ubp[n_fine:, rad : rad + 2], free)
+        ubp[n_fine + 1 :, ng - n_sub_rows :] = free**2
     lbg, ubg, comp_rows = [], [], []
     row = 0
     for k in range(k_n):
@@ -324,6 +405,8 @@ def build_nlp(
     dem_max = 0.0 if (simulate_only or case.inputs == "amb") else case.max_demand_m / DISP_SCALE_M
     for k in range(k_n):
         lbx[lay.control(k, "lam")] = 0.0
+        if window and k >= n_fine:
+            ubx[lay.control(k, "lam")] = 0.0
         iu = lay.control(k, "u")
         quiet = k == 0 or k >= k_n - rev
         cm, dmx = (0.0, 0.0) if quiet else (cur_max, dem_max)
@@ -332,6 +415,7 @@ def build_nlp(
         if simulate_only and fixed_u is not None:
             lbx[iu] = ubx[iu] = np.r_[fixed_u[:4, k], fixed_u[4:, k] / DISP_SCALE_M]
     lbx[lay.state(0, "up")] = ubx[lay.state(0, "up")] = 0.0
+    lbx[lay.state(0, "sub")] = ubx[lay.state(0, "sub")] = 0.0
     if peak:
         lbx[lay.state(0, "peak")] = 0.0
     # xi_0 = V^-1 x_init is imposed as an extra equality of the first stage on zeta_0 + G1 W_0
@@ -341,7 +425,8 @@ def build_nlp(
         "nu": [lay.nc] * k_n,
         "ng": [ng + n_s] + [ng] * (n - 1) + [ng + (0 if simulate_only else len(pick))],
     }
-    init = ca.Function("init", [s_vec, c_vec], [xi_of / dm(s_z)])
+    _, xi_first = stage_path(h_in[0])
+    init = ca.Function("init", [s_vec, c_vec], [xi_first / dm(s_z)])
     g_init = init(s_all[:, 0], c_all[:, 0])
     # the first stage's path block gets the initial-state rows appended (same stage)
     first = lay.ns + ng
@@ -366,9 +451,9 @@ def build_nlp(
         scales,
         v,
         vinv,
-        g1m,
+        g1_node,
         d_fast,
-        h,
+        case.node_times_s,
         simulate_only,
         w_fn,
         gap_fn,

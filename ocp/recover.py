@@ -86,6 +86,11 @@ class Recovery:
                 **self.solution.summary(),
                 "intervals": c.n_intervals,
                 "step_s": c.step_s,
+                "contact_window": {
+                    "revolutions": c.contact_revolutions,
+                    "intervals_per_revolution": c.contact_intervals_per_revolution if c.contact_revolutions else None,
+                    "free_clearance_margin_m": c.free_clearance_margin_m if c.contact_revolutions else None,
+                },
                 "predicted_contact_end_s": self.predicted_contact_end_s(),
                 "predicted_peak_contact_force_per_tdb_N": self.solution.lam_n.max(axis=1).tolist(),
             },

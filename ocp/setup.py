@@ -117,7 +117,7 @@ def plan_from(
     speed = SpeedProfile.constant(case.speed_rad_s)
     s0 = rub.final_state
     t0 = float(s0.t_s)
-    node_t = t0 + case.step_s * np.arange(case.n_intervals + 1)
+    node_t = t0 + case.node_times_s
     cont = simulate(sm, SimSetup(case.horizon_s, speed, ub, True), opt, state=s0)
     follow = []
     if case.inputs != "amb" and guess_inputs is None:

@@ -267,7 +267,7 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
         if not ok:
             break
     x, lam_n, u = nlp.unscale(z)
-    times = nlp.step_s * np.arange(nlp.layout.n_nodes)
+    times = nlp.times_s
     return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, _gaps(nlp, x, lam_n))
 
 

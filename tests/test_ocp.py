@@ -10,7 +10,7 @@ import pytest
 
 from model.linear_system import controlled_system
 from ocp.case import CASE_DIR, load_case
-from ocp.model import W_CURRENT, build_ocp_model
+from ocp.model import N_W, W_CURRENT, build_ocp_model
 from ocp.recover import NotConverged, Recovery, solve_case, trajectory_of
 
 
@@ -42,8 +42,8 @@ def test_first_order_hold_is_exact_for_ramps(om):
     phi, g0, g1 = om.discretise(h)
     x0 = np.zeros(om.n_x)
     x0[om.i_osc] = [1.0, 0.0]
-    w0 = np.zeros(16)
-    w1 = np.zeros(16)
+    w0 = np.zeros(N_W)
+    w1 = np.zeros(N_W)
     w0[4], w1[4] = 0.0, 5e-5  # a piston demand ramp
     x1 = phi @ x0 + g0 @ w0 + g1 @ w1
     sol = si.solve_ivp(
@@ -59,6 +59,72 @@ def test_modal_form_reproduces_the_transition(om):
     assert np.abs(v @ phi_m @ vinv - phi).max() < 1e-9 * np.abs(phi).max()
     assert np.count_nonzero(phi_m) < 4 * om.n_x  # block diagonal
     assert np.allclose(d, 0.0)
+
+
+@pytest.fixture(scope="module")
+def rub_setup(rig, rotor, sim_model):
+    from ocp.setup import prepare
+
+    return prepare(load_case(CASE_DIR / "m22g.toml", rig), rig, rotor, sim_model)
+
+
+def test_contact_needs_the_fine_grid(rub_setup):
+    """The OCP's own discrete model, run forward from the 22 g rub with no
+    inputs: at the contact window's 96 intervals per revolution it keeps the
+    rub the full simulator keeps (force over three revolutions), converged in
+    the step; at the outer 12 per revolution it makes impacts several times
+    the rub's peak, and at 48 tens of kN."""
+    from ocp.forward import run_model
+
+    su = rub_setup
+    case = su.case
+    span = 3 * case.revolution_s
+    full = su.zero_input_run
+    t = full.time_s - su.t0_s
+    ref = full.channels["tdb_B_contact_force_N"][(t >= 0) & (t <= span)]
+
+    def run(per_rev: int):
+        return run_model(su.model, su.x_init, np.linspace(0.0, span, 3 * per_rev + 1))
+
+    fine, finer = run(96), run(192)
+    assert fine.converged.all() and finer.converged.all()
+    assert fine.lam_n[1].mean() == pytest.approx(ref.mean(), rel=0.02)
+    assert fine.lam_n[1].max() == pytest.approx(ref.max(), rel=0.05)
+    assert fine.lam_n[1].mean() == pytest.approx(finer.lam_n[1].mean(), rel=0.005)
+    for coarse in (12, 48):
+        r = run(coarse)
+        assert not r.converged.all() or r.lam_n.max() > 3 * ref.max()
+
+
+def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_model, rub_setup):
+    """From the contact-free orbit, a 1.5 ms, 0.5 A current pulse on two AMB
+    axes: the OCP's reduced model (with the rotor's weight, which the AMB
+    integrators carry) and the full FE simulator agree at the AMBs to 1 um
+    over 20 ms, for an orbit of about 90 um."""
+    from model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
+    from model.simulation.runner import SimOptions, simulate
+    from ocp.forward import run_model
+    from ocp.model import state_from_simulation
+    from ocp.setup import unbalance_of
+
+    su = rub_setup
+    case, om, orb = su.case, su.model, su.orbit_state
+    span = 0.02
+    tt = np.linspace(0.0, span, 401)
+    cur = np.zeros((len(tt), 4))
+    pulse = (tt > 0.001) & (tt < 0.0025)
+    cur[pulse, 0], cur[pulse, 3] = 0.5, -0.5
+    table = TimeTable(tt, cur, np.zeros((len(tt), 4)), float(orb.t_s))
+    setup = SimSetup(span, SpeedProfile.constant(case.speed_rad_s), unbalance_of(case, rig), True, inputs=[table])
+    full = simulate(sim_model, setup, SimOptions(progress=False), orb)
+    x0 = state_from_simulation(om, orb, rotor.n_dof, case.speed_rad_s * float(orb.t_s))
+    model = run_model(om, x0, np.linspace(0.0, span, 2001), lambda t: np.r_[[np.interp(t, tt, c) for c in cur.T], np.zeros(4)])
+    t = full.time_s - float(orb.t_s)
+    disp = om.amb_axis @ model.x
+    for k, name in enumerate(("A+45", "A-45", "B+45", "B-45")):
+        ref = full.channels[f"amb_{name}_displacement_m"]
+        assert np.abs(ref).max() > 50e-6
+        assert np.abs(np.interp(t, model.times_s, disp[k]) - ref).max() < 1e-6, name
 
 
 @pytest.fixture(scope="module")

@@ -26,9 +26,7 @@ from model.amb import axis_vectors
 from model.controller import actuator_rate_rad_s, controller_ss
 from model.linear_system import amb_axis_maps
 from model.rig import Rig
-from model.rotor import Rotor, RotorModel, build_rotor
-
-GRAVITY_M_S2 = 9.80665
+from model.rotor import GRAVITY_M_S2, Rotor, RotorModel, build_rotor, gravity_load
 
 
 @dataclass
@@ -125,13 +123,7 @@ def build_sim_model(rig: Rig, rotor: Rotor) -> SimModel:
         for d in range(2):
             bnl[:, na + 2 * j + d] = ymat[na + 2 * j + d] - ymat[na + 2 * nt + 2 * j + d]
 
-    # gravity acts along -y on every mass: f = -g M r_y with r_y the unit
-    # vertical translation (exact for the consistent mass matrix), projected
-    # on the model's coordinates as a generalised force.
-    full_mass = getattr(rotor, "full", rotor).M
-    r_y_full = np.zeros(full_mass.shape[0])
-    r_y_full[1::4] = 1.0
-    f_grav_rotor = -GRAVITY_M_S2 * rotor.expansion.T @ (full_mass @ r_y_full)
+    f_grav_rotor = gravity_load(rotor)
     f_grav = np.zeros(n)
     f_grav[:nr] = f_grav_rotor
     f_grav[tdb_dofs[1::2]] = -GRAVITY_M_S2 * tp.moving_mass_kg
