@@ -140,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         metavar="N",
-        help="also re-solve the OCP from the measured state on the first N samples (4-9 min each; default 0)",
+        help="also re-solve the OCP from the measured state on the first N samples (an OCP solve each, 10+ min; default 0)",
     )
     _dask(c)
     c.set_defaults(func=wc.cmd_robustness)

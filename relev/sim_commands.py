@@ -109,7 +109,7 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
 
 RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
 ROBUSTNESS_SAMPLES = 200
-# case -> re-planned samples: each is one OCP solve (4-9 min, two at once on 2 cores),
+# case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few
 ROBUSTNESS_CASES = {"m22g": 16, "m24g": 4}
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))

@@ -130,7 +130,8 @@ def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_mode
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
     """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
-    intervals stall in the homotopy, so CI solves the real case (about 2 min)."""
+    intervals stalled in the homotopy, so CI solves the real case (about
+    9 min, 156 intervals with the contact window)."""
     case = load_case(CASE_DIR / "m22g.toml", rig)
     return solve_case(case, rig, rotor, sim_model, progress=False)
 
@@ -147,6 +148,41 @@ def test_small_ocp_solves_with_complementarity_and_bounds(small, rig):
     assert np.all(u[:, 0] == 0.0)
     assert np.abs(u[:, -c.intervals_per_revolution :]).max() < 1e-9
     assert np.all(sol.lam_n >= -1e-9)
+    # contact only inside the window
+    assert np.all(sol.lam_n[:, c.fine_intervals :] == 0.0)
+
+
+def test_prediction_is_converged_in_the_step(small):
+    """The optimal controls run through the OCP model on a uniform grid four
+    times finer than the contact window's: the same forces, and no contact
+    (nor the rotor nearer a TDB than the margin, to 2 um) after the window,
+    between the nodes as at them."""
+    from ocp.forward import run_model
+
+    sol, om, c = small.solution, small.setup.model, small.case
+    t = np.linspace(0.0, c.horizon_s, c.horizon_revolutions * 4 * c.contact_intervals_per_revolution + 1)
+    ctl = [np.interp(t, sol.times_s, row) for row in sol.u]
+    run = run_model(om, small.setup.x_init, t, lambda tk: np.array([np.interp(tk, t, r) for r in ctl]))
+    assert run.converged.all()
+    assert run.lam_n.max() == pytest.approx(sol.predicted_peak_contact_force_N, rel=0.05)
+    after = t > c.contact_revolutions * c.revolution_s
+    assert run.lam_n[:, after].max() == 0.0
+    rel = om.tdb_rotor @ run.x - om.tdb_mass @ run.x
+    radius = np.hypot(rel[0::2], rel[1::2])
+    assert radius[:, after].max() < om.rig.tdb.clearance_m - c.free_clearance_margin_m + 2e-6
+
+
+def test_replay_agrees_with_the_prediction(small, replayed):
+    """The issue's goal, on the 22 g case: the high-fidelity replay's peak
+    contact force within 25 % of the predicted one, and the contact ending
+    within one revolution of the predicted time."""
+    import dataclasses
+
+    _, _, run = replayed
+    rep = dataclasses.replace(small, replay=run).summary()["replay"]
+    assert rep["contact_free_at_end"] and rep["stays_contact_free_after_inputs"]
+    assert abs(rep["peak_vs_predicted"] - 1.0) <= 0.25, rep
+    assert rep["contact_end_difference_revolutions"] <= 1.0, rep
 
 
 def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
