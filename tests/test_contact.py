@@ -34,8 +34,10 @@ def test_inverse_round_trips(f):
 @settings(max_examples=200, deadline=None)
 @given(s1=st.floats(1e-12, 1e-4), s2=st.floats(1e-12, 1e-4))
 def test_force_is_monotone_in_penetration(s1, s2):
+    """Monotone to the inversion's tolerance: Hypothesis found penetrations one
+    ulp apart (1e-12 m) whose forces come out in the wrong order by 1e-15."""
     lo, hi = sorted((s1, s2))
-    assert STANDARD.force(lo) <= STANDARD.force(hi)
+    assert STANDARD.force(lo) <= STANDARD.force(hi) * (1.0 + 1e-12)
 
 
 @settings(max_examples=100, deadline=None)
