@@ -19,8 +19,8 @@ forces at the TDBs, and the difference between the AMB force law (eq. 7) and
 its linearisation, evaluated at the actual displacement and current; and a
 constant channel for the weight of the rotor and of the TDB masses. The
 plant's AMB integrators hold the rotor up against its weight, so without it
-a state taken from the simulator rises (about 60 um at the AMBs within
-10 ms of the 22 g case). The
+a state taken from the simulator rises (72 um at the AMBs within 20 ms
+of the 22 g free orbit). The
 saturation matters: in a persistent rub the AMB next to the rubbing TDB is
 driven far into it, and without it the model loses the rub by itself. ``w`` is taken piecewise linear between the
 shooting nodes, and the linear part is discretised exactly for that (first-
