@@ -214,6 +214,7 @@ BAD = [
     ("current above bias", "max_current_a = 2.0", "max_current_a = 9.0", "ocp.max_current_a: exceeds the bias current"),
     ("bad disk", 'disks = ["disk1", "disk2", "disk3"]', 'disks = ["disk7"]', "case.disks: no disk 'disk7'"),
     ("negative mass", "unbalance_mass_kg = 22.0e-3", "unbalance_mass_kg = -22.0e-3", "case.unbalance_mass_kg: must be positive"),
+    ("window too long", "contact_revolutions = 1", "contact_revolutions = 6", "ocp.contact_revolutions: must leave the final"),
 ]
 
 
