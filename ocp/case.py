@@ -103,8 +103,9 @@ class Case:
     inter_samples: int = 3
     free_clearance_margin_m: float = 25e-6
     """After the contact window the rotor stays this far inside the clearance,
-    at the nodes and between them: a contact the plan grazes is one the plant,
-    slightly different, hits (a 1.4 kN impact deflects the TDB support 23 um)."""
+    at the nodes and between them, so that a plan does not rely on grazing a
+    TDB the plant may hit (in the 22 g optimum it is not active: the proximity
+    penalty keeps the rotor 39 um or more from the TDBs there)."""
 
     @property
     def fine_intervals(self) -> int:
