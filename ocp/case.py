@@ -223,11 +223,13 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         max_iter_per_stage=o.integer("max_iter_per_stage", 300, minimum=1),
         replay_extra_s=o.positive("replay_extra_s", 0.5),
         guess_follow_revolutions=o.integer("guess_follow_revolutions", 3, minimum=0),
-        solver=o.string("solver", "hybrid", choices=("hybrid", "ipopt", "fatrop")),
-        contact_revolutions=o.integer("contact_revolutions", 0, minimum=0),
-        contact_intervals_per_revolution=o.integer("contact_intervals_per_revolution", 96, minimum=4),
-        inter_samples=o.integer("inter_samples", 3, minimum=1),
-        free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", 25e-6),
+        solver=o.string("solver", Case.solver, choices=("hybrid", "ipopt", "fatrop")),
+        contact_revolutions=o.integer("contact_revolutions", Case.contact_revolutions, minimum=0),
+        contact_intervals_per_revolution=o.integer(
+            "contact_intervals_per_revolution", Case.contact_intervals_per_revolution, minimum=4
+        ),
+        inter_samples=o.integer("inter_samples", Case.inter_samples, minimum=1),
+        free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", Case.free_clearance_margin_m),
     )
     o.finish()
     root.finish()

@@ -32,7 +32,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 import scipy.optimize as so
 
@@ -64,10 +63,7 @@ def run_model(
     piston demands per axis in m) at time ``t`` after the start; zero without it.
     """
     c_out = om.output_map
-    ys = ca.SX.sym("y", c_out.shape[0])
-    ls = ca.SX.sym("lam", 2)
-    us = ca.SX.sym("u", 8)
-    w_fn = ca.Function("w", [ys, ls, us], [om.nonlinear_inputs(ys, ls, us)])
+    w_fn = om.nonlinear_function()
     ct, a, b = om.rig.tdb.clearance_m, om.law.a, om.law.b
 
     def contact(y: np.ndarray, guess: np.ndarray) -> np.ndarray:

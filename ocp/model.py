@@ -61,6 +61,22 @@ SATURATION_ROUNDING_A = 0.02
 FAST_MODE_RAD_S = float("inf")
 
 
+def first_order_hold(
+    a: np.ndarray, b: np.ndarray, step_s: float, fraction: float = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(Phi, G0, G1)`` of ``x' = a x + b w`` over ``fraction * step_s``, with
+    ``w`` ramping linearly from ``w_k`` to ``w_{k+1}`` over the whole ``step_s``:
+    ``x(fraction * step_s) = Phi x_k + G0 w_k + G1 w_{k+1}`` (exact)."""
+    n, m = b.shape
+    big = np.zeros((n + 2 * m, n + 2 * m))
+    big[:n, :n] = a * step_s
+    big[:n, n : n + m] = b * step_s
+    big[n : n + m, n + m :] = np.eye(m)
+    e = sla.expm(big * fraction)
+    ga, gb = e[:n, n : n + m], e[:n, n + m :]
+    return e[:n, :n], ga - gb, gb
+
+
 @dataclass
 class OcpModel:
     """Linear part, its maps and the data of the nonlinear terms."""
@@ -97,16 +113,7 @@ class OcpModel:
 
     def discretise(self, step_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact first-order-hold discretisation ``(Phi, G0, G1)`` for ``step_s``."""
-        n, m = self.n_x, N_W
-        big = np.zeros((n + 2 * m, n + 2 * m))
-        big[:n, :n] = self.A * step_s
-        big[:n, n : n + m] = self.B * step_s
-        big[n : n + m, n + m :] = np.eye(m)
-        e = sla.expm(big)
-        phi = e[:n, :n]
-        ga = e[:n, n : n + m]
-        gb = e[:n, n + m :]
-        return phi, ga - gb, gb
+        return first_order_hold(self.A, self.B, step_s)
 
     def osc_state(self, theta_rad: float) -> np.ndarray:
         return np.array([np.cos(theta_rad), np.sin(theta_rad)])
@@ -146,16 +153,9 @@ class OcpModel:
         b_s = bt[slow]
         a_ff = at[np.ix_(~slow, ~slow)]
         d = -v[:, ~slow] @ np.linalg.solve(a_ff, bt[~slow]) if (~slow).any() else np.zeros((self.n_x, N_W))
-        n, m = int(slow.sum()), N_W
-        big = np.zeros((n + 2 * m, n + 2 * m))
-        big[:n, :n] = a_ss * step_s
-        big[:n, n : n + m] = b_s * step_s
-        big[n : n + m, n + m :] = np.eye(m)
-        e = sla.expm(big * fraction)
-        phi = e[:n, :n]
+        phi, g0, g1 = first_order_hold(a_ss, b_s, step_s, fraction)
         phi[np.abs(phi) < 1e-11 * np.abs(phi).max()] = 0.0
-        ga, gb = e[:n, n : n + m], e[:n, n + m :]
-        return v[:, slow], phi, ga - gb, gb, vinv[slow], d
+        return v[:, slow], phi, g0, g1, vinv[slow], d
 
     def _modal_basis(self, fast: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(V, V^-1, A~, B~, slow)``: real modal basis of ``A``, normalised columns."""
@@ -179,6 +179,13 @@ class OcpModel:
         v /= np.linalg.norm(v, axis=0)
         vinv = np.linalg.inv(v)
         return v, vinv, vinv @ self.A @ v, vinv @ self.B, np.array(mags) <= fast
+
+    def nonlinear_function(self) -> ca.Function:
+        """:meth:`nonlinear_inputs` as a function ``w(y, lambda, u)`` of numbers or symbols."""
+        ys = ca.SX.sym("y", self.output_map.shape[0])
+        ls = ca.SX.sym("lam", 2)
+        us = ca.SX.sym("u", 8)
+        return ca.Function("w", [ys, ls, us], [self.nonlinear_inputs(ys, ls, us)])
 
     def nonlinear_inputs(self, y: ca.SX, lam: ca.SX, controls: ca.SX) -> ca.SX:
         """``w(y, lambda, u)`` from the outputs ``y = output_map @ x`` (see module docstring).

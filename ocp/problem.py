@@ -214,8 +214,7 @@ def build_nlp(
 
     ys = ca.SX.sym("y", n_y)
     ls = ca.SX.sym("lam", N_L)
-    us = ca.SX.sym("u", N_U)
-    w_fn = ca.Function("w", [ys, ls, us], [om.nonlinear_inputs(ys, ls, us)])
+    w_fn = om.nonlinear_function()
     gap_fn = ca.Function("gap", [ys, ls], [om.gap(ys, ls)])
 
     y_guess = c_out @ x_guess
@@ -376,11 +375,10 @@ def build_nlp(
         # the first node is the given rub state: its AMB may sit beyond the limits
         lbp[0, comp_offset + N_L : comp_offset + N_L + 8] = -np.inf
         ubp[0, comp_offset + N_L : comp_offset + N_L + 8] = np.inf
-    if window:
-        free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
-        rad = comp_offset + N_L + 14
-        ubp[n_fine:, rad : rad + 2] = np.minimum(ubp[n_fine:, rad : rad + 2], free)
-        ubp[n_fine + 1 :, ng - n_sub_rows :] = free**2
+        if window:
+            free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
+            ubp[n_fine:, rad : rad + 2] = np.minimum(ubp[n_fine:, rad : rad + 2], free)
+            ubp[n_fine + 1 :, ng - n_sub_rows :] = free**2
     lbg, ubg, comp_rows = [], [], []
     row = 0
     for k in range(k_n):

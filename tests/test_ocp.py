@@ -161,8 +161,7 @@ def test_prediction_is_converged_in_the_step(small):
 
     sol, om, c = small.solution, small.setup.model, small.case
     t = np.linspace(0.0, c.horizon_s, c.horizon_revolutions * 4 * c.contact_intervals_per_revolution + 1)
-    ctl = [np.interp(t, sol.times_s, row) for row in sol.u]
-    run = run_model(om, small.setup.x_init, t, lambda tk: np.array([np.interp(tk, t, r) for r in ctl]))
+    run = run_model(om, small.setup.x_init, t, lambda tk: np.array([np.interp(tk, sol.times_s, r) for r in sol.u]))
     assert run.converged.all()
     assert run.lam_n.max() == pytest.approx(sol.predicted_peak_contact_force_N, rel=0.05)
     after = t > c.contact_revolutions * c.revolution_s
