@@ -142,6 +142,8 @@ class RecoveryNlp:
     w_fn: ca.Function
     gap_fn: ca.Function
     structure: dict
+    next_fn: ca.Function
+    """Scaled variables to the states each stage hands on (``ns x N``)."""
 
     def scaled_guess(self, x: np.ndarray, lam_n: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Scaled variables from physical states, forces (N) and controls (``8 x (N+1)``)."""
@@ -162,6 +164,12 @@ class RecoveryNlp:
             z[lay.control(k, "lam")] = lam_n[:, k] / FORCE_SCALE_N
             z[lay.control(k, "u")] = us[:, k]
             z[lay.control(k, "w")] = w[:, k] / sc["w"]
+        # the carried states (previous controls and forces, the clearance
+        # checks' part known at the interval's start) follow from the rest
+        carried = np.asarray(self.next_fn(z))[lay.n_x :]
+        for k in range(1, lay.n_nodes):
+            s0 = lay.stage_start(k)
+            z[s0 + lay.n_x : s0 + lay.ns] = carried[:, k - 1]
         return z
 
     def unscale(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -339,6 +347,7 @@ def build_nlp(
         paths.append(b_)
         costs.append(c_)
         start = stop
+    next_fn = ca.Function("next", [z], [ca.horzcat(*nxt)])
     g_mid = ca.vertcat(s_all[:, 1:] - ca.horzcat(*nxt), ca.horzcat(*paths))
     g_last, cost_last = f_last(s_all[:, -1], c_all[:, -1], p_all[:, -1])
     g = ca.vertcat(ca.vec(g_mid), g_last)
@@ -456,4 +465,5 @@ def build_nlp(
         w_fn,
         gap_fn,
         structure,
+        next_fn,
     )

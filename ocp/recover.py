@@ -197,13 +197,17 @@ def solve_setup(su: OcpSetup, progress: bool = True, attempts: list[SolverOption
 
 def initial_guess(nlp: RecoveryNlp, su: OcpSetup) -> np.ndarray:
     """The scaled NLP start from the simulated guess, with the inputs the
-    case does not use set to zero."""
+    case does not use set to zero, and no contact force after the contact
+    window (the bounds allow none there)."""
     u = su.u_guess.copy()
     if su.case.inputs == "tdb":
         u[:4] = 0.0
     if su.case.inputs == "amb":
         u[4:] = 0.0
-    return nlp.scaled_guess(su.x_guess, su.lam_guess_n, u)
+    lam = su.lam_guess_n.copy()
+    if su.case.contact_revolutions > 0:
+        lam[:, su.case.fine_intervals :] = 0.0
+    return nlp.scaled_guess(su.x_guess, lam, u)
 
 
 def trajectory_of(rec: Recovery) -> InputTrajectory:

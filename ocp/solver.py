@@ -35,6 +35,13 @@ class SolverOptions:
     tol: float = 1e-6
     max_iter: int = 300
     linear_solver: str = "mumps"
+    mumps_pivot_order: int = 4
+    """MUMPS's fill-reducing ordering: 4 is PORD. On the windowed 22 g NLP a
+    factorisation took 0.9 s with PORD against 1.5 s with IPOPT's automatic
+    choice (AMD 2.7 s, AMF 1.5 s; ``python benchmarks/ocp.py --compare-linear``)."""
+    mumps_scaling: int = 0
+    """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand
+    (kN, 0.1 mm), and the scaling pass cost about 0.6 s per factorisation."""
     print_level: int = 0
     progress: bool = True
     solver: str = "hybrid"
@@ -182,6 +189,8 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
         )
     ipopt = {
         "ipopt.linear_solver": opts.linear_solver,
+        "ipopt.mumps_pivot_order": opts.mumps_pivot_order,
+        "ipopt.mumps_scaling": opts.mumps_scaling,
         "ipopt.print_level": opts.print_level,
         "ipopt.sb": "yes",
         "ipopt.tol": opts.tol,

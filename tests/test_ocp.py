@@ -127,6 +127,44 @@ def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_mode
         assert np.abs(np.interp(t, model.times_s, disp[k]) - ref).max() < 1e-6, name
 
 
+def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
+    """At the initial guess, the NLP's clearance checks between the nodes (a
+    carried state plus the next node's inputs) equal the rotor's squared
+    distance from each TDB centre at those instants, propagated from the node
+    by the dense first-order hold, and the carried states have no defect."""
+    import casadi as ca
+
+    from ocp.model import first_order_hold
+    from ocp.problem import DISP_SCALE_M, build_nlp
+    from ocp.recover import initial_guess
+
+    su = rub_setup
+    case, om = su.case, su.model
+    nlp = build_nlp(case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    z0 = initial_guess(nlp, su)
+    lay = nlp.layout
+    g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(z0)).ravel()
+    x, lam, u = nlp.unscale(z0)
+    y = om.output_map @ x
+    w = np.column_stack([np.asarray(nlp.w_fn(y[:, k], lam[:, k], u[:, k])).ravel() for k in range(lay.n_nodes)])
+    rel_map = (om.tdb_rotor - om.tdb_mass) / DISP_SCALE_M
+    n_f = lay.n_sub // 4
+    ng = nlp.structure["ng"][1]
+    for k in range(lay.n_nodes):
+        # rows: [dyn_k, path_k] per node, the initial-state rows after path_0, no dyn at the last node
+        start = k * (lay.ns + ng) + (lay.n_x if k > 0 else 0)
+        if k < lay.n_nodes - 1:
+            assert np.abs(g[start + lay.n_x : start + lay.ns]).max() < 1e-9, k
+        if k == 0:
+            continue
+        path = g[start + (lay.ns if k < lay.n_nodes - 1 else 0) :][:ng]
+        for i in range(n_f):
+            phi, g0, g1 = first_order_hold(om.A, om.B, case.steps_s[k - 1], (i + 1) / (n_f + 1))
+            rel = rel_map @ (phi @ x[:, k - 1] + g0 @ w[:, k - 1] + g1 @ w[:, k])
+            want = [rel[0] ** 2 + rel[1] ** 2, rel[2] ** 2 + rel[3] ** 2]
+            assert path[ng - 2 * n_f + 2 * i :][:2] == pytest.approx(want, rel=1e-6), (k, i)
+
+
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
     """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
