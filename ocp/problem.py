@@ -22,11 +22,12 @@ node ``k`` (``N + 1`` of them):
 ``Y = C V (zeta + G1 W)``, ``W = w(Y, lambda, U)``, ``0 <= gap = c_t +
 h(lambda) - delta_r`` and the Scholtes relaxation ``lambda gap <= sigma``
 (kN x 0.1 mm, the bound tightened stage by stage), the AMB force within the
-capacity, the AMB displacement away from the pole faces, the radial stroke
-per TDB (``p1^2 + p2^2 <= s^2``: the piston axes are orthonormal), the demand
-rate of the piston bandwidth and, over the final revolution, the rotor inside
-the clearance with a margin; at the last node the rotor at the TDBs and AMBs
-near the contact-free orbit.
+capacity (or, for the amplifier lag's first three time constants, within the
+load the rub state starts with where that is larger), the AMB displacement
+away from the pole faces, the radial stroke per TDB (``p1^2 + p2^2 <= s^2``:
+the piston axes are orthonormal), the demand rate of the piston bandwidth
+and, over the final revolution, the rotor inside the clearance with a margin;
+at the last node the rotor at the TDBs and AMBs near the contact-free orbit.
 
 The grid may be uneven (:attr:`ocp.case.Case.steps_s`). With a contact
 window, contact is resolved on its fine intervals and forbidden after it:
@@ -57,6 +58,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from model.controller import actuator_rate_rad_s
 from ocp.case import Case
 from ocp.model import N_W, OcpModel
 
@@ -384,6 +386,15 @@ def build_nlp(
         # the first node is the given rub state: its AMB may sit beyond the limits
         lbp[0, comp_offset + N_L : comp_offset + N_L + 8] = -np.inf
         ubp[0, comp_offset + N_L : comp_offset + N_L + 8] = np.inf
+        # and the AMB load it starts with may exceed the capacity (24 g: 1.35 x).
+        # The coil current follows its command only through the amplifier lag,
+        # so no input can unload the AMB at once: for three lag time constants
+        # the bound is the start's load where that is the larger
+        start_load = np.abs(np.asarray(om.amb_force(c_out @ x_init))) / rig.amb.capacity_per_axis_n
+        held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
+        cap = comp_offset + N_L
+        lbp[held, cap : cap + 4] = -np.maximum(1.0, start_load)
+        ubp[held, cap : cap + 4] = np.maximum(1.0, start_load)
         if window:
             free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
             ubp[n_fine:, rad : rad + 2] = np.minimum(ubp[n_fine:, rad : rad + 2], free)

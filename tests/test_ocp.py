@@ -165,6 +165,33 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
             assert path[ng - 2 * n_f + 2 * i :][:2] == pytest.approx(want, rel=1e-6), (k, i)
 
 
+def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig):
+    """A rub state whose AMB load exceeds the capacity (the 24 g start: 1.35 x)
+    cannot be unloaded faster than the amplifier lag lets the current follow:
+    the capacity rows allow the start's load, axis by axis, at the nodes within
+    three lag time constants, and the capacity itself after them."""
+    from model.controller import actuator_rate_rad_s
+    from ocp.problem import build_nlp
+
+    su = rub_setup
+    case, om = su.case, su.model
+    x_init = su.x_init.copy()
+    # the rub state with its AMB currents' states doubled: the load beyond the capacity
+    y0 = om.output_map @ x_init
+    x_init[om.i_cur] *= 2.0
+    load = np.abs(np.asarray(om.amb_force(om.output_map @ x_init))).ravel() / rig.amb.capacity_per_axis_n
+    base = np.abs(np.asarray(om.amb_force(y0))).ravel() / rig.amb.capacity_per_axis_n
+    assert load.max() > 1.05 and base.max() < 1.0
+    nlp = build_nlp(case, om, x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
+    assert 1 < held.sum() < len(held)
+    for k in range(1, len(held)):  # node 0, the given state, is unbounded
+        cap = nlp.comp_rows[2 * k] + 2  # the rows after the two relaxed complementarity rows
+        want = np.maximum(1.0, load) if held[k] else np.ones(4)
+        assert nlp.ubg[cap : cap + 4] == pytest.approx(want), k
+        assert nlp.lbg[cap : cap + 4] == pytest.approx(-want), k
+
+
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
     """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
