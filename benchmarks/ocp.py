@@ -43,6 +43,7 @@ LINEAR_SETTINGS = [
     ("IPOPT default (auto ordering, scaling 77)", 7, 77),
     ("AMD", 0, 77),
     ("AMF", 2, 77),
+    ("auto ordering, no MUMPS scaling", 7, 0),
     ("PORD", 4, 77),
     ("PORD, no MUMPS scaling", 4, 0),
 ]

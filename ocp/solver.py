@@ -36,12 +36,15 @@ class SolverOptions:
     max_iter: int = 300
     linear_solver: str = "mumps"
     mumps_pivot_order: int = 4
-    """MUMPS's fill-reducing ordering: 4 is PORD. On the windowed 22 g NLP a
-    factorisation took 0.9 s with PORD against 1.5 s with IPOPT's automatic
-    choice (AMD 2.7 s, AMF 1.5 s; ``python benchmarks/ocp.py --compare-linear``)."""
+    """MUMPS's fill-reducing ordering: 4 is PORD. On the windowed 22 g NLP an
+    IPOPT iteration took 0.68 times as long with PORD as with IPOPT's
+    automatic choice (AMD 1.82, AMF 0.97; median of 3 runs of 12 iterations,
+    ``python benchmarks/ocp.py --compare-linear``)."""
     mumps_scaling: int = 0
     """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand
-    (kN, 0.1 mm), and the scaling pass cost about 0.6 s per factorisation."""
+    (kN, 0.1 mm). Dropping it saves a quarter of an iteration with the
+    automatic ordering (0.75 x) and nothing measurable with PORD (0.69 x
+    against 0.68 x)."""
     print_level: int = 0
     progress: bool = True
     solver: str = "hybrid"
