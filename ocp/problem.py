@@ -146,6 +146,28 @@ class RecoveryNlp:
     structure: dict
     next_fn: ca.Function
     """Scaled variables to the states each stage hands on (``ns x N``)."""
+    row_group: np.ndarray
+    """Per constraint row, what it constrains (``"AMB capacity"``, ...)."""
+    row_node: np.ndarray
+    """Per constraint row, the node it belongs to."""
+
+    def violations(self, z: np.ndarray, sigma: float) -> list[tuple[str, float, float]]:
+        """``(group, largest violation, time_s of its node)`` of the constraint
+        groups violated at ``z``, worst first, in the scaled units (kN, 0.1 mm,
+        fractions of the AMB capacity and gap), with the complementarity bound
+        at ``sigma``: where an unconverged solve stands."""
+        g = np.asarray(ca.Function("g", [self.nlp["x"]], [self.nlp["g"]])(z)).ravel()
+        ubg = self.ubg.copy()
+        ubg[self.comp_rows] = sigma
+        with np.errstate(invalid="ignore"):
+            viol = np.nan_to_num(np.maximum(self.lbg - g, 0.0) + np.maximum(g - ubg, 0.0))
+        out = []
+        for name in dict.fromkeys(self.row_group):
+            rows = np.flatnonzero(self.row_group == name)
+            i = rows[np.argmax(viol[rows])]
+            if viol[i] > 0:
+                out.append((str(name), float(viol[i]), float(self.times_s[self.row_node[i]])))
+        return sorted(out, key=lambda r: -r[1])
 
     def scaled_guess(self, x: np.ndarray, lam_n: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Scaled variables from physical states, forces (N) and controls (``8 x (N+1)``)."""
@@ -399,21 +421,32 @@ def build_nlp(
             free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
             ubp[n_fine:, rad : rad + 2] = np.minimum(ubp[n_fine:, rad : rad + 2], free)
             ubp[n_fine + 1 :, ng - n_sub_rows :] = free**2
-    lbg, ubg, comp_rows = [], [], []
+    path_groups = ["outputs"] * n_y + ["nonlinear inputs"] * N_W + ["contact gap"] * N_L + ["complementarity"] * N_L
+    if not simulate_only:
+        path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
+        path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
+    path_groups += ["TDB clearance between the nodes"] * n_sub_rows
+    lbg, ubg, comp_rows, groups, nodes = [], [], [], [], []
     row = 0
     for k in range(k_n):
         if k < n:
             lbg.append(np.zeros(lay.ns))
             ubg.append(np.zeros(lay.ns))
+            groups += ["shooting defects"] * lay.ns
+            nodes += [k + 1] * lay.ns  # the defect shows at the interval's end
             row += lay.ns
         lbg.append(lbp[k])
         ubg.append(ubp[k])
+        groups += path_groups
+        nodes += [k] * ng
         comp_rows += [row + comp_offset + j for j in range(N_L)]
         row += ng
     if not simulate_only:
         tol = case.terminal_orbit_tolerance_m
         lbg.append((y_orb[pick] - tol) / s_y[pick])
         ubg.append((y_orb[pick] + tol) / s_y[pick])
+        groups += ["terminal orbit"] * len(pick)
+        nodes += [n] * len(pick)
 
     # --- variable bounds; the initial state is fixed through zeta_0 = xi_0 - G1 W_0,
     # which leaves W_0 free: the first stage's Y constraint then pins xi_0 = V^-1 x_init
@@ -454,6 +487,8 @@ def build_nlp(
     ubg_all = np.concatenate(ubg)
     lbg_all = np.r_[lbg_all[:first], xi0, lbg_all[first:]]
     ubg_all = np.r_[ubg_all[:first], xi0, ubg_all[first:]]
+    row_group = np.array(groups[:first] + ["initial state"] * n_s + groups[first:])
+    row_node = np.array(nodes[:first] + [0] * n_s + nodes[first:])
     comp = np.array(comp_rows)
     comp[comp >= first] += n_s
     return RecoveryNlp(
@@ -477,4 +512,6 @@ def build_nlp(
         gap_fn,
         structure,
         next_fn,
+        row_group,
+        row_node,
     )

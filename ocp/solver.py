@@ -23,6 +23,7 @@ from ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 WARM_MU_INIT = 1e-6
 RESIDUAL_GOAL_N = 1.0
 RESIDUAL_GOAL_M = 10e-9
+WORST_REPORTED = 4
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,9 @@ class Stage:
     complementarity_residual_m: float
     solver: str = ""
     """The solver that finished the stage (with its failed attempts counted in time and iterations)."""
+    worst_violations: list[dict[str, Any]] = field(default_factory=list)
+    """For a failed stage, the constraint groups violated where it stopped,
+    worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
 
 
 @dataclass
@@ -277,6 +281,10 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
                 f"peak {lam_n.max():.0f} N; complementarity {r_n:.2g} N / {r_m:.2g} m"
             )
         if not ok:
+            worst = nlp.violations(z, sigma)[:WORST_REPORTED]
+            stages[-1].worst_violations = [{"constraints": g, "violation": v, "node_time_s": t} for g, v, t in worst]
+            if opts.progress:
+                log(f"ocp stage {k + 1}: where it stopped: " + "; ".join(f"{g} {v:.3g} at {t * 1e3:.2f} ms" for g, v, t in worst))
             break
     x, lam_n, u = nlp.unscale(z)
     times = nlp.times_s

@@ -192,6 +192,30 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
         assert nlp.lbg[cap : cap + 4] == pytest.approx(-want), k
 
 
+def test_violations_name_the_constraint_and_the_node(rub_setup):
+    """A current command pushed off its value at one node breaks that node's
+    nonlinear-input equation and the next node's carried copy of it, and
+    nothing else: the report names those two groups at those nodes' times."""
+    from ocp.problem import build_nlp
+    from ocp.recover import initial_guess
+
+    su = rub_setup
+    nlp = build_nlp(su.case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    z0 = initial_guess(nlp, su)
+    before = dict((g, v) for g, v, _ in nlp.violations(z0, 1.0))
+    k = 40
+    z = z0.copy()
+    z[nlp.layout.control(k, "u")[1]] += 50.0  # A, far beyond any current
+    after = {g: (v, t) for g, v, t in nlp.violations(z, 1.0)}
+    times = su.case.node_times_s
+    assert after["shooting defects"] == pytest.approx((50.0, times[k + 1]))
+    assert after["nonlinear inputs"][1] == pytest.approx(times[k])
+    assert after["nonlinear inputs"][0] > 10 * before.get("nonlinear inputs", 0.0)
+    hit = ("shooting defects", "nonlinear inputs")
+    others = {g: v for g, (v, _) in after.items() if g not in hit}
+    assert others == pytest.approx({g: v for g, v in before.items() if g not in hit})
+
+
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
     """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
