@@ -112,7 +112,7 @@ ROBUSTNESS_SAMPLES = 200
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few
 ROBUSTNESS_CASES = {"m22g": 16, "m24g": 4}
-RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g", "tdb"), ("m13p5g", "both"))
+RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g_tdb", "tdb"), ("m13p5g", "both"))
 
 
 def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
