@@ -335,7 +335,6 @@ def build_nlp(
     path_last, xi_last = stage_path(h_in[-1])
     ng = ca.vertcat(*path_last).numel()
     n_eq = n_y + N_W
-    comp_offset = n_y + N_W + N_L
     xi_orb = vinv @ x_orbit_final
     y_orb = c_out @ x_orbit_final
     pick = np.r_[12:16, 0:4]
@@ -382,6 +381,20 @@ def build_nlp(
     ub_p = np.r_[np.zeros(n_eq), np.inf * np.ones(N_L), case.sigma_start * np.ones(N_L)]
     rev = case.intervals_per_revolution
     n_sub_rows = 2 * len(fractions)
+    # what each row of a stage's path block constrains, in stage_path's order
+    path_groups = ["outputs"] * n_y + ["nonlinear inputs"] * N_W + ["contact gap"] * N_L + ["complementarity"] * N_L
+    if not simulate_only:
+        path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
+        path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
+    path_groups += ["TDB clearance between the nodes"] * n_sub_rows
+
+    def rows(name: str) -> slice:
+        i = path_groups.index(name)
+        return slice(i, i + path_groups.count(name))
+
+    if len(path_groups) != ng:
+        raise AssertionError(f"path rows: {len(path_groups)} labelled, {ng} built")
+    compl = rows("complementarity")
     if not simulate_only:
         lim = case.amb_displacement_limit_fraction
         # a hair inside the stroke: IPOPT meets inequalities only to its
@@ -398,34 +411,30 @@ def build_nlp(
     ubp = np.tile(ub_p, (k_n, 1))
     if not simulate_only:
         # the demand rate the piston bandwidth allows over the interval that ends at the node
-        rate_rows = comp_offset + N_L + 10
+        rate_rows = rows("piston rate")
         rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h_in / DISP_SCALE_M
-        lbp[:, rate_rows : rate_rows + 4] = -rate[:, None]
-        ubp[:, rate_rows : rate_rows + 4] = rate[:, None]
+        lbp[:, rate_rows] = -rate[:, None]
+        ubp[:, rate_rows] = rate[:, None]
         margin = (rig.tdb.clearance_m - case.terminal_clearance_margin_m) / DISP_SCALE_M
-        rad = comp_offset + N_L + 14
-        ubp[k_n - rev :, rad : rad + 2] = margin
+        rad = rows("TDB clearance at the nodes")
+        ubp[k_n - rev :, rad] = margin
         # the first node is the given rub state: its AMB may sit beyond the limits
-        lbp[0, comp_offset + N_L : comp_offset + N_L + 8] = -np.inf
-        ubp[0, comp_offset + N_L : comp_offset + N_L + 8] = np.inf
+        cap = rows("AMB capacity")
+        for amb in (cap, rows("AMB displacement")):
+            lbp[0, amb] = -np.inf
+            ubp[0, amb] = np.inf
         # and the AMB load it starts with may exceed the capacity (24 g: 1.35 x).
         # The coil current follows its command only through the amplifier lag,
         # so no input can unload the AMB at once: for three lag time constants
         # the bound is the start's load where that is the larger
         start_load = np.abs(np.asarray(om.amb_force(c_out @ x_init))) / rig.amb.capacity_per_axis_n
         held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
-        cap = comp_offset + N_L
-        lbp[held, cap : cap + 4] = -np.maximum(1.0, start_load)
-        ubp[held, cap : cap + 4] = np.maximum(1.0, start_load)
+        lbp[held, cap] = -np.maximum(1.0, start_load)
+        ubp[held, cap] = np.maximum(1.0, start_load)
         if window:
             free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
-            ubp[n_fine:, rad : rad + 2] = np.minimum(ubp[n_fine:, rad : rad + 2], free)
-            ubp[n_fine + 1 :, ng - n_sub_rows :] = free**2
-    path_groups = ["outputs"] * n_y + ["nonlinear inputs"] * N_W + ["contact gap"] * N_L + ["complementarity"] * N_L
-    if not simulate_only:
-        path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
-        path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
-    path_groups += ["TDB clearance between the nodes"] * n_sub_rows
+            ubp[n_fine:, rad] = np.minimum(ubp[n_fine:, rad], free)
+            ubp[n_fine + 1 :, rows("TDB clearance between the nodes")] = free**2
     lbg, ubg, comp_rows, groups, nodes = [], [], [], [], []
     row = 0
     for k in range(k_n):
@@ -439,7 +448,7 @@ def build_nlp(
         ubg.append(ubp[k])
         groups += path_groups
         nodes += [k] * ng
-        comp_rows += [row + comp_offset + j for j in range(N_L)]
+        comp_rows += [row + j for j in range(compl.start, compl.stop)]
         row += ng
     if not simulate_only:
         tol = case.terminal_orbit_tolerance_m

@@ -185,7 +185,7 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
     nlp = build_nlp(case, om, x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
     held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
     assert 1 < held.sum() < len(held)
-    for k in range(1, len(held)):  # node 0, the given state, is unbounded
+    for k in range(1, len(held)):  # node 0, the given state, is left out
         cap = nlp.comp_rows[2 * k] + 2  # the rows after the two relaxed complementarity rows
         want = np.maximum(1.0, load) if held[k] else np.ones(4)
         assert nlp.ubg[cap : cap + 4] == pytest.approx(want), k
