@@ -429,6 +429,7 @@ def build_nlp(
         # the bound is the start's load where that is the larger
         start_load = np.abs(np.asarray(om.amb_force(c_out @ x_init))) / rig.amb.capacity_per_axis_n
         held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
+        held[0] = False  # the given state keeps the unbounded rows set above
         lbp[held, cap] = -np.maximum(1.0, start_load)
         ubp[held, cap] = np.maximum(1.0, start_load)
         if window:

@@ -169,7 +169,8 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
     """A rub state whose AMB load exceeds the capacity (the 24 g start: 1.35 x)
     cannot be unloaded faster than the amplifier lag lets the current follow:
     the capacity rows allow the start's load, axis by axis, at the nodes within
-    three lag time constants, and the capacity itself after them."""
+    three lag time constants, and the capacity itself after them. Node 0, the
+    given state, is not bounded at all."""
     from model.controller import actuator_rate_rad_s
     from ocp.problem import build_nlp
 
@@ -185,8 +186,11 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
     nlp = build_nlp(case, om, x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
     held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
     assert 1 < held.sum() < len(held)
-    for k in range(1, len(held)):  # node 0, the given state, is left out
+    for k in range(len(held)):
         cap = nlp.comp_rows[2 * k] + 2  # the rows after the two relaxed complementarity rows
+        if k == 0:  # the given state: its load is what it is, not a bound to meet
+            assert np.all(np.isinf(nlp.ubg[cap : cap + 4])) and np.all(np.isinf(nlp.lbg[cap : cap + 4]))
+            continue
         want = np.maximum(1.0, load) if held[k] else np.ones(4)
         assert nlp.ubg[cap : cap + 4] == pytest.approx(want), k
         assert nlp.lbg[cap : cap + 4] == pytest.approx(-want), k
