@@ -106,6 +106,19 @@ class Case:
     at the nodes and between them, so that a plan does not rely on grazing a
     TDB the plant may hit (in the 22 g optimum it is not active: the proximity
     penalty keeps the rotor 39 um or more from the TDBs there)."""
+    handover_follow_tdb: str = ""
+    """With a name, the paper's first step precedes the OCP: after settling,
+    this TDB follows the rotor for ``handover_follow_s`` (the paper's Figure 6
+    at 10 g: TDB-A from 1.7 s, which releases it and leaves TDB-B in full rub)
+    and the OCP takes over both input sets from the state that leaves. The
+    paper's strategies run from the rub state before the step, which their
+    staggered variants share."""
+    handover_follow_s: float = 0.0
+
+    @property
+    def rub_end_s(self) -> float:
+        """Simulation time the rub state is taken: disturbance end plus settling."""
+        return self.disturbance_start_s + self.disturbance_duration_s + self.settle_s
 
     @property
     def fine_intervals(self) -> int:
@@ -144,8 +157,8 @@ class Case:
 
     @property
     def ocp_start_s(self) -> float:
-        """Simulation time of the OCP's first node: disturbance end plus settling."""
-        return self.disturbance_start_s + self.disturbance_duration_s + self.settle_s
+        """Simulation time of the OCP's first node: the rub state's, after the handover step if any."""
+        return self.rub_end_s + self.handover_follow_s
 
     def with_inputs(self, inputs: str) -> Case:
         if inputs not in INPUT_SETS:
@@ -187,6 +200,10 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         r.number("disturbance_direction_deg", 90.0),
         r.nonnegative("settle_s"),
     )
+    handover = {
+        "handover_follow_tdb": r.string("handover_follow_tdb", ""),
+        "handover_follow_s": r.nonnegative("handover_follow_s", 0.0),
+    }
     r.finish()
     o = root.table("ocp")
     case = Case(
@@ -230,6 +247,7 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         ),
         inter_samples=o.integer("inter_samples", Case.inter_samples, minimum=1),
         free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", Case.free_clearance_margin_m),
+        **handover,
     )
     o.finish()
     root.finish()
@@ -237,6 +255,9 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         raise ConfigError(p, "ocp.sigma_end", "must not exceed sigma_start")
     if case.contact_revolutions > case.horizon_revolutions - 1:
         raise ConfigError(p, "ocp.contact_revolutions", "must leave the final revolution outside the contact window")
+    if bool(case.handover_follow_tdb) != (case.handover_follow_s > 0):
+        key = "rub.handover_follow_s" if case.handover_follow_tdb else "rub.handover_follow_tdb"
+        raise ConfigError(p, key, "a handover step needs both the TDB and a duration above zero")
     if case.max_demand_m > 1.0:
         raise ConfigError(p, "ocp.max_demand_m", "is in metres; 1e-4 is the paper's 0.1 mm stroke")
     if rig is not None:
@@ -248,6 +269,9 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         for d in case.disks:
             if d not in known:
                 raise ConfigError(p, "case.disks", f"no disk {d!r} on rig {rig.name!r}")
+        tdbs = [t.name for t in rig.tdb.stations]
+        if case.handover_follow_tdb and case.handover_follow_tdb not in tdbs:
+            raise ConfigError(p, "rub.handover_follow_tdb", f"no TDB {case.handover_follow_tdb!r}; the rig has {', '.join(tdbs)}")
         if case.disturbance_station not in rig.station_positions():
             raise ConfigError(p, "rub.disturbance_station", f"no station {case.disturbance_station!r}")
     return case

@@ -55,6 +55,8 @@ class Recovery:
     trajectory: InputTrajectory | None = None
     replay: SimResult | None = None
     strategies: dict[str, SimResult] = field(default_factory=dict)
+    strategies_before: dict[str, SimResult] = field(default_factory=dict)
+    """With a handover step: each strategy's run up to the OCP start."""
     files: list[str] = field(default_factory=list)
     attempts: list[OcpSolution] = field(default_factory=list)
     """Every solve of the NLP, the last being ``solution``."""
@@ -116,6 +118,17 @@ class Recovery:
             )
             out["replay"] = rep
         out["strategies"] = {name: _outcome(r, self.t0) for name, r in self.strategies.items()}
+        for name, r in self.strategies_before.items():
+            out["strategies"][name]["peak_contact_force_before_ocp_start_N"] = r.peak_contact_force_N
+        step = self.setup.handover
+        if step is not None:
+            out["handover"] = {
+                "tdb": c.handover_follow_tdb,
+                "follow_s": c.handover_follow_s,
+                "start_s": c.rub_end_s,
+                "rub_at_step_start": {n: float(v) for n, v in zip(("A", "B"), self.setup.handover_start_state.lam)},
+                "peak_contact_force_N": step.peak_contact_force_N,
+            }
         return out
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
@@ -170,7 +183,10 @@ def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
 
 def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: bool = True) -> Recovery:
     if progress:
-        log(f"recover {case.name}: bringing the rotor into rub ({case.disturbance_force_n:g} N on {case.disturbance_station})")
+        how = f"{case.disturbance_force_n:g} N on {case.disturbance_station}"
+        if case.handover_follow_tdb:
+            how += f", then TDB-{case.handover_follow_tdb} follows it {case.handover_follow_s:g} s"
+        log(f"recover {case.name}: bringing the rotor into rub ({how})")
     su = prepare(case, rig, rotor, sm)
     if not su.rubbing and su.zero_input_run.contact_free_at_end:
         raise NothingToRecover(
@@ -254,18 +270,33 @@ def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = Fa
     return simulate(sm, setup, SimOptions(progress=progress, progress_label=f"replay {case.name}"), rec.setup.rub_state, meta)
 
 
-def paper_strategies(rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0) -> dict[str, SimResult]:
+def paper_strategies(
+    rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0
+) -> tuple[dict[str, SimResult], dict[str, SimResult]]:
     """The paper's strategies (:data:`analysis.strategies.PAPER_STRATEGIES`)
-    from the same rub state, the rubbing TDB moving first."""
-    case, t0 = rec.case, rec.t0
+    from the same rub state, the rubbing TDB (or the case's handover TDB)
+    moving first.
+
+    Returns the runs from the OCP start, like the replay, and (with a
+    handover step, empty without) the parts before it: with a step the
+    strategies start where the step starts, and each run is split at the OCP
+    start, so that its peak after the start comes from the per-step record.
+    """
+    case, su = rec.case, rec.setup
+    start = su.strategy_state
     ub = unbalance_of(case, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
-    out = {}
+    opt = SimOptions(progress=False)
+    out, before_start = {}, {}
     for name in PAPER_STRATEGIES:
-        follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, t0, rec.setup.first_tdb)
-        setup = SimSetup(duration_s, speed, ub, True, follow=follow, inputs=inputs)
-        out[name] = simulate(sm, setup, SimOptions(progress=False), rec.setup.rub_state)
-    return out
+        follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, float(start.t_s), su.first_tdb)
+        state = start
+        if su.handover is not None:
+            before = simulate(sm, SimSetup(rec.t0 - float(start.t_s), speed, ub, True, follow=follow, inputs=inputs), opt, start)
+            before_start[name] = before
+            state = before.final_state
+        out[name] = simulate(sm, SimSetup(duration_s, speed, ub, True, follow=follow, inputs=inputs), opt, state)
+    return out, before_start
 
 
 def recover(
@@ -285,7 +316,7 @@ def recover(
         log(f"recover {case.name}: OCP did not converge ({rec.solution.status}); no trajectory exported")
     if progress:
         log(f"recover {case.name}: running the paper's strategies from the same rub state")
-    rec.strategies = paper_strategies(rec, rig, rotor, sm)
+    rec.strategies, rec.strategies_before = paper_strategies(rec, rig, rotor, sm)
     rec.files += [str(p) for p in rec.plot(out / "recovery", pdf)]
     summary = rec.summary()
     write_json(out / "summary.json", summary)

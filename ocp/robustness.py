@@ -58,6 +58,7 @@ from typing import Any
 import numpy as np
 
 from analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from model.config import ConfigError
 from model.output import save_figure, write_json
 from model.progress import Progress
 from model.rig import Rig, load_rig
@@ -366,6 +367,9 @@ def robustness(
     """
     rig = load_rig(job.rig_path)
     case = load_case(job.case_path, rig)
+    if case.handover_follow_tdb:
+        # the samples bring the rotor into rub and request the trajectory at the rub's end
+        raise ConfigError(case.path, "rub.handover_follow_tdb", "robustness does not model a handover step")
     draws = [Perturbation.draw(seed, k, len(case.disks), case.revolution_s) for k in range(samples)]
     rows: list[dict[str, Any] | None] = [None] * samples
     # the number of re-planned samples is not in the key: a stored row serves

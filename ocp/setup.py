@@ -1,8 +1,9 @@
 """Everything an OCP needs from the high-fidelity simulator.
 
 * the persistent-rub state at the OCP's start, reached as the paper does (the
-  contact-free orbit, then a disturbance), and its zero-input continuation over
-  the horizon (the reference the OCP must beat);
+  contact-free orbit, then a disturbance; then, if the case has a handover
+  step, one TDB following the rotor as in the paper's first step), and its
+  zero-input continuation over the horizon (the reference the OCP must beat);
 * an initial guess sampled at the shooting nodes: with TDB inputs, both TDBs
   follow the rotor for ``guess_follow_revolutions`` and are released before
   the final revolution (a heuristic recovery); with AMB inputs only, the
@@ -21,7 +22,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -53,6 +54,16 @@ class OcpSetup:
     u_guess: np.ndarray
     x_orbit_final: np.ndarray
     orbit_state: SimState
+    handover: SimResult | None = None
+    """The case's handover step (its TDB following the rotor), if it has one:
+    it starts from ``handover_start_state`` and ends in ``rub_state``, where
+    the OCP starts."""
+    handover_start_state: SimState | None = None
+
+    @property
+    def strategy_state(self) -> SimState:
+        """Where the paper's strategies start: the rub state before any handover step."""
+        return self.rub_state if self.handover_start_state is None else self.handover_start_state
 
     @property
     def rubbing(self) -> list[str]:
@@ -60,8 +71,11 @@ class OcpSetup:
 
     @property
     def first_tdb(self) -> str:
-        """The TDB to move first: the one in contact at the start, else the
-        one that takes the most contact force when nothing is done."""
+        """The TDB to move first: the case's handover TDB, else the one in
+        contact at the start, else the one that takes the most contact force
+        when nothing is done."""
+        if self.case.handover_follow_tdb:
+            return self.case.handover_follow_tdb
         if self.rubbing:
             return self.rubbing[0]
         t = self.zero_input_run.time_s
@@ -83,14 +97,22 @@ def case_disturbance(case: Case) -> Disturbance:
 
 
 def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimOptions | None = None) -> OcpSetup:
-    """Bring the rotor into rub as the case says, then :func:`plan_from` that state."""
+    """Bring the rotor into rub as the case says, take the case's handover
+    step if it has one, then :func:`plan_from` that state."""
     opt = options or SimOptions(progress=False)
     ub = unbalance_of(case, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
-    rub = simulate(sm, SimSetup(case.ocp_start_s, speed, ub, True, [case_disturbance(case)]), opt)
+    rub = simulate(sm, SimSetup(case.rub_end_s, speed, ub, True, [case_disturbance(case)]), opt)
     if rub.partial:
         raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
-    return plan_from(case, rig, rotor, sm, rub, opt)
+    if not case.handover_follow_tdb:
+        return plan_from(case, rig, rotor, sm, rub, opt)
+    t = case.rub_end_s
+    follow = [FollowSchedule(case.handover_follow_tdb, t, float("inf"))]
+    step = simulate(sm, SimSetup(case.handover_follow_s, speed, ub, True, follow=follow), opt, state=rub.final_state)
+    if step.partial:
+        raise RuntimeError(f"the handover step of case {case.name} failed: {step.message}")
+    return replace(plan_from(case, rig, rotor, sm, step, opt), handover=step, handover_start_state=rub.final_state)
 
 
 def plan_from(

@@ -110,8 +110,9 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
 RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
 ROBUSTNESS_SAMPLES = 200
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
-# so the closed-loop arm runs on the first few
-ROBUSTNESS_CASES = {"m22g": 16, "m24g": 4}
+# so the closed-loop arm runs on the first few. m24g is not here: robustness does not
+# model its handover step
+ROBUSTNESS_CASES = {"m22g": 16}
 RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g_tdb", "tdb"), ("m13p5g", "both"))
 
 

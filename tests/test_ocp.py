@@ -11,7 +11,7 @@ import pytest
 from model.linear_system import controlled_system
 from ocp.case import CASE_DIR, load_case
 from ocp.model import N_W, W_CURRENT, build_ocp_model
-from ocp.recover import NotConverged, Recovery, solve_case, trajectory_of
+from ocp.recover import NotConverged, Recovery, paper_strategies, solve_case, trajectory_of
 
 
 @pytest.fixture(scope="module")
@@ -220,6 +220,35 @@ def test_violations_name_the_constraint_and_the_node(rub_setup):
     assert others == pytest.approx({g: v for g, v in before.items() if g not in hit})
 
 
+def test_handover_step_is_the_papers_first_step(rig, rotor, sim_model):
+    """The 24 g case's handover is the paper's Figure 6 first step: TDB-A follows
+    the rotor for 0.3 s from the two-sided rub, releasing TDB-A and leaving
+    TDB-B in full rub, and the OCP starts there. The paper's staggered strategy
+    from the rub state before the step (TDB-B waits 0.3 s) runs the same until
+    the OCP start, where TDB-B starts; with the synchronous currents (from
+    0.1 s) it does not."""
+    from ocp.setup import prepare
+
+    case = load_case(CASE_DIR / "m24g.toml", rig)
+    su = prepare(case, rig, rotor, sim_model)
+    assert su.t0_s == pytest.approx(case.rub_end_s + 0.3) and su.strategy_state.t_s == pytest.approx(case.rub_end_s)
+    assert min(su.strategy_state.lam) > 0  # the two-sided rub the step starts from
+    assert su.rub_state.lam[0] == 0 and su.rub_state.lam[1] > 500.0
+    assert su.handover.contact_free_between(su.t0_s - 0.1, su.t0_s) is False  # TDB-B stays in contact
+    last_a = su.handover.contact_stats["A"]["last_contact_s"]
+    assert last_a < su.t0_s - 0.1
+    rec = Recovery(case, su, None, None)
+    after, before = paper_strategies(rec, rig, rotor, sim_model, duration_s=0.01)
+    assert set(before) == set(after)
+    step = su.handover
+    early = step.time_s < su.t0_s - 1e-9
+    for ch in ("tdb_A_contact_force_N", "tdb_B_contact_force_N", "tdb_A_rotor_radius_m", "tdb_B_rotor_radius_m"):
+        assert np.array_equal(before["tdb_staggered"].channels[ch][early], step.channels[ch][early]), ch
+    r_sync = before["tdb_staggered_amb_sync"].channels["tdb_B_rotor_radius_m"][early]
+    assert np.max(np.abs(r_sync - step.channels["tdb_B_rotor_radius_m"][early])) > 1e-6
+    assert after["tdb_staggered"].time_s[0] >= su.t0_s
+
+
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
     """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
@@ -307,6 +336,18 @@ BAD = [
     ("bad disk", 'disks = ["disk1", "disk2", "disk3"]', 'disks = ["disk7"]', "case.disks: no disk 'disk7'"),
     ("negative mass", "unbalance_mass_kg = 22.0e-3", "unbalance_mass_kg = -22.0e-3", "case.unbalance_mass_kg: must be positive"),
     ("window too long", "contact_revolutions = 1", "contact_revolutions = 6", "ocp.contact_revolutions: must leave the final"),
+    (
+        "handover at no TDB",
+        "settle_s = 0.7",
+        'settle_s = 0.7\nhandover_follow_tdb = "C"\nhandover_follow_s = 0.3',
+        "rub.handover_follow_tdb: no TDB 'C'",
+    ),
+    (
+        "handover without a TDB",
+        "settle_s = 0.7",
+        "settle_s = 0.7\nhandover_follow_s = 0.3",
+        "rub.handover_follow_tdb: a handover",
+    ),
 ]
 
 
