@@ -110,7 +110,7 @@ class Case:
     """With a name, the paper's first step precedes the OCP: after settling,
     this TDB follows the rotor for ``handover_follow_s`` (the paper's Figure 6
     at 10 g: TDB-A from 1.7 s, which releases it and leaves TDB-B in full rub)
-    and the OCP takes over both input sets from the state that leaves. The
+    and the OCP takes over the case's inputs from the state that leaves. The
     paper's strategies run from the rub state before the step, which their
     staggered variants share."""
     handover_follow_s: float = 0.0

@@ -487,3 +487,14 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
     traj.write_bytes(b"solved again")  # same file name, other trajectory: nothing reused
     robustness(job, 6, 1, mapper, progress=False, checkpoint=ck)
     assert seen == list(range(6))
+
+
+def test_robustness_refuses_a_case_with_a_handover_step(tmp_path):
+    """Its samples take the rub state as the trajectory's start, which a
+    handover case's trajectory is not: one message naming the file and key."""
+    from model.config import ConfigError
+    from ocp.robustness import Job, robustness
+
+    job = Job(str(CASE_DIR / "m24g.toml"), None, str(tmp_path / "inputs.npz"), 1e-5)
+    with pytest.raises(ConfigError, match=r"rub\.handover_follow_tdb: robustness does not model"):
+        robustness(job, 2, 0, lambda fn, items, j: iter(()), progress=False)
