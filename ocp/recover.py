@@ -28,7 +28,7 @@ from model.rotor import RotorModel
 from model.simulation.assembly import SimModel
 from model.simulation.inputs import SimSetup, SpeedProfile
 from model.simulation.result import SimResult
-from model.simulation.runner import SimOptions, simulate
+from model.simulation.runner import SimOptions, SimState, simulate
 from model.trajectory import InputTrajectory
 from ocp.case import Case
 from ocp.problem import RecoveryNlp, build_nlp
@@ -82,7 +82,7 @@ class Recovery:
             "ocp_start_s": self.t0,
             "horizon_s": c.horizon_s,
             "revolution_s": c.revolution_s,
-            "rub_at_start": {n: float(v) for n, v in zip(("A", "B"), self.setup.rub_state.lam)},
+            "rub_at_start": _contact_by_tdb(self.setup.rub_state),
             "zero_input_reference": _outcome(self.setup.zero_input_run, self.t0),
             "ocp": {
                 **self.solution.summary(),
@@ -126,7 +126,7 @@ class Recovery:
                 "tdb": c.handover_follow_tdb,
                 "follow_s": c.handover_follow_s,
                 "start_s": c.rub_end_s,
-                "rub_at_step_start": {n: float(v) for n, v in zip(("A", "B"), self.setup.handover_start_state.lam)},
+                "rub_at_step_start": _contact_by_tdb(self.setup.handover_start_state),
                 "peak_contact_force_N": step.peak_contact_force_N,
             }
         return out
@@ -165,6 +165,11 @@ class Recovery:
         )
         fig.tight_layout()
         return save_figure(fig, path_stem, pdf)
+
+
+def _contact_by_tdb(state: SimState) -> dict[str, float]:
+    """The contact force (N) at each TDB in a simulator state."""
+    return {n: float(v) for n, v in zip(("A", "B"), state.lam)}
 
 
 def _outcome(run: SimResult, t0: float) -> dict[str, Any]:

@@ -107,8 +107,7 @@ def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimO
         raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
     if not case.handover_follow_tdb:
         return plan_from(case, rig, rotor, sm, rub, opt)
-    t = case.rub_end_s
-    follow = [FollowSchedule(case.handover_follow_tdb, t, float("inf"))]
+    follow = [FollowSchedule(case.handover_follow_tdb, case.rub_end_s, float("inf"))]
     step = simulate(sm, SimSetup(case.handover_follow_s, speed, ub, True, follow=follow), opt, state=rub.final_state)
     if step.partial:
         raise RuntimeError(f"the handover step of case {case.name} failed: {step.message}")

@@ -162,6 +162,7 @@ def write_index(root: Path) -> Path:
             "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay: free at end / peak / "
             "contact-free after | prediction agreement | together | staggered | staggered + sync |",
         )
+        handovers = []
         for p in recs:
             r = json.loads(p.read_text())
             o = r["ocp"]
@@ -189,20 +190,19 @@ def write_index(root: Path) -> Path:
                 f"| {r['case']} ({r['paper_label']}) | {r['inputs']} | {ocp_cell} | {o['predicted_peak_contact_force_N']:.0f} N "
                 f"| {rep_cell} | {agree} | {cell('tdb_together')} | {cell('tdb_staggered')} | {cell('tdb_staggered_amb_sync')} |"
             )
-        for p in recs:
-            r = json.loads(p.read_text())
             h = r.get("handover")
             if h:
                 before = ", ".join(
                     f"{n} {v['peak_contact_force_before_ocp_start_N']:.0f} N"
-                    for n, v in r["strategies"].items()
+                    for n, v in st.items()
                     if "peak_contact_force_before_ocp_start_N" in v
                 )
-                lines.append(
+                handovers.append(
                     f"\n{r['case']} ({r['inputs']}): the OCP starts after a handover step, TDB-{h['tdb']} following the "
                     f"rotor for {h['follow_s']:g} s from the rub state (peak {h['peak_contact_force_N']:.0f} N in the step). "
                     f"The table's peaks are from the OCP start on; before it the strategies peak at {before or '-'}."
                 )
+        lines += handovers
         for p in sorted((root / "recovery").glob("*_nothing_to_recover.json")):
             r = json.loads(p.read_text())
             lines.append(f"\n{r['case']}: {r['message']}")
