@@ -87,7 +87,7 @@ def main() -> None:
     su = prepare(case, rig, rotor, sm)
     t_prep = time.perf_counter() - t0
     t0 = time.perf_counter()
-    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     t_build = time.perf_counter() - t0
     z0 = initial_guess(nlp, su)
     if args.compare_linear:

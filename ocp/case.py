@@ -114,6 +114,15 @@ class Case:
     paper's strategies run from the rub state before the step, which their
     staggered variants share."""
     handover_follow_s: float = 0.0
+    orbit_hold_revolutions: int = 0
+    """With ``n > 0`` the rotor at the TDBs and AMBs is held within
+    ``orbit_hold_tolerance_m`` of the contact-free orbit at every node of the
+    final ``n`` revolutions, in a second homotopy from the solution without
+    the hold (:func:`ocp.solver.solve`). The terminal rows alone fix the last
+    node's positions, not the motion through them, and the transient after
+    the inputs end can then reach a TDB (24 g: 0.41 mm at TDB-B for a 0.33 mm
+    orbit)."""
+    orbit_hold_tolerance_m: float = 20e-6
 
     @property
     def rub_end_s(self) -> float:
@@ -124,6 +133,13 @@ class Case:
     def fine_intervals(self) -> int:
         """Intervals of the contact window (0 without one)."""
         return self.contact_revolutions * self.contact_intervals_per_revolution
+
+    @property
+    def orbit_nodes(self) -> np.ndarray:
+        """Indices of the nodes with a contact-free orbit target: the last node
+        (the terminal rows) and the nodes of the orbit hold, the last one last."""
+        n_nodes = self.n_intervals + 1
+        return np.arange(n_nodes - 1 - self.orbit_hold_revolutions * self.intervals_per_revolution, n_nodes)
 
     @property
     def revolution_s(self) -> float:
@@ -247,6 +263,8 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         ),
         inter_samples=o.integer("inter_samples", Case.inter_samples, minimum=1),
         free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", Case.free_clearance_margin_m),
+        orbit_hold_revolutions=o.integer("orbit_hold_revolutions", Case.orbit_hold_revolutions, minimum=0),
+        orbit_hold_tolerance_m=o.positive("orbit_hold_tolerance_m", Case.orbit_hold_tolerance_m),
         **handover,
     )
     o.finish()
@@ -255,6 +273,8 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         raise ConfigError(p, "ocp.sigma_end", "must not exceed sigma_start")
     if case.contact_revolutions > case.horizon_revolutions - 1:
         raise ConfigError(p, "ocp.contact_revolutions", "must leave the final revolution outside the contact window")
+    if case.orbit_hold_revolutions > case.horizon_revolutions - max(case.contact_revolutions, 1):
+        raise ConfigError(p, "ocp.orbit_hold_revolutions", "must leave the contact window and the first revolution out")
     if bool(case.handover_follow_tdb) != (case.handover_follow_s > 0):
         key = "rub.handover_follow_s" if case.handover_follow_tdb else "rub.handover_follow_tdb"
         raise ConfigError(p, key, "a handover step needs both the TDB and a duration above zero")

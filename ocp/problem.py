@@ -27,7 +27,8 @@ load the rub state starts with where that is larger), the AMB displacement
 away from the pole faces, the radial stroke per TDB (``p1^2 + p2^2 <= s^2``:
 the piston axes are orthonormal), the demand rate of the piston bandwidth
 and, over the final revolution, the rotor inside the clearance with a margin;
-at the last node the rotor at the TDBs and AMBs near the contact-free orbit.
+at the last node (and, if the case says so, at every node of its final
+revolutions) the rotor at the TDBs and AMBs near the contact-free orbit.
 
 The grid may be uneven (:attr:`ocp.case.Case.steps_s`). With a contact
 window, contact is resolved on its fine intervals and forbidden after it:
@@ -53,7 +54,7 @@ first stage carried along as a state).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -150,6 +151,16 @@ class RecoveryNlp:
     """Per constraint row, what it constrains (``"AMB capacity"``, ...)."""
     row_node: np.ndarray
     """Per constraint row, the node it belongs to."""
+    orbit_hold: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """The variables (outputs at the held nodes) that the orbit hold bounds
+    (:attr:`ocp.case.Case.orbit_hold_revolutions`)."""
+
+    def without_orbit_hold(self) -> RecoveryNlp:
+        """The same NLP with the hold's bounds lifted (the last node keeps its terminal rows)."""
+        lbx, ubx = self.lbx.copy(), self.ubx.copy()
+        lbx[self.orbit_hold] = -np.inf
+        ubx[self.orbit_hold] = np.inf
+        return replace(self, lbx=lbx, ubx=ubx, orbit_hold=np.zeros(0, dtype=int))
 
     def violations(self, z: np.ndarray, sigma: float) -> list[tuple[str, float, float]]:
         """``(group, largest violation, time_s of its node)`` of the constraint
@@ -214,11 +225,14 @@ def build_nlp(
     x_init: np.ndarray,
     x_guess: np.ndarray,
     lam_guess_n: np.ndarray,
-    x_orbit_final: np.ndarray,
+    x_orbit: np.ndarray,
     simulate_only: bool = False,
     fixed_u: np.ndarray | None = None,
 ) -> RecoveryNlp:
     """Assemble the NLP of ``case``; ``x_guess`` (``n_x`` x ``N + 1``) sets the scaling.
+
+    ``x_orbit`` is the contact-free orbit at the phases of the nodes it holds
+    (:attr:`ocp.case.Case.orbit_nodes`, ``n_x x m``, the final node last).
 
     With ``simulate_only`` the controls are fixed (at ``fixed_u``, physical
     ``8 x (N + 1)``, or zero) and the objective is zero: a forward simulation
@@ -335,8 +349,11 @@ def build_nlp(
     path_last, xi_last = stage_path(h_in[-1])
     ng = ca.vertcat(*path_last).numel()
     n_eq = n_y + N_W
-    xi_orb = vinv @ x_orbit_final
-    y_orb = c_out @ x_orbit_final
+    x_orbit = np.asarray(x_orbit).reshape(om.n_x, -1)
+    if x_orbit.shape[1] != len(case.orbit_nodes):
+        raise ValueError(f"x_orbit has {x_orbit.shape[1]} columns for {len(case.orbit_nodes)} held nodes")
+    xi_orb = vinv @ x_orbit[:, -1]
+    y_orb = c_out @ x_orbit[:, -1]
     pick = np.r_[12:16, 0:4]
     last_g = list(path_last)
     last_cost = cost
@@ -475,6 +492,17 @@ def build_nlp(
         lbx[iu[4:]], ubx[iu[4:]] = -dmx, dmx
         if simulate_only and fixed_u is not None:
             lbx[iu] = ubx[iu] = np.r_[fixed_u[:4, k], fixed_u[4:, k] / DISP_SCALE_M]
+    held = []
+    if not simulate_only:
+        # the hold as bounds on the held nodes' outputs: no rows added (the
+        # last node's terminal rows stay, looser or not)
+        tol = case.orbit_hold_tolerance_m
+        held_nodes = case.orbit_nodes if case.orbit_hold_revolutions else []
+        for k, y_k in zip(held_nodes, (c_out @ x_orbit).T):
+            iy = lay.control(k, "y")[pick]
+            lbx[iy] = (y_k[pick] - tol) / s_y[pick]
+            ubx[iy] = (y_k[pick] + tol) / s_y[pick]
+            held.append(iy)
     lbx[lay.state(0, "up")] = ubx[lay.state(0, "up")] = 0.0
     lbx[lay.state(0, "sub")] = ubx[lay.state(0, "sub")] = 0.0
     if peak:
@@ -524,4 +552,5 @@ def build_nlp(
         next_fn,
         row_group,
         row_node,
+        np.concatenate(held) if held else np.zeros(0, dtype=int),
     )

@@ -93,6 +93,11 @@ class Recovery:
                     "intervals_per_revolution": c.contact_intervals_per_revolution if c.contact_revolutions else None,
                     "free_clearance_margin_m": c.free_clearance_margin_m if c.contact_revolutions else None,
                 },
+                "terminal_orbit_tolerance_m": c.terminal_orbit_tolerance_m,
+                "orbit_hold": {
+                    "revolutions": c.orbit_hold_revolutions,
+                    "tolerance_m": c.orbit_hold_tolerance_m if c.orbit_hold_revolutions else None,
+                },
                 "predicted_contact_end_s": self.predicted_contact_end_s(),
                 "predicted_peak_contact_force_per_tdb_N": self.solution.lam_n.max(axis=1).tolist(),
             },
@@ -206,7 +211,7 @@ def solve_setup(su: OcpSetup, progress: bool = True, attempts: list[SolverOption
     case's solver options, or with each of ``attempts`` in turn until one
     converges (the recovery then holds the last solution)."""
     case = su.case
-    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     z0 = initial_guess(nlp, su)
     solutions = []
     for options in attempts or [options_for(case, progress)]:

@@ -8,8 +8,9 @@
   follow the rotor for ``guess_follow_revolutions`` and are released before
   the final revolution (a heuristic recovery); with AMB inputs only, the
   zero-input continuation;
-* the contact-free orbit state at the phase of the final node (the terminal
-  target), from a run that never touches the TDBs;
+* the contact-free orbit state at the phases of the nodes the terminal
+  condition holds (:attr:`ocp.case.Case.orbit_nodes`: the final node, or all
+  of the final revolutions), from a run that never touches the TDBs;
 * all of it projected onto the OCP's reduced coordinates.
 
 Examples
@@ -52,13 +53,20 @@ class OcpSetup:
     x_guess: np.ndarray
     lam_guess_n: np.ndarray
     u_guess: np.ndarray
-    x_orbit_final: np.ndarray
+    x_orbit: np.ndarray
+    """The contact-free orbit at the phases of :attr:`ocp.case.Case.orbit_nodes` (``n_x x m``)."""
     orbit_state: SimState
+    """The contact-free orbit's state at the phase of the final node."""
     handover: SimResult | None = None
     """The case's handover step (its TDB following the rotor), if it has one:
     it starts from ``handover_start_state`` and ends in ``rub_state``, where
     the OCP starts."""
     handover_start_state: SimState | None = None
+
+    @property
+    def x_orbit_final(self) -> np.ndarray:
+        """The contact-free orbit at the phase of the final node: the terminal target."""
+        return self.x_orbit[:, -1]
 
     @property
     def strategy_state(self) -> SimState:
@@ -164,13 +172,18 @@ def plan_from(
         u_guess[:4] = amb.T
     for k, s in enumerate(snaps):
         u_guess[4:, k] = np.concatenate([e @ s.demand[2 * j : 2 * j + 2] for j in range(2)])
-    # free orbit at the phase of the final node: same phase modulo one revolution
+    # free orbit at the phases of the held nodes: the same phase modulo one revolution
     t_final = node_t[-1]
     n_rev = np.ceil((ORBIT_SETTLE_S) / case.revolution_s)
     t_orbit = float(n_rev * case.revolution_s + (t_final % case.revolution_s))
-    free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt)
-    if free.partial or not free.contact_free_between(0.0, t_orbit):
+    t_held = node_t[case.orbit_nodes]
+    free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt, snapshot_times_s=t_orbit - (t_final - t_held[:-1]))
+    if free.partial or not free.contact_free_between(0.0, t_orbit) or len(free.snapshots) != len(t_held) - 1:
         raise RuntimeError(f"case {case.name}: no contact-free orbit at {case.speed_rad_s} rad/s to aim for")
-    x_orbit = state_from_simulation(om, free.final_state, n_full, case.speed_rad_s * t_final)
+    # a snapshot is taken at the simulator step nearest the node's phase (within
+    # half a step: under 2 um along a 0.3 mm orbit at 1170 rad/s); its
+    # oscillator takes the phase of that step
+    orbit = [(s, float(s.t_s) - t_orbit + t_final) for s in free.snapshots] + [(free.final_state, t_final)]
+    x_orbit = np.column_stack([state_from_simulation(om, s, n_full, case.speed_rad_s * t) for s, t in orbit])
     x_init = state_from_simulation(om, s0, n_full, case.speed_rad_s * t0)
     return OcpSetup(case, om, s0, rub, cont, guess, t0, x_init, x_guess, lam_guess, u_guess, x_orbit, free.final_state)

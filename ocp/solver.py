@@ -5,13 +5,17 @@ The relaxation bound ``sigma`` goes from ``sigma_start`` down to
 0.1). Only the bounds of the complementarity rows change between stages, so
 the solver is built (and its SX expanded) once; each stage starts from the
 previous primal and dual solution.
+
+With an orbit hold (:attr:`ocp.case.Case.orbit_hold_revolutions`) the
+homotopy runs twice: without the hold from the initial guess, then with it
+from that solution (:attr:`SolverOptions.hold_sigma_start`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -55,6 +59,12 @@ class SolverOptions:
     quarter of IPOPT/MUMPS's), IPOPT below it. Taking FATROP down to 1e-2
     made the m22g homotopy stall for more than 10 minutes. A failed FATROP
     stage is retried with IPOPT from the same point."""
+    hold_sigma_start: float = 1e-2
+    """With an orbit hold, where the second homotopy (IPOPT, from the solution
+    without the hold) starts. From the follow-the-rotor guess with the hold in
+    place, FATROP's first stage on the 24 g case stopped after 1,920
+    iterations (1,263 s); from the solution without it IPOPT met the hold at
+    sigma = 1e-2 in 115 iterations."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""
@@ -90,6 +100,8 @@ class Stage:
     complementarity_residual_m: float
     solver: str = ""
     """The solver that finished the stage (with its failed attempts counted in time and iterations)."""
+    orbit_hold: bool = False
+    """A stage of the second homotopy, with the orbit hold in place."""
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
     """For a failed stage, the constraint groups violated where it stopped,
     worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
@@ -220,7 +232,28 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
 
 
 def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
+    """The homotopy from ``z0``; with an orbit hold, first without it, then with
+    it from that solution. A first homotopy that fails is returned as it is:
+    unconverged, so never exported."""
+    if not nlp.orbit_hold.size:
+        return _homotopy(nlp, z0, opts)
+    first = _homotopy(nlp.without_orbit_hold(), z0, opts)
+    if not first.success:
+        return first
+    if opts.progress:
+        log(f"ocp: now holding the orbit over the final revolutions, from sigma = {opts.hold_sigma_start:.0e}")
+    second = _homotopy(nlp, first.z, replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start), held=True)
+    return replace(
+        second,
+        stages=first.stages + second.stages,
+        build_time_s=first.build_time_s + second.build_time_s,
+        solve_time_s=first.solve_time_s + second.solve_time_s,
+    )
+
+
+def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool = False) -> OcpSolution:
     sigmas = opts.sigmas()
+    label = "ocp held stage" if held else "ocp stage"
     solvers: dict[tuple[str, bool], ca.Function] = {}
     build = 0.0
 
@@ -267,24 +300,24 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
             if ok or kind == kinds[-1]:
                 break
             if opts.progress:
-                log(f"ocp stage {k + 1}: {kind} stopped ({status}, {st['iter_count']} it, {dt:.1f} s); retrying with IPOPT")
+                log(f"{label} {k + 1}: {kind} stopped ({status}, {st['iter_count']} it, {dt:.1f} s); retrying with IPOPT")
         z = np.asarray(res["x"]).ravel()
         lam_g = np.asarray(res["lam_g"]).ravel()
         lam_x = np.asarray(res["lam_x"]).ravel()
         x, lam_n, u = nlp.unscale(z)
         gaps = _gaps(nlp, x, lam_n)
         r_n, r_m = complementarity_residuals(lam_n, gaps)
-        stages.append(Stage(sigma, status, ok, stage_iters, stage_time, float(res["f"]), r_n, r_m, kind))
+        stages.append(Stage(sigma, status, ok, stage_iters, stage_time, float(res["f"]), r_n, r_m, kind, held))
         if opts.progress:
             log(
-                f"ocp stage {k + 1}: sigma={sigma:.0e} {kind} {status} in {stage_iters} it, {stage_time:.1f} s; "
+                f"{label} {k + 1}: sigma={sigma:.0e} {kind} {status} in {stage_iters} it, {stage_time:.1f} s; "
                 f"peak {lam_n.max():.0f} N; complementarity {r_n:.2g} N / {r_m:.2g} m"
             )
         if not ok:
             worst = nlp.violations(z, sigma)[:WORST_REPORTED]
             stages[-1].worst_violations = [{"constraints": g, "violation": v, "node_time_s": t} for g, v, t in worst]
             if opts.progress:
-                log(f"ocp stage {k + 1}: where it stopped: " + "; ".join(f"{g} {v:.3g} at {t * 1e3:.2f} ms" for g, v, t in worst))
+                log(f"{label} {k + 1}: where it stopped: " + "; ".join(f"{g} {v:.3g} at {t * 1e3:.2f} ms" for g, v, t in worst))
             break
     x, lam_n, u = nlp.unscale(z)
     times = nlp.times_s

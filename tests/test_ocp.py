@@ -140,7 +140,7 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
 
     su = rub_setup
     case, om = su.case, su.model
-    nlp = build_nlp(case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    nlp = build_nlp(case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     z0 = initial_guess(nlp, su)
     lay = nlp.layout
     g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(z0)).ravel()
@@ -183,7 +183,7 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
     load = np.abs(np.asarray(om.amb_force(om.output_map @ x_init))).ravel() / rig.amb.capacity_per_axis_n
     base = np.abs(np.asarray(om.amb_force(y0))).ravel() / rig.amb.capacity_per_axis_n
     assert load.max() > 1.05 and base.max() < 1.0
-    nlp = build_nlp(case, om, x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    nlp = build_nlp(case, om, x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
     assert 1 < held.sum() < len(held)
     for k in range(len(held)):
@@ -196,6 +196,94 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
         assert nlp.lbg[cap : cap + 4] == pytest.approx(-want), k
 
 
+def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setup, rig, rotor, sim_model):
+    """With ``orbit_hold_revolutions = 1`` the orbit targets at the final
+    revolution's nodes are one orbit of the OCP model itself: the reduced
+    model run without inputs from the first target passes the others at the
+    TDBs and AMBs within the model's error and the snapshots' rounding, and
+    its last is the final-node target of the case without the hold. The NLP
+    bounds the outputs at those nodes to the targets plus or minus the hold's
+    tolerance, and no node before them; the first homotopy's NLP has none of
+    those bounds and the same terminal rows."""
+    import dataclasses
+
+    from model.simulation.runner import SimOptions
+    from ocp.forward import run_model
+    from ocp.problem import build_nlp
+    from ocp.setup import plan_from
+
+    case = dataclasses.replace(rub_setup.case, orbit_hold_revolutions=1)
+    su = plan_from(case, rig, rotor, sim_model, rub_setup.rub_run)
+    nodes = case.orbit_nodes
+    assert len(nodes) == case.intervals_per_revolution + 1 and nodes[-1] == case.n_intervals
+    assert su.x_orbit.shape == (su.model.n_x, len(nodes))
+    # the same run, cut at the snapshots: equal to the simulator's Newton tolerance
+    assert np.abs(su.x_orbit_final - rub_setup.x_orbit_final).max() < 1e-8 * np.abs(rub_setup.x_orbit_final).max()
+    om = su.model
+    pick = np.r_[12:16, 0:4]
+    t = case.node_times_s[nodes] - case.node_times_s[nodes[0]]
+    run = run_model(om, su.x_orbit[:, 0], t)
+    assert run.converged.all() and run.lam_n.max() == 0.0
+    y_model, y_target = (om.output_map @ run.x)[pick], (om.output_map @ su.x_orbit)[pick]
+    assert np.abs(y_target).max() > 100e-6
+    # the budget: the reduced model's own 1 um (test above) and the snapshots'
+    # rounding to the simulator's step, half a step along an orbit of speed w r
+    rounding = 0.5 * SimOptions().step_s * case.speed_rad_s * np.abs(y_target).max()
+    assert np.abs(y_model - y_target).max() < 1e-6 + rounding
+    nlp = build_nlp(case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    s_y, tol = nlp.scales["y"][pick], case.orbit_hold_tolerance_m
+    for k, y_k in zip(nodes, y_target.T):
+        iy = nlp.layout.control(k, "y")[pick]
+        assert nlp.lbx[iy] * s_y == pytest.approx(y_k - tol, abs=1e-12), k
+        assert nlp.ubx[iy] * s_y == pytest.approx(y_k + tol, abs=1e-12), k
+    assert np.all(np.isinf(nlp.ubx[nlp.layout.control(nodes[0] - 1, "y")]))
+    assert len(nlp.orbit_hold) == len(pick) * len(nodes)
+    free = nlp.without_orbit_hold()
+    assert np.all(np.isinf(free.ubx[nlp.orbit_hold])) and np.all(np.isinf(free.lbx[nlp.orbit_hold]))
+    others = np.setdiff1d(np.arange(len(nlp.lbx)), nlp.orbit_hold)
+    assert np.array_equal(free.lbx[others], nlp.lbx[others]) and np.array_equal(free.ubx[others], nlp.ubx[others])
+    terminal = nlp.row_group == "terminal orbit"
+    assert np.count_nonzero(terminal) == len(pick)
+    assert np.array_equal(free.lbg, nlp.lbg) and np.array_equal(free.ubg, nlp.ubg)
+
+
+def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
+    """The hold's homotopy starts from the solution without it, with IPOPT at
+    ``hold_sigma_start``; its stages follow the first ones, flagged. A first
+    homotopy that fails is returned as it is (so never exported), without
+    the second."""
+    import ocp.solver as so
+
+    calls = []
+
+    def fake(nlp, z0, opts, held=False):
+        calls.append((len(nlp.orbit_hold), float(z0[0]), opts.solver, opts.sigma_start, held))
+        ok = not fail or held
+        status = "Solve_Succeeded" if ok else "Infeasible_Problem_Detected"
+        stage = so.Stage(opts.sigma_start, status, ok, 10, 1.0, 0.0, 0.0, 0.0, opts.solver, held)
+        return so.OcpSolution([stage], z0 + 1.0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), 1.0, 2.0, 3, 4)
+
+    class Free:
+        orbit_hold = np.zeros(0, dtype=int)
+
+    class Nlp:
+        orbit_hold = np.arange(3)
+
+        def without_orbit_hold(self) -> Free:
+            return Free()
+
+    monkeypatch.setattr(so, "_homotopy", fake)
+    opts = so.SolverOptions(progress=False, solver="hybrid")
+    fail = False
+    sol = so.solve(Nlp(), np.zeros(2), opts)
+    assert calls == [(0, 0.0, "hybrid", 1.0, False), (3, 1.0, "ipopt", opts.hold_sigma_start, True)]
+    assert [s.orbit_hold for s in sol.stages] == [False, True] and sol.solve_time_s == 4.0
+    calls.clear()
+    fail = True
+    sol = so.solve(Nlp(), np.zeros(2), opts)
+    assert len(calls) == 1 and not sol.success
+
+
 def test_violations_name_the_constraint_and_the_node(rub_setup):
     """A current command pushed off its value at one node breaks that node's
     nonlinear-input equation and the next node's carried copy of it, and
@@ -204,7 +292,7 @@ def test_violations_name_the_constraint_and_the_node(rub_setup):
     from ocp.recover import initial_guess
 
     su = rub_setup
-    nlp = build_nlp(su.case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit_final)
+    nlp = build_nlp(su.case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     z0 = initial_guess(nlp, su)
     before = dict((g, v) for g, v, _ in nlp.violations(z0, 1.0))
     k = 40
@@ -336,6 +424,12 @@ BAD = [
     ("bad disk", 'disks = ["disk1", "disk2", "disk3"]', 'disks = ["disk7"]', "case.disks: no disk 'disk7'"),
     ("negative mass", "unbalance_mass_kg = 22.0e-3", "unbalance_mass_kg = -22.0e-3", "case.unbalance_mass_kg: must be positive"),
     ("window too long", "contact_revolutions = 1", "contact_revolutions = 6", "ocp.contact_revolutions: must leave the final"),
+    (
+        "orbit hold into the window",
+        "contact_revolutions = 1",
+        "contact_revolutions = 1\norbit_hold_revolutions = 6",
+        "ocp.orbit_hold_revolutions: must leave",
+    ),
     (
         "handover at no TDB",
         "settle_s = 0.7",
