@@ -122,7 +122,7 @@ class Case:
     node's positions, not the motion through them, and the transient after
     the inputs end can then reach a TDB (24 g: 0.41 mm at TDB-B for a 0.33 mm
     orbit)."""
-    orbit_hold_tolerance_m: float = 20e-6
+    orbit_hold_tolerance_m: float = 10e-6
 
     @property
     def rub_end_s(self) -> float:
