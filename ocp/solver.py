@@ -62,9 +62,9 @@ class SolverOptions:
     hold_sigma_start: float = 1e-2
     """With an orbit hold, where the second homotopy (IPOPT, from the solution
     without the hold) starts. From the follow-the-rotor guess with the hold in
-    place, FATROP's first stage on the 24 g case stopped after 1,920
-    iterations (1,263 s); from the solution without it IPOPT met the hold at
-    sigma = 1e-2 in 115 iterations."""
+    place (40 um), FATROP's first stage on the 24 g case stopped after 1,920
+    iterations (1,263 s); from the solution without it IPOPT met its 10 um
+    hold at sigma = 1e-2 in 353 iterations (1,302 s)."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""
