@@ -492,7 +492,7 @@ def build_nlp(
         lbx[iu[4:]], ubx[iu[4:]] = -dmx, dmx
         if simulate_only and fixed_u is not None:
             lbx[iu] = ubx[iu] = np.r_[fixed_u[:4, k], fixed_u[4:, k] / DISP_SCALE_M]
-    held = []
+    hold_vars = []
     if not simulate_only:
         # the hold as bounds on the held nodes' outputs: no rows added (the
         # last node's terminal rows stay, looser or not)
@@ -502,7 +502,7 @@ def build_nlp(
             iy = lay.control(k, "y")[pick]
             lbx[iy] = (y_k[pick] - tol) / s_y[pick]
             ubx[iy] = (y_k[pick] + tol) / s_y[pick]
-            held.append(iy)
+            hold_vars.append(iy)
     lbx[lay.state(0, "up")] = ubx[lay.state(0, "up")] = 0.0
     lbx[lay.state(0, "sub")] = ubx[lay.state(0, "sub")] = 0.0
     if peak:
@@ -552,5 +552,5 @@ def build_nlp(
         next_fn,
         row_group,
         row_node,
-        np.concatenate(held) if held else np.zeros(0, dtype=int),
+        np.concatenate(hold_vars) if hold_vars else np.zeros(0, dtype=int),
     )
