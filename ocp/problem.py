@@ -70,6 +70,8 @@ STROKE_FILL = 1.0 - 1e-3
 N_L = 2
 W_FLOORS = np.array([0.1] * 4 + [1e-5] * 4 + [10.0] * 4 + [1.0] * 4 + [1.0])
 Y_FLOORS = np.array([1e-5] * 4 + [0.1] * 8 + [1e-5] * 4 + [1e-7] * 4)
+ORBIT_OUTPUTS = np.r_[12:16, 0:4]
+"""The outputs an orbit target constrains: the rotor at each TDB and the AMB axis displacements."""
 
 
 @dataclass
@@ -354,7 +356,12 @@ def build_nlp(
         raise ValueError(f"x_orbit has {x_orbit.shape[1]} columns for {len(case.orbit_nodes)} held nodes")
     xi_orb = vinv @ x_orbit[:, -1]
     y_orb = c_out @ x_orbit[:, -1]
-    pick = np.r_[12:16, 0:4]
+    pick = ORBIT_OUTPUTS
+
+    def orbit_band(y_target: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled bounds of the picked outputs: the orbit target plus or minus ``tol``."""
+        return (y_target[pick] - tol) / s_y[pick], (y_target[pick] + tol) / s_y[pick]
+
     last_g = list(path_last)
     last_cost = cost
     if not simulate_only:
@@ -469,9 +476,9 @@ def build_nlp(
         comp_rows += [row + j for j in range(compl.start, compl.stop)]
         row += ng
     if not simulate_only:
-        tol = case.terminal_orbit_tolerance_m
-        lbg.append((y_orb[pick] - tol) / s_y[pick])
-        ubg.append((y_orb[pick] + tol) / s_y[pick])
+        lo, hi = orbit_band(y_orb, case.terminal_orbit_tolerance_m)
+        lbg.append(lo)
+        ubg.append(hi)
         groups += ["terminal orbit"] * len(pick)
         nodes += [n] * len(pick)
 
@@ -496,12 +503,10 @@ def build_nlp(
     if not simulate_only:
         # the hold as bounds on the held nodes' outputs: no rows added (the
         # last node's terminal rows stay, looser or not)
-        tol = case.orbit_hold_tolerance_m
         held_nodes = case.orbit_nodes if case.orbit_hold_revolutions else []
         for k, y_k in zip(held_nodes, (c_out @ x_orbit).T):
             iy = lay.control(k, "y")[pick]
-            lbx[iy] = (y_k[pick] - tol) / s_y[pick]
-            ubx[iy] = (y_k[pick] + tol) / s_y[pick]
+            lbx[iy], ubx[iy] = orbit_band(y_k, case.orbit_hold_tolerance_m)
             hold_vars.append(iy)
     lbx[lay.state(0, "up")] = ubx[lay.state(0, "up")] = 0.0
     lbx[lay.state(0, "sub")] = ubx[lay.state(0, "sub")] = 0.0

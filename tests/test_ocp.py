@@ -209,7 +209,7 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
 
     from model.simulation.runner import SimOptions
     from ocp.forward import run_model
-    from ocp.problem import build_nlp
+    from ocp.problem import ORBIT_OUTPUTS, build_nlp
     from ocp.setup import plan_from
 
     case = dataclasses.replace(rub_setup.case, orbit_hold_revolutions=1)
@@ -220,7 +220,7 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
     # the same run, cut at the snapshots: equal to the simulator's Newton tolerance
     assert np.abs(su.x_orbit_final - rub_setup.x_orbit_final).max() < 1e-8 * np.abs(rub_setup.x_orbit_final).max()
     om = su.model
-    pick = np.r_[12:16, 0:4]
+    pick = ORBIT_OUTPUTS
     t = case.node_times_s[nodes] - case.node_times_s[nodes[0]]
     run = run_model(om, su.x_orbit[:, 0], t)
     assert run.converged.all() and run.lam_n.max() == 0.0
