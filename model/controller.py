@@ -22,6 +22,9 @@ import numpy as np
 
 from model.rig import AmbParams, ControllerGains
 
+INTEGRAL_STATE = 3
+"""Index of the PID's integral (m s) among an axis's controller states."""
+
 
 def _series(
     first: tuple[np.ndarray, ...], second: tuple[np.ndarray, ...]

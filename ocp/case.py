@@ -123,6 +123,15 @@ class Case:
     the inputs end can then reach a TDB (24 g: 0.41 mm at TDB-B for a 0.33 mm
     orbit)."""
     orbit_hold_tolerance_m: float = 10e-6
+    terminal_integral_current_tolerance_a: float | None = None
+    """With a value, the integral action of every AMB axis ends within this
+    current (A) of its value on the contact-free orbit, at the last node and
+    in the hold's homotopy. A rub winds the integrals up, and the positions
+    do not show it over a revolution: at 24 g, held to 10 um over the final
+    revolution, the rotor still drifted 77 um outwards at TDB-B over the next
+    1.5 revolutions, all of it from a 0.15 / 0.23 A wind-up on AMB-B's axes
+    (the simulator run on from the replay's end with the integrals alone set
+    to the orbit's: no drift). None: not constrained."""
 
     @property
     def rub_end_s(self) -> float:
@@ -265,6 +274,9 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", Case.free_clearance_margin_m),
         orbit_hold_revolutions=o.integer("orbit_hold_revolutions", Case.orbit_hold_revolutions, minimum=0),
         orbit_hold_tolerance_m=o.positive("orbit_hold_tolerance_m", Case.orbit_hold_tolerance_m),
+        terminal_integral_current_tolerance_a=(
+            o.positive("terminal_integral_current_tolerance_a") if o.has("terminal_integral_current_tolerance_a") else None
+        ),
         **handover,
     )
     o.finish()

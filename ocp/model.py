@@ -47,7 +47,7 @@ import scipy.linalg as sla
 
 from model.amb import axis_vectors, linearisation
 from model.contact import HertzLaw
-from model.controller import actuator_rate_rad_s, controller_ss
+from model.controller import INTEGRAL_STATE, actuator_rate_rad_s, controller_ss
 from model.linear_system import amb_axis_maps
 from model.reduction import ReducedRotor, reduce_rotor
 from model.rig import Rig
@@ -114,6 +114,17 @@ class OcpModel:
     def discretise(self, step_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact first-order-hold discretisation ``(Phi, G0, G1)`` for ``step_s``."""
         return first_order_hold(self.A, self.B, step_s)
+
+    @property
+    def integral_current(self) -> np.ndarray:
+        """``(4, n_x)``: the integral action's part of each axis's feedback
+        current command (A). The integral is the loop's slowest state: wound
+        up in a rub, it moves the orbit's centre for a tenth of a second after
+        the rub ends."""
+        out = np.zeros((self.command.shape[0], self.n_x))
+        for k in range(out.shape[0]):
+            out[k, self.i_ctrl.start + k * self.n_ctrl + INTEGRAL_STATE] = -self.rig.controller.integral_a_m_s
+        return out
 
     def osc_state(self, theta_rad: float) -> np.ndarray:
         return np.array([np.cos(theta_rad), np.sin(theta_rad)])

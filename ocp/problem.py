@@ -156,13 +156,28 @@ class RecoveryNlp:
     orbit_hold: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """The variables (outputs at the held nodes) that the orbit hold bounds
     (:attr:`ocp.case.Case.orbit_hold_revolutions`)."""
+    integral_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """The rows holding the last node's integral currents near the orbit's
+    (:attr:`ocp.case.Case.terminal_integral_current_tolerance_a`); they belong
+    to the hold's homotopy."""
+
+    @property
+    def holds(self) -> bool:
+        """Whether the NLP has conditions for a second homotopy: an orbit hold or integral-current rows."""
+        return bool(self.orbit_hold.size or self.integral_rows.size)
 
     def without_orbit_hold(self) -> RecoveryNlp:
-        """The same NLP with the hold's bounds lifted (the last node keeps its terminal rows)."""
+        """The same NLP with the hold's bounds and the integral-current rows
+        lifted (the last node keeps its terminal rows); the rows stay, so the
+        problem's structure is the same."""
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         lbx[self.orbit_hold] = -np.inf
         ubx[self.orbit_hold] = np.inf
-        return replace(self, lbx=lbx, ubx=ubx, orbit_hold=np.zeros(0, dtype=int))
+        lbg, ubg = self.lbg.copy(), self.ubg.copy()
+        lbg[self.integral_rows] = -np.inf
+        ubg[self.integral_rows] = np.inf
+        empty = np.zeros(0, dtype=int)
+        return replace(self, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, orbit_hold=empty, integral_rows=empty)
 
     def violations(self, z: np.ndarray, sigma: float) -> list[tuple[str, float, float]]:
         """``(group, largest violation, time_s of its node)`` of the constraint
@@ -364,8 +379,12 @@ def build_nlp(
 
     last_g = list(path_last)
     last_cost = cost
+    integral = not simulate_only and case.terminal_integral_current_tolerance_a is not None
     if not simulate_only:
         last_g.append(y[pick])
+        if integral:
+            ic = om.integral_current
+            last_g.append(dm(ic @ v) @ xi_last + dm(ic @ d_fast) @ w_phys)
         last_cost = cost + case.weight_terminal * ca.sumsqr((xi_last - dm(xi_orb)) / dm(s_z)) / n_s
         if peak:
             last_cost += tpk[0]
@@ -481,6 +500,14 @@ def build_nlp(
         ubg.append(hi)
         groups += ["terminal orbit"] * len(pick)
         nodes += [n] * len(pick)
+    n_int = om.integral_current.shape[0] if integral else 0
+    if integral:
+        i_orb = om.integral_current @ x_orbit[:, -1]
+        tol_i = case.terminal_integral_current_tolerance_a
+        lbg.append(i_orb - tol_i)
+        ubg.append(i_orb + tol_i)
+        groups += ["terminal integral current"] * n_int
+        nodes += [n] * n_int
 
     # --- variable bounds; the initial state is fixed through zeta_0 = xi_0 - G1 W_0,
     # which leaves W_0 free: the first stage's Y constraint then pins xi_0 = V^-1 x_init
@@ -517,7 +544,7 @@ def build_nlp(
         "N": n,
         "nx": [lay.ns] * k_n,
         "nu": [lay.nc] * k_n,
-        "ng": [ng + n_s] + [ng] * (n - 1) + [ng + (0 if simulate_only else len(pick))],
+        "ng": [ng + n_s] + [ng] * (n - 1) + [ng + (0 if simulate_only else len(pick)) + n_int],
     }
     _, xi_first = stage_path(h_in[0])
     init = ca.Function("init", [s_vec, c_vec], [xi_first / dm(s_z)])
@@ -558,4 +585,5 @@ def build_nlp(
         row_group,
         row_node,
         np.concatenate(hold_vars) if hold_vars else np.zeros(0, dtype=int),
+        np.arange(len(lbg_all) - n_int, len(lbg_all)),
     )

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from model.controller import INTEGRAL_STATE
 from model.output import package_version, save_figure, write_json
 from model.progress import log
 from model.rig import Rig
@@ -71,6 +72,7 @@ class Recovery:
 
     def summary(self) -> dict[str, Any]:
         c = self.case
+        om = self.setup.model
         out: dict[str, Any] = {
             "case": c.name,
             "description": c.description,
@@ -98,6 +100,10 @@ class Recovery:
                     "revolutions": c.orbit_hold_revolutions,
                     "tolerance_m": c.orbit_hold_tolerance_m if c.orbit_hold_revolutions else None,
                 },
+                "terminal_integral_current_tolerance_a": c.terminal_integral_current_tolerance_a,
+                "predicted_integral_current_offset_at_end_a": (
+                    om.integral_current @ (self.solution.x[:, -1] - self.setup.x_orbit_final)
+                ).tolist(),
                 "predicted_contact_end_s": self.predicted_contact_end_s(),
                 "predicted_peak_contact_force_per_tdb_N": self.solution.lam_n.max(axis=1).tolist(),
             },
@@ -111,6 +117,11 @@ class Recovery:
             pred_peak = self.solution.predicted_peak_contact_force_N
             pred_end = self.predicted_contact_end_s()
             rep["peak_vs_predicted"] = rep["peak_contact_force_N"] / pred_peak if pred_peak > 0 else None
+            at_end = [s for s in self.replay.snapshots if abs(s.t_s - self.t0 - c.horizon_s) < c.step_s]
+            if at_end:
+                rep["integral_current_offset_at_horizon_end_a"] = integral_current_offset(
+                    at_end[0], self.setup.orbit_state, om.rig
+                ).tolist()
             end = rep["time_to_contact_free_s"]
             rep["contact_end_difference_revolutions"] = (
                 abs(end - pred_end) / c.revolution_s if (end is not None and pred_end is not None) else None
@@ -170,6 +181,13 @@ class Recovery:
         )
         fig.tight_layout()
         return save_figure(fig, path_stem, pdf)
+
+
+def integral_current_offset(state: SimState, orbit: SimState, rig: Rig) -> np.ndarray:
+    """Per AMB axis, the integral action's current (A) in ``state`` less that
+    on the contact-free orbit ``orbit``: the wind-up a rub leaves."""
+    z = state.ctrl_z[:, INTEGRAL_STATE] - orbit.ctrl_z[:, INTEGRAL_STATE]
+    return -rig.controller.integral_a_m_s * z
 
 
 def _contact_by_tdb(state: SimState) -> dict[str, float]:
@@ -277,7 +295,9 @@ def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = Fa
         inputs=[tr.to_table()],
     )
     meta = {"rig_hash": rig.hash, "case": case.name, "inputs": "optimal trajectory"}
-    return simulate(sm, setup, SimOptions(progress=progress, progress_label=f"replay {case.name}"), rec.setup.rub_state, meta)
+    opt = SimOptions(progress=progress, progress_label=f"replay {case.name}")
+    # the state where the inputs end, for the integral wind-up it leaves
+    return simulate(sm, setup, opt, rec.setup.rub_state, meta, snapshot_times_s=[rec.t0 + case.horizon_s])
 
 
 def paper_strategies(

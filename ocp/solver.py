@@ -235,13 +235,13 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
     """The homotopy from ``z0``; with an orbit hold, first without it, then with
     it from that solution. A first homotopy that fails is returned as it is:
     unconverged, so never exported."""
-    if not nlp.orbit_hold.size:
+    if not nlp.holds:
         return _homotopy(nlp, z0, opts)
     first = _homotopy(nlp.without_orbit_hold(), z0, opts)
     if not first.success:
         return first
     if opts.progress:
-        log(f"ocp: now holding the orbit over the final revolutions, from sigma = {opts.hold_sigma_start:.0e}")
+        log(f"ocp: now holding the orbit (and the integral currents) at the end, from sigma = {opts.hold_sigma_start:.0e}")
     second = _homotopy(nlp, first.z, replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start), held=True)
     return replace(
         second,
