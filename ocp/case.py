@@ -126,12 +126,13 @@ class Case:
     terminal_integral_current_tolerance_a: float | None = None
     """With a value, the integral action of every AMB axis ends within this
     current (A) of its value on the contact-free orbit, at the last node and
-    in the hold's homotopy. A rub winds the integrals up, and the positions
-    do not show it over a revolution: at 24 g, held to 10 um over the final
-    revolution, the rotor still drifted 77 um outwards at TDB-B over the next
-    1.5 revolutions, all of it from a 0.15 / 0.23 A wind-up on AMB-B's axes
-    (the simulator run on from the replay's end with the integrals alone set
-    to the orbit's: no drift). None: not constrained."""
+    in the hold's homotopy. A rub winds the integrals up, and the integral is
+    the loop's slowest state (from the 22 g orbit a 0.1 A wind-up moves the
+    rotor 40 um at TDB-B, still 22 um eight revolutions later). At 24 g,
+    held to 10 um over the final revolution with 0.15 / 0.23 A left on
+    AMB-B's axes, the rotor drifted 77 um outwards at TDB-B after the inputs
+    ended; the simulator run on from the replay's end with the integrals
+    alone set to the orbit's did not drift. None: not constrained."""
 
     @property
     def rub_end_s(self) -> float:

@@ -119,7 +119,7 @@ class OcpModel:
     def integral_current(self) -> np.ndarray:
         """``(4, n_x)``: the integral action's part of each axis's feedback
         current command (A). The integral is the loop's slowest state: wound
-        up in a rub, it moves the orbit's centre for a tenth of a second after
+        up in a rub, it moves the orbit's centre for tens of revolutions after
         the rub ends."""
         out = np.zeros((self.command.shape[0], self.n_x))
         for k in range(out.shape[0]):

@@ -265,9 +265,11 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
 
     class Free:
         orbit_hold = np.zeros(0, dtype=int)
+        holds = False
 
     class Nlp:
         orbit_hold = np.arange(3)
+        holds = True
 
         def without_orbit_hold(self) -> Free:
             return Free()
@@ -282,6 +284,72 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     fail = True
     sol = so.solve(Nlp(), np.zeros(2), opts)
     assert len(calls) == 1 and not sol.success
+
+
+def test_integral_wind_up_moves_the_orbit_for_longer_than_a_horizon(rig, sim_model, rub_setup):
+    """Why the terminal condition bounds the AMB integrals: from the 22 g
+    contact-free orbit with the integrals of AMB-B's axes wound up, as a rub
+    winds them (a current offset, nothing else changed), the rotor at TDB-B
+    leaves the orbit by tens of micrometres, and eight revolutions later (a
+    whole horizon of the 24 g case) it is still more than half as far off:
+    the integral is the loop's slowest state. The drift is linear in the
+    wind-up, so a bound on the current bounds it."""
+    from model.controller import INTEGRAL_STATE
+    from model.simulation.inputs import SimSetup, SpeedProfile
+    from model.simulation.runner import SimOptions, simulate
+    from ocp.recover import integral_current_offset
+    from ocp.setup import unbalance_of
+
+    case, orbit = rub_setup.case, rub_setup.orbit_state
+    setup = SimSetup(0.06, SpeedProfile.constant(case.speed_rad_s), unbalance_of(case, rig), True)
+    opt = SimOptions(progress=False)
+    ref = simulate(sim_model, setup, opt, orbit)
+    rev = np.floor((ref.time_s - ref.time_s[0]) / case.revolution_s)
+    peak, ninth = {}, {}
+    for d_i in (0.05, 0.1):
+        wound = orbit.copy()
+        wound.ctrl_z[2:, INTEGRAL_STATE] -= d_i / rig.controller.integral_a_m_s
+        assert integral_current_offset(wound, orbit, rig) == pytest.approx([0, 0, d_i, d_i], abs=1e-12)
+        r = simulate(sim_model, setup, opt, wound)
+        dev = np.abs(r.channels["tdb_B_rotor_radius_m"] - ref.channels["tdb_B_rotor_radius_m"])
+        peak[d_i], ninth[d_i] = dev.max(), dev[rev == 8].max()
+    assert peak[0.1] > 20e-6 and ninth[0.1] > 0.5 * peak[0.1], (peak, ninth)
+    assert peak[0.05] == pytest.approx(0.5 * peak[0.1], rel=0.05), peak
+
+
+def test_integral_current_rows_bound_the_last_node_in_the_hold_homotopy(rub_setup):
+    """With ``terminal_integral_current_tolerance_a`` the last node gets one
+    row per AMB axis: the integral current the state carries (the rows at the
+    initial guess equal the model's map of the guess's last state), bounded
+    to the orbit's plus or minus the tolerance. The first homotopy's NLP has
+    the rows lifted and nothing else changed; without the key there are no
+    rows and no second homotopy."""
+    import dataclasses
+
+    import casadi as ca
+
+    from ocp.problem import build_nlp
+    from ocp.recover import initial_guess
+
+    su = dataclasses.replace(rub_setup, case=dataclasses.replace(rub_setup.case, terminal_integral_current_tolerance_a=0.05))
+    om = su.model
+    plain = build_nlp(rub_setup.case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    assert plain.integral_rows.size == 0 and not plain.holds
+    nlp = build_nlp(su.case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    rows = nlp.integral_rows
+    assert nlp.holds and len(rows) == 4 and set(nlp.row_group[rows]) == {"terminal integral current"}
+    assert len(nlp.lbg) == len(plain.lbg) + 4 and nlp.structure["ng"][-1] == plain.structure["ng"][-1] + 4
+    g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(initial_guess(nlp, su))).ravel()
+    x_last = nlp.unscale(initial_guess(nlp, su))[0][:, -1]
+    assert g[rows] == pytest.approx(om.integral_current @ x_last, rel=1e-9, abs=1e-12)
+    target = om.integral_current @ su.x_orbit_final
+    assert np.abs(target).max() > 0.1  # the integrals carry the rotor's weight
+    assert nlp.lbg[rows] == pytest.approx(target - 0.05) and nlp.ubg[rows] == pytest.approx(target + 0.05)
+    free = nlp.without_orbit_hold()
+    assert not free.holds and np.all(np.isinf(free.lbg[rows])) and np.all(np.isinf(free.ubg[rows]))
+    others = np.setdiff1d(np.arange(len(nlp.lbg)), rows)
+    assert np.array_equal(free.lbg[others], nlp.lbg[others]) and np.array_equal(free.ubg[others], nlp.ubg[others])
+    assert np.array_equal(free.lbx, nlp.lbx)
 
 
 def test_violations_name_the_constraint_and_the_node(rub_setup):
@@ -441,6 +509,12 @@ BAD = [
         "settle_s = 0.7",
         "settle_s = 0.7\nhandover_follow_s = 0.3",
         "rub.handover_follow_tdb: a handover",
+    ),
+    (
+        "integral tolerance not positive",
+        "contact_revolutions = 1",
+        "contact_revolutions = 1\nterminal_integral_current_tolerance_a = 0.0",
+        "ocp.terminal_integral_current_tolerance_a: must be positive",
     ),
 ]
 
