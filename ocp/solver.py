@@ -6,9 +6,11 @@ The relaxation bound ``sigma`` goes from ``sigma_start`` down to
 the solver is built (and its SX expanded) once; each stage starts from the
 previous primal and dual solution.
 
-With an orbit hold (:attr:`ocp.case.Case.orbit_hold_revolutions`) the
-homotopy runs twice: without the hold from the initial guess, then with it
-from that solution (:attr:`SolverOptions.hold_sigma_start`).
+With an orbit hold (:attr:`ocp.case.Case.orbit_hold_revolutions`, or the
+integral-current rows of
+:attr:`ocp.case.Case.terminal_integral_current_tolerance_a`) the homotopy
+runs twice: without the hold from the initial guess down to
+:attr:`SolverOptions.hold_sigma_start`, then with it from that solution.
 """
 
 from __future__ import annotations
@@ -60,8 +62,8 @@ class SolverOptions:
     made the m22g homotopy stall for more than 10 minutes. A failed FATROP
     stage is retried with IPOPT from the same point."""
     hold_sigma_start: float = 1e-2
-    """With an orbit hold, where the second homotopy (IPOPT, from the solution
-    without the hold) starts. From the follow-the-rotor guess with the hold in
+    """With an orbit hold, where the first homotopy (without the hold) ends and
+    the second (IPOPT, with the hold, from that solution) starts. From the follow-the-rotor guess with the hold in
     place (40 um), FATROP's first stage on the 24 g case stopped after 1,920
     iterations (1,263 s); from the solution without it IPOPT met its 10 um
     hold at sigma = 1e-2 in 353 iterations (1,302 s)."""
@@ -232,13 +234,15 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
 
 
 def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
-    """The homotopy from ``z0``; with an orbit hold, first without it, then with
-    it from that solution. A first homotopy that fails is returned as it is:
-    unconverged, so never exported."""
+    """The homotopy from ``z0``; with an orbit hold, first without it down to
+    ``hold_sigma_start``, then with it from that solution to ``sigma_end``
+    (the first homotopy's smaller sigmas would be solved again with the
+    hold). A first homotopy that fails is returned as it is: unconverged, so
+    never exported."""
     if not nlp.holds:
         return _homotopy(nlp, z0, opts)
-    first = _homotopy(nlp.without_orbit_hold(), z0, opts)
-    if not first.success:
+    first = _homotopy(nlp.without_orbit_hold(), z0, replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end)))
+    if not first.stages or not all(s.success for s in first.stages):
         return first
     if opts.progress:
         log(f"ocp: now holding the orbit (and the integral currents) at the end, from sigma = {opts.hold_sigma_start:.0e}")

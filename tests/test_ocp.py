@@ -248,8 +248,9 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
 
 
 def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
-    """The hold's homotopy starts from the solution without it, with IPOPT at
-    ``hold_sigma_start``; its stages follow the first ones, flagged. A first
+    """The homotopy without the hold ends at ``hold_sigma_start``; the hold's
+    starts from its solution, with IPOPT at that sigma, and runs to
+    ``sigma_end``; its stages follow the first ones, flagged. A first
     homotopy that fails is returned as it is (so never exported), without
     the second."""
     import ocp.solver as so
@@ -257,7 +258,7 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     calls = []
 
     def fake(nlp, z0, opts, held=False):
-        calls.append((len(nlp.orbit_hold), float(z0[0]), opts.solver, opts.sigma_start, held))
+        calls.append((len(nlp.orbit_hold), float(z0[0]), opts.solver, opts.sigma_start, opts.sigma_end, held))
         ok = not fail or held
         status = "Solve_Succeeded" if ok else "Infeasible_Problem_Detected"
         stage = so.Stage(opts.sigma_start, status, ok, 10, 1.0, 0.0, 0.0, 0.0, opts.solver, held)
@@ -278,7 +279,8 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     opts = so.SolverOptions(progress=False, solver="hybrid")
     fail = False
     sol = so.solve(Nlp(), np.zeros(2), opts)
-    assert calls == [(0, 0.0, "hybrid", 1.0, False), (3, 1.0, "ipopt", opts.hold_sigma_start, True)]
+    hs = opts.hold_sigma_start
+    assert calls == [(0, 0.0, "hybrid", 1.0, hs, False), (3, 1.0, "ipopt", hs, opts.sigma_end, True)]
     assert [s.orbit_hold for s in sol.stages] == [False, True] and sol.solve_time_s == 4.0
     calls.clear()
     fail = True
