@@ -116,6 +116,11 @@ class OcpModel:
         return first_order_hold(self.A, self.B, step_s)
 
     @property
+    def tdb_names(self) -> list[str]:
+        """The rig's TDBs, in the order of the contact forces."""
+        return [s.name for s in self.rig.tdb.stations]
+
+    @property
     def integral_current(self) -> np.ndarray:
         """``(4, n_x)``: the integral action's part of each axis's feedback
         current command (A). The integral is the loop's slowest state: wound

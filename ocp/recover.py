@@ -84,7 +84,7 @@ class Recovery:
             "ocp_start_s": self.t0,
             "horizon_s": c.horizon_s,
             "revolution_s": c.revolution_s,
-            "rub_at_start": _contact_by_tdb(self.setup.rub_state),
+            "rub_at_start": _contact_by_tdb(self.setup.rub_state, om.tdb_names),
             "zero_input_reference": _outcome(self.setup.zero_input_run, self.t0),
             "ocp": {
                 **self.solution.summary(),
@@ -142,7 +142,7 @@ class Recovery:
                 "tdb": c.handover_follow_tdb,
                 "follow_s": c.handover_follow_s,
                 "start_s": c.rub_end_s,
-                "rub_at_step_start": _contact_by_tdb(self.setup.handover_start_state),
+                "rub_at_step_start": _contact_by_tdb(self.setup.handover_start_state, om.tdb_names),
                 "peak_contact_force_N": step.peak_contact_force_N,
             }
         return out
@@ -155,7 +155,7 @@ class Recovery:
         fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
         t_ms = sol.times_s * 1e3
         x = sol.x
-        for j, name in enumerate(("A", "B")):
+        for j, name in enumerate(om.tdb_names):
             r_pred = np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ x))
             ax[0, j].plot(t_ms, sol.lam_n[j] / 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
             ax[1, j].plot(t_ms, r_pred * 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
@@ -190,9 +190,9 @@ def integral_current_offset(state: SimState, orbit: SimState, rig: Rig) -> np.nd
     return -rig.controller.integral_a_m_s * z
 
 
-def _contact_by_tdb(state: SimState) -> dict[str, float]:
+def _contact_by_tdb(state: SimState, names: list[str]) -> dict[str, float]:
     """The contact force (N) at each TDB in a simulator state."""
-    return {n: float(v) for n, v in zip(("A", "B"), state.lam)}
+    return {n: float(v) for n, v in zip(names, state.lam)}
 
 
 def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
@@ -264,7 +264,7 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
         )
     om = rec.setup.model
     extra = {}
-    for j, name in enumerate(("A", "B")):
+    for j, name in enumerate(om.tdb_names):
         extra[f"predicted_tdb_{name}_contact_force_N"] = (sol.lam_n[j], "N")
         extra[f"predicted_tdb_{name}_rotor_radius_m"] = (np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ sol.x)), "m")
     meta = {

@@ -75,7 +75,7 @@ class OcpSetup:
 
     @property
     def rubbing(self) -> list[str]:
-        return [n for n, v in zip(("A", "B"), self.rub_state.lam) if v > 0]
+        return [n for n, v in zip(self.model.tdb_names, self.rub_state.lam) if v > 0]
 
     @property
     def first_tdb(self) -> str:
