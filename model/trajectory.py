@@ -75,6 +75,8 @@ class InputTrajectory:
     tdb_demand_m: np.ndarray
     metadata: dict[str, Any] = field(default_factory=dict)
     extra: dict[str, tuple[np.ndarray, str]] = field(default_factory=dict)
+    source: str = ""
+    """The file it was read from (empty if built in memory)."""
 
     def to_table(self) -> TimeTable:
         """The simulator's input source, shifted to ``time_origin_s``."""
@@ -140,7 +142,7 @@ class InputTrajectory:
         used = {"time_s"} | {f"amb_{a}_current_A" for a in amb_axes(rig)} | {f"amb_{a}_force_N" for a in amb_axes(rig)}
         used |= {f"tdb_{a}_demand_m" for a in tdb_axes(rig)}
         extra = {k: (np.asarray(v), un.get(k, "")) for k, v in ch.items() if k not in used}
-        tr = cls(t, np.column_stack(amb), np.column_stack(tdb), dict(ts.metadata), extra)
+        tr = cls(t, np.column_stack(amb), np.column_stack(tdb), dict(ts.metadata), extra, p)
         validate(tr, rig, p)
         return tr
 

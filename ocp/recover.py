@@ -30,7 +30,7 @@ from model.simulation.assembly import SimModel
 from model.simulation.inputs import SimSetup, SpeedProfile
 from model.simulation.result import SimResult
 from model.simulation.runner import SimOptions, SimState, simulate
-from model.trajectory import InputTrajectory
+from model.trajectory import InputTrajectory, TrajectoryError
 from ocp.case import Case
 from ocp.problem import RecoveryNlp, build_nlp
 from ocp.setup import OcpSetup, prepare, unbalance_of
@@ -61,6 +61,8 @@ class Recovery:
     files: list[str] = field(default_factory=list)
     attempts: list[OcpSolution] = field(default_factory=list)
     """Every solve of the NLP, the last being ``solution``."""
+    guess_file: str = ""
+    """The trajectory the initial guess simulates (a warm start), if any."""
 
     @property
     def t0(self) -> float:
@@ -69,6 +71,12 @@ class Recovery:
     def predicted_contact_end_s(self) -> float | None:
         on = np.any(self.solution.lam_n > CONTACT_ON_N, axis=0)
         return float(self.solution.times_s[np.nonzero(on)[0][-1]]) if on.any() else None
+
+    def _heuristic_guess(self) -> str:
+        c = self.case
+        if c.inputs == "amb":
+            return "no inputs"
+        return f"both TDBs follow the rotor for {min(c.guess_follow_revolutions, c.horizon_revolutions - 1)} revolutions"
 
     def summary(self) -> dict[str, Any]:
         c = self.case
@@ -86,6 +94,7 @@ class Recovery:
             "revolution_s": c.revolution_s,
             "rub_at_start": _contact_by_tdb(self.setup.rub_state, om.tdb_names),
             "zero_input_reference": _outcome(self.setup.zero_input_run, self.t0),
+            "initial_guess": self.guess_file or self._heuristic_guess(),
             "ocp": {
                 **self.solution.summary(),
                 "intervals": c.n_intervals,
@@ -209,31 +218,49 @@ def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
     }
 
 
-def solve_case(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: bool = True) -> Recovery:
+def solve_case(
+    case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: bool = True, guess: InputTrajectory | None = None
+) -> Recovery:
+    """Bring the case into rub and solve its OCP. With ``guess`` (a
+    trajectory solved before, for this case's start) the initial guess is
+    its simulation and the homotopy is warm-started (:func:`ocp.solver.solve`)."""
+    if guess is not None:
+        origin = float(guess.metadata.get("time_origin_s", 0.0))
+        if abs(origin - case.ocp_start_s) > 0.5 * SimOptions().step_s:
+            raise TrajectoryError(
+                f"{guess.source or 'the guess trajectory'}: metadata 'time_origin_s' is {origin:g} s, "
+                f"but case {case.name}'s OCP starts at {case.ocp_start_s:g} s"
+            )
     if progress:
         how = f"{case.disturbance_force_n:g} N on {case.disturbance_station}"
         if case.handover_follow_tdb:
             how += f", then TDB-{case.handover_follow_tdb} follows it {case.handover_follow_s:g} s"
         log(f"recover {case.name}: bringing the rotor into rub ({how})")
-    su = prepare(case, rig, rotor, sm)
+    su = prepare(case, rig, rotor, sm, guess_inputs=None if guess is None else guess.to_table())
     if not su.rubbing and su.zero_input_run.contact_free_at_end:
         raise NothingToRecover(
             f"case {case.name}: after the disturbance the rotor is contact-free by itself "
             f"(no contact at t = {su.t0_s:g} s nor in the {case.horizon_s * 1e3:.0f} ms after): nothing to recover"
         )
-    return solve_setup(su, progress)
+    rec = solve_setup(su, progress, warm_start=guess is not None)
+    if guess is not None:
+        rec.guess_file = guess.source or "a trajectory in memory"
+    return rec
 
 
-def solve_setup(su: OcpSetup, progress: bool = True, attempts: list[SolverOptions] | None = None) -> Recovery:
+def solve_setup(
+    su: OcpSetup, progress: bool = True, attempts: list[SolverOptions] | None = None, warm_start: bool = False
+) -> Recovery:
     """Build the case's NLP from a prepared setup once and solve it: with the
     case's solver options, or with each of ``attempts`` in turn until one
-    converges (the recovery then holds the last solution)."""
+    converges (the recovery then holds the last solution); ``warm_start``
+    when the setup's guess is a solved trajectory's simulation."""
     case = su.case
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     z0 = initial_guess(nlp, su)
     solutions = []
     for options in attempts or [options_for(case, progress)]:
-        solutions.append(solve(nlp, z0, options))
+        solutions.append(solve(nlp, z0, options, warm_start))
         if solutions[-1].success:
             break
     return Recovery(case, su, nlp, solutions[-1], attempts=solutions)
@@ -330,10 +357,17 @@ def paper_strategies(
 
 
 def recover(
-    case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, out_dir: Path, pdf: bool = False, progress: bool = True
+    case: Case,
+    rig: Rig,
+    rotor: RotorModel,
+    sm: SimModel,
+    out_dir: Path,
+    pdf: bool = False,
+    progress: bool = True,
+    guess: InputTrajectory | None = None,
 ) -> Recovery:
     """The whole main job for one case; writes into ``out_dir/<case>``."""
-    rec = solve_case(case, rig, rotor, sm, progress)
+    rec = solve_case(case, rig, rotor, sm, progress, guess)
     out = Path(out_dir) / f"{case.name}_{case.inputs}"
     out.mkdir(parents=True, exist_ok=True)
     if rec.solution.success:

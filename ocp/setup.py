@@ -104,9 +104,17 @@ def case_disturbance(case: Case) -> Disturbance:
     )
 
 
-def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimOptions | None = None) -> OcpSetup:
+def prepare(
+    case: Case,
+    rig: Rig,
+    rotor: RotorModel,
+    sm: SimModel,
+    options: SimOptions | None = None,
+    guess_inputs: TimeTable | None = None,
+) -> OcpSetup:
     """Bring the rotor into rub as the case says, take the case's handover
-    step if it has one, then :func:`plan_from` that state."""
+    step if it has one, then :func:`plan_from` that state (with
+    ``guess_inputs`` for the initial guess, if given)."""
     opt = options or SimOptions(progress=False)
     ub = unbalance_of(case, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
@@ -114,12 +122,12 @@ def prepare(case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, options: SimO
     if rub.partial:
         raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
     if not case.handover_follow_tdb:
-        return plan_from(case, rig, rotor, sm, rub, opt)
+        return plan_from(case, rig, rotor, sm, rub, opt, guess_inputs)
     follow = [FollowSchedule(case.handover_follow_tdb, case.rub_end_s, float("inf"))]
     step = simulate(sm, SimSetup(case.handover_follow_s, speed, ub, True, follow=follow), opt, state=rub.final_state)
     if step.partial:
         raise RuntimeError(f"the handover step of case {case.name} failed: {step.message}")
-    return replace(plan_from(case, rig, rotor, sm, step, opt), handover=step, handover_start_state=rub.final_state)
+    return replace(plan_from(case, rig, rotor, sm, step, opt, guess_inputs), handover=step, handover_start_state=rub.final_state)
 
 
 def plan_from(

@@ -63,7 +63,8 @@ class SolverOptions:
     stage is retried with IPOPT from the same point."""
     hold_sigma_start: float = 1e-2
     """With an orbit hold, where the first homotopy (without the hold) ends and
-    the second (IPOPT, with the hold, from that solution) starts. From the follow-the-rotor guess with the hold in
+    the second (IPOPT, with the hold, from that solution) starts; also where
+    a warm-started homotopy starts (:func:`solve`). From the follow-the-rotor guess with the hold in
     place (40 um), FATROP's first stage on the 24 g case stopped after 1,920
     iterations (1,263 s); from the solution without it IPOPT met its 10 um
     hold at sigma = 1e-2 in 353 iterations (1,302 s)."""
@@ -233,12 +234,19 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
     return ca.nlpsol("recovery", "ipopt", nlp.nlp, ipopt)
 
 
-def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions) -> OcpSolution:
+def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool = False) -> OcpSolution:
     """The homotopy from ``z0``; with an orbit hold, first without it down to
     ``hold_sigma_start``, then with it from that solution to ``sigma_end``
     (the first homotopy's smaller sigmas would be solved again with the
     hold). A first homotopy that fails is returned as it is: unconverged, so
-    never exported."""
+    never exported.
+
+    With ``warm_start`` (``z0`` near a solution: a solved trajectory's
+    simulation) one homotopy runs, with every condition in place, from
+    ``hold_sigma_start`` with IPOPT.
+    """
+    if warm_start:
+        return _homotopy(nlp, z0, replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start), held=nlp.holds)
     if not nlp.holds:
         return _homotopy(nlp, z0, opts)
     first = _homotopy(nlp.without_orbit_hold(), z0, replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end)))

@@ -114,6 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
     c.add_argument("--inputs", choices=("amb", "tdb", "both"), help="restrict the inputs (default: the case's)")
     c.add_argument("--objective", choices=("energy", "peak"), help="integral of lambda^2 or the peak force (epigraph)")
+    c.add_argument(
+        "--guess",
+        metavar="FILE",
+        help="warm start from a trajectory solved before for this case (CSV, MAT or NPZ): the initial guess is its "
+        "simulation and one IPOPT homotopy runs from sigma = 1e-2 with every condition in place",
+    )
     c.set_defaults(func=oc.cmd_recover)
 
     c = sub.add_parser("sweep", help="speed x unbalance x disturbance x strategy sweep on Dask (resumable)")

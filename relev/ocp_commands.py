@@ -10,6 +10,7 @@ from model.output import write_json
 from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
+from model.trajectory import InputTrajectory
 from ocp.case import load_case
 from ocp.recover import NothingToRecover, recover
 from relev.cli import CommandFailed, emit, out_dir
@@ -26,7 +27,8 @@ def cmd_recover(args: argparse.Namespace) -> dict[str, Any]:
     sm = build_sim_model(rig, rotor)
     out = out_dir(args)
     try:
-        rec = recover(case, rig, rotor, sm, out, args.pdf, progress=True)
+        guess = InputTrajectory.read(args.guess, rig) if args.guess else None
+        rec = recover(case, rig, rotor, sm, out, args.pdf, progress=True, guess=guess)
     except NothingToRecover as exc:
         msg = str(exc)
         emit(args, {"case": case.name, "nothing_to_recover": True, "message": msg}, lambda: msg)

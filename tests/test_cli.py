@@ -43,3 +43,24 @@ def test_bad_command_arguments_exit_2_with_one_message(tmp_path):
         assert r.returncode == 2, r.stderr
         assert fragment in r.stderr and "Traceback" not in r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_guess_for_another_start_is_refused(tmp_path):
+    """``recover --guess`` with a trajectory whose time origin is not the
+    case's OCP start: exit 2, one message naming the file and the key, before
+    any simulation, and nothing written."""
+    import numpy as np
+
+    from model.rig import load_rig
+    from model.trajectory import InputTrajectory
+
+    rig = load_rig()
+    t = np.linspace(0.0, 0.01, 5)
+    path = InputTrajectory(t, np.zeros((5, 4)), np.zeros((5, 4)), {"time_origin_s": 0.5}).write(
+        tmp_path / "early", rig, formats=("npz",)
+    )[0]
+    out = tmp_path / "out"
+    r = relev("recover", "--case", "m22g", "--guess", str(path), "--out", str(out))
+    assert r.returncode == 2, r.stderr
+    assert "early.npz" in r.stderr and "time_origin_s" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists() or list(out.iterdir()) == []

@@ -286,6 +286,11 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     fail = True
     sol = so.solve(Nlp(), np.zeros(2), opts)
     assert len(calls) == 1 and not sol.success
+    # warm-started (from a solved trajectory): one homotopy with the hold, IPOPT from hold_sigma_start
+    calls.clear()
+    fail = False
+    so.solve(Nlp(), np.zeros(2), opts, warm_start=True)
+    assert calls == [(3, 0.0, "ipopt", hs, opts.sigma_end, True)]
 
 
 def test_integral_wind_up_moves_the_orbit_for_longer_than_a_horizon(rig, sim_model, rub_setup):
