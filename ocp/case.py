@@ -130,9 +130,10 @@ class Case:
     the loop's slowest state (from the 22 g orbit a 0.1 A wind-up moves the
     rotor 40 um at TDB-B, still 22 um eight revolutions later). At 24 g,
     held to 10 um over the final revolution with 0.15 / 0.23 A left on
-    AMB-B's axes, the rotor drifted 77 um outwards at TDB-B after the inputs
-    ended; the simulator run on from the replay's end with the integrals
-    alone set to the orbit's did not drift. None: not constrained."""
+    AMB-B's axes, the rotor came 86 um off the orbit at TDB-B after the
+    inputs ended and touched it; run on from the replay's end with the
+    integrals alone set to the orbit's, it stayed within 36 um and did not
+    touch. None: not constrained."""
 
     @property
     def rub_end_s(self) -> float:
