@@ -125,10 +125,11 @@ class OcpModel:
         """``(4, n_x)``: the integral action's part of each axis's feedback
         current command (A). The integral is the loop's slowest state: wound
         up in a rub, it moves the orbit's centre for tens of revolutions after
-        the rub ends."""
-        out = np.zeros((self.command.shape[0], self.n_x))
-        for k in range(out.shape[0]):
-            out[k, self.i_ctrl.start + k * self.n_ctrl + INTEGRAL_STATE] = -self.rig.controller.integral_a_m_s
+        the rub ends. The integral columns of :attr:`command`."""
+        axes = np.arange(self.command.shape[0])
+        cols = self.i_ctrl.start + axes * self.n_ctrl + INTEGRAL_STATE
+        out = np.zeros_like(self.command)
+        out[axes, cols] = self.command[axes, cols]
         return out
 
     def osc_state(self, theta_rad: float) -> np.ndarray:

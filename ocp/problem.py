@@ -380,10 +380,10 @@ def build_nlp(
     last_g = list(path_last)
     last_cost = cost
     integral = not simulate_only and case.terminal_integral_current_tolerance_a is not None
+    ic = om.integral_current
     if not simulate_only:
         last_g.append(y[pick])
         if integral:
-            ic = om.integral_current
             last_g.append(dm(ic @ v) @ xi_last + dm(ic @ d_fast) @ w_phys)
         last_cost = cost + case.weight_terminal * ca.sumsqr((xi_last - dm(xi_orb)) / dm(s_z)) / n_s
         if peak:
@@ -500,9 +500,9 @@ def build_nlp(
         ubg.append(hi)
         groups += ["terminal orbit"] * len(pick)
         nodes += [n] * len(pick)
-    n_int = om.integral_current.shape[0] if integral else 0
+    n_int = ic.shape[0] if integral else 0
     if integral:
-        i_orb = om.integral_current @ x_orbit[:, -1]
+        i_orb = ic @ x_orbit[:, -1]
         tol_i = case.terminal_integral_current_tolerance_a
         lbg.append(i_orb - tol_i)
         ubg.append(i_orb + tol_i)

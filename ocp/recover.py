@@ -21,7 +21,6 @@ from typing import Any
 import numpy as np
 
 from analysis.strategies import PAPER_STRATEGIES, paper_strategy
-from model.controller import INTEGRAL_STATE
 from model.output import package_version, save_figure, write_json
 from model.progress import log
 from model.rig import Rig
@@ -32,6 +31,7 @@ from model.simulation.result import SimResult
 from model.simulation.runner import SimOptions, SimState, simulate
 from model.trajectory import InputTrajectory, TrajectoryError
 from ocp.case import Case
+from ocp.model import OcpModel
 from ocp.problem import RecoveryNlp, build_nlp
 from ocp.setup import OcpSetup, prepare, unbalance_of
 from ocp.solver import OcpSolution, SolverOptions, options_for, solve
@@ -129,7 +129,7 @@ class Recovery:
             at_end = [s for s in self.replay.snapshots if abs(s.t_s - self.t0 - c.horizon_s) < c.step_s]
             if at_end:
                 rep["integral_current_offset_at_horizon_end_a"] = integral_current_offset(
-                    at_end[0], self.setup.orbit_state, om.rig
+                    at_end[0], self.setup.orbit_state, om
                 ).tolist()
             end = rep["time_to_contact_free_s"]
             rep["contact_end_difference_revolutions"] = (
@@ -192,11 +192,13 @@ class Recovery:
         return save_figure(fig, path_stem, pdf)
 
 
-def integral_current_offset(state: SimState, orbit: SimState, rig: Rig) -> np.ndarray:
+def integral_current_offset(state: SimState, orbit: SimState, om: OcpModel) -> np.ndarray:
     """Per AMB axis, the integral action's current (A) in ``state`` less that
-    on the contact-free orbit ``orbit``: the wind-up a rub leaves."""
-    z = state.ctrl_z[:, INTEGRAL_STATE] - orbit.ctrl_z[:, INTEGRAL_STATE]
-    return -rig.controller.integral_a_m_s * z
+    on the contact-free orbit ``orbit``: the wind-up a rub leaves
+    (:attr:`ocp.model.OcpModel.integral_current` of the controller states)."""
+    dz = np.zeros(om.n_x)
+    dz[om.i_ctrl] = (np.asarray(state.ctrl_z) - np.asarray(orbit.ctrl_z)).ravel()
+    return om.integral_current @ dz
 
 
 def _contact_by_tdb(state: SimState, names: list[str]) -> dict[str, float]:

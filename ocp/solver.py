@@ -245,8 +245,9 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
     simulation) one homotopy runs, with every condition in place, from
     ``hold_sigma_start`` with IPOPT.
     """
+    held_opts = replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start)
     if warm_start:
-        return _homotopy(nlp, z0, replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start), held=nlp.holds)
+        return _homotopy(nlp, z0, held_opts, held=nlp.holds)
     if not nlp.holds:
         return _homotopy(nlp, z0, opts)
     first = _homotopy(nlp.without_orbit_hold(), z0, replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end)))
@@ -254,7 +255,7 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
         return first
     if opts.progress:
         log(f"ocp: now holding the orbit (and the integral currents) at the end, from sigma = {opts.hold_sigma_start:.0e}")
-    second = _homotopy(nlp, first.z, replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start), held=True)
+    second = _homotopy(nlp, first.z, held_opts, held=True)
     return replace(
         second,
         stages=first.stages + second.stages,

@@ -316,7 +316,7 @@ def test_integral_wind_up_moves_the_orbit_for_longer_than_a_horizon(rig, sim_mod
     for d_i in (0.05, 0.1):
         wound = orbit.copy()
         wound.ctrl_z[2:, INTEGRAL_STATE] -= d_i / rig.controller.integral_a_m_s
-        assert integral_current_offset(wound, orbit, rig) == pytest.approx([0, 0, d_i, d_i], abs=1e-12)
+        assert integral_current_offset(wound, orbit, rub_setup.model) == pytest.approx([0, 0, d_i, d_i], abs=1e-12)
         r = simulate(sim_model, setup, opt, wound)
         dev = np.abs(r.channels["tdb_B_rotor_radius_m"] - ref.channels["tdb_B_rotor_radius_m"])
         peak[d_i], ninth[d_i] = dev.max(), dev[rev == 8].max()
