@@ -170,14 +170,27 @@ class RecoveryNlp:
         """The same NLP with the hold's bounds and the integral-current rows
         lifted (the last node keeps its terminal rows); the rows stay, so the
         problem's structure is the same."""
+        return self._lifted(hold=True, integral=True)
+
+    def without_integral_current(self) -> RecoveryNlp:
+        """The same NLP with only the integral-current rows lifted: the orbit
+        hold's step on the way to every condition (:func:`ocp.solver.solve`)."""
+        return self._lifted(hold=False, integral=True)
+
+    def _lifted(self, hold: bool, integral: bool) -> RecoveryNlp:
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        lbx[self.orbit_hold] = -np.inf
-        ubx[self.orbit_hold] = np.inf
         lbg, ubg = self.lbg.copy(), self.ubg.copy()
-        lbg[self.integral_rows] = -np.inf
-        ubg[self.integral_rows] = np.inf
         empty = np.zeros(0, dtype=int)
-        return replace(self, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, orbit_hold=empty, integral_rows=empty)
+        keep: dict[str, np.ndarray] = {}
+        if hold:
+            lbx[self.orbit_hold] = -np.inf
+            ubx[self.orbit_hold] = np.inf
+            keep["orbit_hold"] = empty
+        if integral:
+            lbg[self.integral_rows] = -np.inf
+            ubg[self.integral_rows] = np.inf
+            keep["integral_rows"] = empty
+        return replace(self, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **keep)
 
     def violations(self, z: np.ndarray, sigma: float) -> list[tuple[str, float, float]]:
         """``(group, largest violation, time_s of its node)`` of the constraint

@@ -11,6 +11,7 @@ integral-current rows of
 :attr:`ocp.case.Case.terminal_integral_current_tolerance_a`) the homotopy
 runs twice: without the hold from the initial guess down to
 :attr:`SolverOptions.hold_sigma_start`, then with it from that solution.
+With both, the hold alone gets one stage at that sigma in between.
 """
 
 from __future__ import annotations
@@ -104,7 +105,9 @@ class Stage:
     solver: str = ""
     """The solver that finished the stage (with its failed attempts counted in time and iterations)."""
     orbit_hold: bool = False
-    """A stage of the second homotopy, with the orbit hold in place."""
+    """A stage after the first homotopy, with the orbit hold in place."""
+    integral_current: bool = False
+    """A stage with the integral-current rows in place (:attr:`ocp.problem.RecoveryNlp.integral_rows`)."""
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
     """For a failed stage, the constraint groups violated where it stopped,
     worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
@@ -238,8 +241,15 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
     """The homotopy from ``z0``; with an orbit hold, first without it down to
     ``hold_sigma_start``, then with it from that solution to ``sigma_end``
     (the first homotopy's smaller sigmas would be solved again with the
-    hold). A first homotopy that fails is returned as it is: unconverged, so
-    never exported.
+    hold). A homotopy that fails is returned as it is, with the stages
+    before it: unconverged, so never exported.
+
+    With both an orbit hold and integral-current rows the conditions come
+    one at a time: one stage at ``hold_sigma_start`` with the hold alone,
+    then the held homotopy with every condition from its solution. From the
+    solution without either, the 24 g case's first stage with both had not
+    converged after 102 minutes; from the hold-only optimum it took 214
+    iterations.
 
     With ``warm_start`` (``z0`` near a solution: a solved trajectory's
     simulation) one homotopy runs, with every condition in place, from
@@ -250,18 +260,31 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
         return _homotopy(nlp, z0, held_opts, held=nlp.holds)
     if not nlp.holds:
         return _homotopy(nlp, z0, opts)
-    first = _homotopy(nlp.without_orbit_hold(), z0, replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end)))
-    if not first.stages or not all(s.success for s in first.stages):
-        return first
-    if opts.progress:
-        log(f"ocp: now holding the orbit (and the integral currents) at the end, from sigma = {opts.hold_sigma_start:.0e}")
-    second = _homotopy(nlp, first.z, held_opts, held=True)
-    return replace(
-        second,
-        stages=first.stages + second.stages,
-        build_time_s=first.build_time_s + second.build_time_s,
-        solve_time_s=first.solve_time_s + second.solve_time_s,
-    )
+    start = f"from sigma = {opts.hold_sigma_start:.0e}"
+    steps = [(nlp.without_orbit_hold(), replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end)), False, "")]
+    if nlp.orbit_hold.size and nlp.integral_rows.size:
+        hold_only = replace(held_opts, sigma_end=opts.hold_sigma_start)
+        steps.append((nlp.without_integral_current(), hold_only, True, f"ocp: now holding the orbit at the end, {start}"))
+    steps.append((nlp, held_opts, True, f"ocp: now with every terminal condition (orbit hold, integral currents), {start}"))
+    sol: OcpSolution | None = None
+    z = z0
+    for problem, o, held, message in steps:
+        if message and opts.progress:
+            log(message)
+        part = _homotopy(problem, z, o, held=held)
+        if sol is not None:
+            part = replace(
+                part,
+                stages=sol.stages + part.stages,
+                build_time_s=sol.build_time_s + part.build_time_s,
+                solve_time_s=sol.solve_time_s + part.solve_time_s,
+            )
+        sol = part
+        if not part.stages or not all(s.success for s in part.stages):
+            break
+        z = part.z
+    assert sol is not None
+    return sol
 
 
 def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool = False) -> OcpSolution:
@@ -320,7 +343,9 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         x, lam_n, u = nlp.unscale(z)
         gaps = _gaps(nlp, x, lam_n)
         r_n, r_m = complementarity_residuals(lam_n, gaps)
-        stages.append(Stage(sigma, status, ok, stage_iters, stage_time, float(res["f"]), r_n, r_m, kind, held))
+        stages.append(
+            Stage(sigma, status, ok, stage_iters, stage_time, float(res["f"]), r_n, r_m, kind, held, bool(nlp.integral_rows.size))
+        )
         if opts.progress:
             log(
                 f"{label} {k + 1}: sigma={sigma:.0e} {kind} {status} in {stage_iters} it, {stage_time:.1f} s; "

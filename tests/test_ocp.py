@@ -250,47 +250,63 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
 def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     """The homotopy without the hold ends at ``hold_sigma_start``; the hold's
     starts from its solution, with IPOPT at that sigma, and runs to
-    ``sigma_end``; its stages follow the first ones, flagged. A first
-    homotopy that fails is returned as it is (so never exported), without
-    the second."""
+    ``sigma_end``; its stages follow the first ones, flagged. With
+    integral-current rows as well, one stage with the hold alone comes in
+    between, and each homotopy starts where the one before ended. A
+    homotopy that fails is returned with the stages before it (so never
+    exported), without the ones after."""
     import ocp.solver as so
 
     calls = []
 
     def fake(nlp, z0, opts, held=False):
-        calls.append((len(nlp.orbit_hold), float(z0[0]), opts.solver, opts.sigma_start, opts.sigma_end, held))
-        ok = not fail or held
+        calls.append((nlp.name, float(z0[0]), opts.solver, opts.sigma_start, opts.sigma_end, held))
+        ok = nlp.name not in failing
         status = "Solve_Succeeded" if ok else "Infeasible_Problem_Detected"
         stage = so.Stage(opts.sigma_start, status, ok, 10, 1.0, 0.0, 0.0, 0.0, opts.solver, held)
         return so.OcpSolution([stage], z0 + 1.0, np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), 1.0, 2.0, 3, 4)
 
-    class Free:
-        orbit_hold = np.zeros(0, dtype=int)
-        holds = False
-
     class Nlp:
-        orbit_hold = np.arange(3)
-        holds = True
+        def __init__(self, name: str, hold: int, integral: int) -> None:
+            self.name = name
+            self.orbit_hold = np.arange(hold)
+            self.integral_rows = np.arange(integral)
+            self.holds = bool(hold or integral)
 
-        def without_orbit_hold(self) -> Free:
-            return Free()
+        def without_orbit_hold(self) -> Nlp:
+            return Nlp("free", 0, 0)
+
+        def without_integral_current(self) -> Nlp:
+            return Nlp("hold only", len(self.orbit_hold), 0)
 
     monkeypatch.setattr(so, "_homotopy", fake)
     opts = so.SolverOptions(progress=False, solver="hybrid")
-    fail = False
-    sol = so.solve(Nlp(), np.zeros(2), opts)
-    hs = opts.hold_sigma_start
-    assert calls == [(0, 0.0, "hybrid", 1.0, hs, False), (3, 1.0, "ipopt", hs, opts.sigma_end, True)]
+    hs, end = opts.hold_sigma_start, opts.sigma_end
+    failing: set[str] = set()
+    sol = so.solve(Nlp("held", 3, 0), np.zeros(2), opts)
+    assert calls == [("free", 0.0, "hybrid", 1.0, hs, False), ("held", 1.0, "ipopt", hs, end, True)]
     assert [s.orbit_hold for s in sol.stages] == [False, True] and sol.solve_time_s == 4.0
     calls.clear()
-    fail = True
-    sol = so.solve(Nlp(), np.zeros(2), opts)
-    assert len(calls) == 1 and not sol.success
+    sol = so.solve(Nlp("all", 3, 4), np.zeros(2), opts)
+    assert calls == [
+        ("free", 0.0, "hybrid", 1.0, hs, False),
+        ("hold only", 1.0, "ipopt", hs, hs, True),
+        ("all", 2.0, "ipopt", hs, end, True),
+    ]
+    assert len(sol.stages) == 3 and sol.solve_time_s == 6.0 and sol.success
+    for name in ("free", "hold only"):
+        failing.clear()
+        failing.add(name)
+        calls.clear()
+        sol = so.solve(Nlp("all", 3, 4), np.zeros(2), opts)
+        assert [c[0] for c in calls] == ["free", "hold only"][: len(calls)] and not sol.success
+        assert len(sol.stages) == len(calls)
+    assert len(calls) == 2
     # warm-started (from a solved trajectory): one homotopy with the hold, IPOPT from hold_sigma_start
     calls.clear()
-    fail = False
-    so.solve(Nlp(), np.zeros(2), opts, warm_start=True)
-    assert calls == [(3, 0.0, "ipopt", hs, opts.sigma_end, True)]
+    failing.clear()
+    so.solve(Nlp("all", 3, 4), np.zeros(2), opts, warm_start=True)
+    assert calls == [("all", 0.0, "ipopt", hs, end, True)]
 
 
 def test_integral_wind_up_moves_the_orbit_for_longer_than_a_horizon(rig, sim_model, rub_setup):
@@ -330,7 +346,7 @@ def test_integral_current_rows_bound_the_last_node_in_the_hold_homotopy(rub_setu
     initial guess equal the model's map of the guess's last state), bounded
     to the orbit's plus or minus the tolerance. The first homotopy's NLP has
     the rows lifted and nothing else changed; without the key there are no
-    rows and no second homotopy."""
+    rows and no second homotopy. The hold's step lifts the rows alone."""
     import dataclasses
 
     import casadi as ca
@@ -357,6 +373,11 @@ def test_integral_current_rows_bound_the_last_node_in_the_hold_homotopy(rub_setu
     others = np.setdiff1d(np.arange(len(nlp.lbg)), rows)
     assert np.array_equal(free.lbg[others], nlp.lbg[others]) and np.array_equal(free.ubg[others], nlp.ubg[others])
     assert np.array_equal(free.lbx, nlp.lbx)
+    # the hold's step lifts the rows alone and keeps whatever hold the NLP has
+    hold_only = nlp.without_integral_current()
+    assert hold_only.integral_rows.size == 0 and np.array_equal(hold_only.orbit_hold, nlp.orbit_hold)
+    assert np.array_equal(hold_only.lbg, free.lbg) and np.array_equal(hold_only.ubg, free.ubg)
+    assert np.array_equal(hold_only.lbx, nlp.lbx) and np.array_equal(hold_only.ubx, nlp.ubx)
 
 
 def test_violations_name_the_constraint_and_the_node(rub_setup):
