@@ -182,6 +182,8 @@ class TimeSeries:
             units[n] = str(units_s.get(s, ""))
         meta = {}
         for k, v in meta_s.items():
+            if isinstance(v, np.ndarray) and v.size == 0 and v.dtype.kind == "U":
+                v = ""  # how loadmat returns an empty char array
             try:
                 meta[k] = json.loads(v) if isinstance(v, str) else v
             except json.JSONDecodeError:

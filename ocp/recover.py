@@ -284,7 +284,12 @@ def initial_guess(nlp: RecoveryNlp, su: OcpSetup) -> np.ndarray:
 
 
 def trajectory_of(rec: Recovery) -> InputTrajectory:
-    """The optimal inputs in the trajectory format; refuses an unconverged solve."""
+    """The optimal inputs in the trajectory format; refuses an unconverged solve.
+
+    The metadata name the case, the solver's status and residuals, the start
+    (``time_origin_s``, and the handover step before it: the TDB that
+    followed the rotor and for how long, ``""`` and 0 without one) and the
+    unbalance."""
     sol = rec.solution
     if not sol.success:
         raise NotConverged(
@@ -307,6 +312,9 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
         "unbalance_mass_kg": rec.case.unbalance_mass_kg,
         "unbalance_disks": "+".join(rec.case.disks),
         "rub_tdb": rec.setup.first_tdb,
+        # the file starts where the case's handover step (if any) ends, not at the rub
+        "handover_follow_tdb": rec.case.handover_follow_tdb,
+        "handover_follow_s": rec.case.handover_follow_s,
         "relev_version": package_version(),
         "inputs": rec.case.inputs,
     }

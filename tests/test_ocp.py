@@ -498,6 +498,8 @@ def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
     back = InputTrajectory.read(tmp_path / "opt.npz", rig)
     assert back.metadata["solver_status"] == small.solution.status
     assert back.metadata["time_origin_s"] == pytest.approx(small.t0)
+    assert back.metadata["handover_follow_tdb"] == small.case.handover_follow_tdb
+    assert back.metadata["handover_follow_s"] == small.case.handover_follow_s
     assert np.allclose(back.tdb_demand_m, small.solution.u[4:].T)
     assert "predicted_tdb_A_contact_force_N" in back.extra
 
