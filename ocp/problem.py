@@ -55,6 +55,7 @@ first stage carried along as a state).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -192,12 +193,17 @@ class RecoveryNlp:
             keep["integral_rows"] = empty
         return replace(self, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **keep)
 
+    @cached_property
+    def constraint_fn(self) -> ca.Function:
+        """The constraint rows ``g(z)`` as a function of the scaled variables (built on first use)."""
+        return ca.Function("g", [self.nlp["x"]], [self.nlp["g"]])
+
     def violations(self, z: np.ndarray, sigma: float) -> list[tuple[str, float, float]]:
         """``(group, largest violation, time_s of its node)`` of the constraint
         groups violated at ``z``, worst first, in the scaled units (kN, 0.1 mm,
         fractions of the AMB capacity and gap), with the complementarity bound
         at ``sigma``: where an unconverged solve stands."""
-        g = np.asarray(ca.Function("g", [self.nlp["x"]], [self.nlp["g"]])(z)).ravel()
+        g = np.asarray(self.constraint_fn(z)).ravel()
         ubg = self.ubg.copy()
         ubg[self.comp_rows] = sigma
         with np.errstate(invalid="ignore"):
