@@ -6,8 +6,11 @@ guess) is timed apart from the solve.
 
 ``--compare-linear`` times IPOPT's first iterations from the initial guess
 under MUMPS orderings and scalings instead (median of ``--repeats`` runs, with
-the ratio to IPOPT's defaults): nearly all of an iteration is the
-factorisation of the KKT matrix.
+the ratio to IPOPT's defaults); ``--compare-expand`` the same with the NLP's
+functions as MX (the default) or expanded to SX, with the share of an
+iteration spent evaluating them and the solver's build time.
+Every stage reports ``evaluation_time_s``, the rest of its time being mostly
+the KKT factorisation.
 """
 
 from __future__ import annotations
@@ -38,36 +41,59 @@ from ocp.setup import prepare
 from ocp.solver import SolverOptions, options_for, solve
 
 GOAL_S = 60.0
-# (label, mumps_pivot_order, mumps_scaling); IPOPT's defaults first: they are the ratios' base
+# (label, SolverOptions changes); the first is the ratios' base
 LINEAR_SETTINGS = [
-    ("IPOPT default (auto ordering, scaling 77)", 7, 77),
-    ("AMD", 0, 77),
-    ("AMF", 2, 77),
-    ("auto ordering, no MUMPS scaling", 7, 0),
-    ("PORD", 4, 77),
-    ("PORD, no MUMPS scaling", 4, 0),
+    ("IPOPT default (auto ordering, scaling 77)", {"mumps_pivot_order": 7, "mumps_scaling": 77}),
+    ("AMD", {"mumps_pivot_order": 0, "mumps_scaling": 77}),
+    ("AMF", {"mumps_pivot_order": 2, "mumps_scaling": 77}),
+    ("auto ordering, no MUMPS scaling", {"mumps_pivot_order": 7, "mumps_scaling": 0}),
+    ("PORD", {"mumps_pivot_order": 4, "mumps_scaling": 77}),
+    ("PORD, no MUMPS scaling", {"mumps_pivot_order": 4, "mumps_scaling": 0}),
 ]
+EXPAND_SETTINGS = [("MX functions (the default)", {"ipopt_expand": False}), ("expanded to SX", {"ipopt_expand": True})]
 
 
-def compare_linear(nlp: RecoveryNlp, z0: np.ndarray, base: SolverOptions, iterations: int, repeats: int, as_json: bool) -> None:
+def time_first_iterations(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, repeats: int) -> dict[str, float]:
+    """Medians over ``repeats`` runs of IPOPT's first ``opts.max_iter`` iterations from ``z0``."""
+    per_it, build, share = [], [], []
+    for _ in range(repeats):
+        sol = solve(nlp, z0, opts)
+        st = sol.stages[0]
+        per_it.append(st.time_s / max(st.iterations, 1))
+        build.append(sol.build_time_s)
+        share.append(st.evaluation_time_s / st.time_s if st.time_s > 0 else 0.0)
+    return {
+        "s_per_iteration": statistics.median(per_it),
+        "solver_build_s": statistics.median(build),
+        "evaluation_share": statistics.median(share),
+    }
+
+
+def compare(
+    nlp: RecoveryNlp,
+    z0: np.ndarray,
+    settings: list[tuple[str, dict]],
+    base: SolverOptions,
+    iterations: int,
+    repeats: int,
+    as_json: bool,
+) -> None:
+    """Time IPOPT's first iterations under each ``(label, SolverOptions changes)``; ratios to the first."""
     rows = []
-    for label, order, scaling in LINEAR_SETTINGS:
-        opts = dataclasses.replace(
-            base, solver="ipopt", max_iter=iterations, mumps_pivot_order=order, mumps_scaling=scaling, progress=False
-        )
-        per_it = []
-        for _ in range(repeats):
-            st = solve(nlp, z0, opts).stages[0]
-            per_it.append(st.time_s / max(st.iterations, 1))
-        rows.append({"setting": label, "pivot_order": order, "scaling": scaling, "s_per_iteration": statistics.median(per_it)})
+    for label, changes in settings:
+        opts = dataclasses.replace(base, solver="ipopt", max_iter=iterations, progress=False, **changes)
+        rows.append({"setting": label, **changes, **time_first_iterations(nlp, z0, opts, repeats)})
     for r in rows:
-        r["ratio_to_default"] = r["s_per_iteration"] / rows[0]["s_per_iteration"]
+        r["ratio_to_first"] = r["s_per_iteration"] / rows[0]["s_per_iteration"]
     if as_json:
         print(json.dumps(rows, indent=2))
         return
     print(f"first {iterations} IPOPT iterations from the initial guess, median of {repeats}")
     for r in rows:
-        print(f"{r['setting']:<44} {r['s_per_iteration']:.3f} s/iteration  x{r['ratio_to_default']:.2f}")
+        print(
+            f"{r['setting']:<44} {r['s_per_iteration']:.3f} s/iteration  x{r['ratio_to_first']:.2f}  "
+            f"(function evaluations {100 * r['evaluation_share']:.0f} %, solver build {r['solver_build_s']:.1f} s)"
+        )
 
 
 def main() -> None:
@@ -76,8 +102,9 @@ def main() -> None:
     ap.add_argument("--solver", default="hybrid", choices=("hybrid", "ipopt", "fatrop"))
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--compare-linear", action="store_true", help="time MUMPS orderings on the first iterations")
-    ap.add_argument("--iterations", type=int, default=12, help="with --compare-linear")
-    ap.add_argument("--repeats", type=int, default=3, help="with --compare-linear")
+    ap.add_argument("--compare-expand", action="store_true", help="time IPOPT on MX against SX-expanded functions")
+    ap.add_argument("--iterations", type=int, default=12, help="with --compare-linear or --compare-expand")
+    ap.add_argument("--repeats", type=int, default=3, help="with --compare-linear or --compare-expand")
     args = ap.parse_args()
     rig = load_rig()
     rotor = build_rotor(rig)
@@ -90,8 +117,9 @@ def main() -> None:
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     t_build = time.perf_counter() - t0
     z0 = initial_guess(nlp, su)
-    if args.compare_linear:
-        compare_linear(nlp, z0, options_for(case), args.iterations, args.repeats, args.json)
+    if args.compare_linear or args.compare_expand:
+        settings = LINEAR_SETTINGS if args.compare_linear else EXPAND_SETTINGS
+        compare(nlp, z0, settings, options_for(case), args.iterations, args.repeats, args.json)
         return
     opts = dataclasses.replace(options_for(case, progress=not args.json), solver=args.solver)
     sol = solve(nlp, z0, opts)
@@ -121,10 +149,14 @@ def main() -> None:
         f"{nlp.layout.ns} states per node, {case.n_intervals} intervals"
     )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
-    print("stage  sigma    status                       iterations  time (s)  s/iteration")
+    print("stage  sigma    status                       iterations  time (s)  s/iteration  evaluations")
     for k, s in enumerate(sol.stages):
         per_it = s.time_s / max(s.iterations, 1)
-        print(f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  {per_it:.3f}")
+        share = s.evaluation_time_s / s.time_s if s.time_s > 0 else 0.0
+        print(
+            f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  "
+            f"{per_it:11.3f}  {100 * share:10.0f} %"
+        )
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
 
 

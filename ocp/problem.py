@@ -168,30 +168,43 @@ class RecoveryNlp:
         return bool(self.orbit_hold.size or self.integral_rows.size)
 
     def without_orbit_hold(self) -> RecoveryNlp:
-        """The same NLP with the hold's bounds and the integral-current rows
-        lifted (the last node keeps its terminal rows); the rows stay, so the
-        problem's structure is the same."""
+        """The same NLP with the hold's bounds lifted and without the
+        integral-current rows (the last node keeps its terminal rows): the
+        variables are the same, and the rows are those of the case without
+        the integral condition."""
         return self._lifted(hold=True, integral=True)
 
     def without_integral_current(self) -> RecoveryNlp:
-        """The same NLP with only the integral-current rows lifted: the orbit
-        hold's step on the way to every condition (:func:`ocp.solver.solve`)."""
+        """The same NLP without the integral-current rows, the hold kept: the
+        orbit hold's step on the way to every condition (:func:`ocp.solver.solve`)."""
         return self._lifted(hold=False, integral=True)
 
     def _lifted(self, hold: bool, integral: bool) -> RecoveryNlp:
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
-        lbg, ubg = self.lbg.copy(), self.ubg.copy()
         empty = np.zeros(0, dtype=int)
-        keep: dict[str, np.ndarray] = {}
+        changes: dict = {}
         if hold:
             lbx[self.orbit_hold] = -np.inf
             ubx[self.orbit_hold] = np.inf
-            keep["orbit_hold"] = empty
-        if integral:
-            lbg[self.integral_rows] = -np.inf
-            ubg[self.integral_rows] = np.inf
-            keep["integral_rows"] = empty
-        return replace(self, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **keep)
+            changes["orbit_hold"] = empty
+        if integral and self.integral_rows.size:
+            # removed, not given infinite bounds: FATROP keeps a slack and a
+            # barrier term for such a row (it changed the first stage's path)
+            n = len(self.lbg) - self.integral_rows.size
+            if not np.array_equal(self.integral_rows, np.arange(n, len(self.lbg))):
+                raise AssertionError("the integral-current rows are not the last rows")
+            ng = list(self.structure["ng"])
+            ng[-1] -= self.integral_rows.size
+            changes.update(
+                nlp={**self.nlp, "g": self.nlp["g"][:n]},
+                lbg=self.lbg[:n],
+                ubg=self.ubg[:n],
+                row_group=self.row_group[:n],
+                row_node=self.row_node[:n],
+                structure={**self.structure, "ng": ng},
+                integral_rows=empty,
+            )
+        return replace(self, lbx=lbx, ubx=ubx, **changes)
 
     @cached_property
     def constraint_fn(self) -> ca.Function:

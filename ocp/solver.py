@@ -69,6 +69,13 @@ class SolverOptions:
     place (40 um), FATROP's first stage on the 24 g case stopped after 1,920
     iterations (1,263 s); from the solution without it IPOPT met its 10 um
     hold at sigma = 1e-2 in 353 iterations (1,302 s)."""
+    ipopt_expand: bool = False
+    """Expand IPOPT's NLP to SX before solving. Its function evaluations then
+    cost next to nothing (jac_g 0.01 s against 0.7 s on the 24 g NLP), and an
+    iteration took 0.57 times as long from the 24 g guess, but building the
+    solver took 66-74 s instead of 2-5 s (``python benchmarks/ocp.py
+    --compare-expand``). Off: the committed results were made without, and
+    the homotopy is sensitive to rounding (see the IPOPT options below)."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""
@@ -108,6 +115,9 @@ class Stage:
     """A stage after the first homotopy, with the orbit hold in place."""
     integral_current: bool = False
     """A stage with the integral-current rows in place (:attr:`ocp.problem.RecoveryNlp.integral_rows`)."""
+    evaluation_time_s: float = 0.0
+    """Of ``time_s``, the time spent evaluating the NLP's functions and
+    derivatives (the rest is mostly the solver's linear algebra)."""
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
     """For a failed stage, the constraint groups violated where it stopped,
     worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
@@ -228,7 +238,7 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
         # results were made on. With expand=True (same functions, different
         # rounding) the 22 g stage at sigma = 0.1 took more than 300
         # iterations: the homotopy is that sensitive, see results/NOTES.md.
-        "expand": False,
+        "expand": opts.ipopt_expand,
     }
     if opts.max_wall_time_s is not None:
         ipopt["ipopt.max_wall_time"] = float(opts.max_wall_time_s)
@@ -317,7 +327,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         kinds = [_kind(opts, sigma)]
         if kinds[0] == "fatrop" and opts.solver == "hybrid":
             kinds.append("ipopt")
-        stage_time, stage_iters = 0.0, 0
+        stage_time, stage_iters, stage_eval = 0.0, 0, 0.0
         for kind in kinds:
             args: dict[str, Any] = {"x0": z, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": ubg}
             if lam_g is not None:
@@ -331,6 +341,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             stage_time += dt
             st = solver.stats()
             stage_iters += int(st["iter_count"])
+            stage_eval += sum(float(v) for key, v in st.items() if key.startswith("t_wall_nlp_"))
             status = str(st["return_status"])
             ok = bool(st.get("success")) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
             if ok or kind == kinds[-1]:
@@ -344,7 +355,20 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         gaps = _gaps(nlp, x, lam_n)
         r_n, r_m = complementarity_residuals(lam_n, gaps)
         stages.append(
-            Stage(sigma, status, ok, stage_iters, stage_time, float(res["f"]), r_n, r_m, kind, held, bool(nlp.integral_rows.size))
+            Stage(
+                sigma,
+                status,
+                ok,
+                stage_iters,
+                stage_time,
+                float(res["f"]),
+                r_n,
+                r_m,
+                kind,
+                held,
+                bool(nlp.integral_rows.size),
+                stage_eval,
+            )
         )
         if opts.progress:
             log(

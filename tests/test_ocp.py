@@ -344,12 +344,10 @@ def test_integral_current_rows_bound_the_last_node_in_the_hold_homotopy(rub_setu
     """With ``terminal_integral_current_tolerance_a`` the last node gets one
     row per AMB axis: the integral current the state carries (the rows at the
     initial guess equal the model's map of the guess's last state), bounded
-    to the orbit's plus or minus the tolerance. The first homotopy's NLP has
-    the rows lifted and nothing else changed; without the key there are no
-    rows and no second homotopy. The hold's step lifts the rows alone."""
+    to the orbit's plus or minus the tolerance. The first homotopy's NLP is
+    the NLP without the key: the same rows, bounds and values, and no second
+    homotopy. The hold's step drops the rows alone."""
     import dataclasses
-
-    import casadi as ca
 
     from ocp.problem import build_nlp
     from ocp.recover import initial_guess
@@ -362,21 +360,22 @@ def test_integral_current_rows_bound_the_last_node_in_the_hold_homotopy(rub_setu
     rows = nlp.integral_rows
     assert nlp.holds and len(rows) == 4 and set(nlp.row_group[rows]) == {"terminal integral current"}
     assert len(nlp.lbg) == len(plain.lbg) + 4 and nlp.structure["ng"][-1] == plain.structure["ng"][-1] + 4
-    g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(initial_guess(nlp, su))).ravel()
-    x_last = nlp.unscale(initial_guess(nlp, su))[0][:, -1]
+    z0 = initial_guess(nlp, su)
+    g = np.asarray(nlp.constraint_fn(z0)).ravel()
+    x_last = nlp.unscale(z0)[0][:, -1]
     assert g[rows] == pytest.approx(om.integral_current @ x_last, rel=1e-9, abs=1e-12)
     target = om.integral_current @ su.x_orbit_final
     assert np.abs(target).max() > 0.1  # the integrals carry the rotor's weight
     assert nlp.lbg[rows] == pytest.approx(target - 0.05) and nlp.ubg[rows] == pytest.approx(target + 0.05)
     free = nlp.without_orbit_hold()
-    assert not free.holds and np.all(np.isinf(free.lbg[rows])) and np.all(np.isinf(free.ubg[rows]))
-    others = np.setdiff1d(np.arange(len(nlp.lbg)), rows)
-    assert np.array_equal(free.lbg[others], nlp.lbg[others]) and np.array_equal(free.ubg[others], nlp.ubg[others])
-    assert np.array_equal(free.lbx, nlp.lbx)
-    # the hold's step lifts the rows alone and keeps whatever hold the NLP has
+    assert not free.holds and free.structure == plain.structure and free.nlp["g"].numel() == len(plain.lbg)
+    assert np.array_equal(free.lbg, plain.lbg) and np.array_equal(free.ubg, plain.ubg)
+    assert np.array_equal(free.row_group, plain.row_group) and np.array_equal(free.lbx, plain.lbx)
+    assert np.array_equal(np.asarray(free.constraint_fn(z0)), np.asarray(plain.constraint_fn(z0)))
+    # the hold's step drops the rows alone and keeps whatever hold the NLP has
     hold_only = nlp.without_integral_current()
     assert hold_only.integral_rows.size == 0 and np.array_equal(hold_only.orbit_hold, nlp.orbit_hold)
-    assert np.array_equal(hold_only.lbg, free.lbg) and np.array_equal(hold_only.ubg, free.ubg)
+    assert np.array_equal(hold_only.lbg, free.lbg) and hold_only.structure == free.structure
     assert np.array_equal(hold_only.lbx, nlp.lbx) and np.array_equal(hold_only.ubx, nlp.ubx)
 
 
