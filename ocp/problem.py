@@ -188,8 +188,9 @@ class RecoveryNlp:
             ubx[self.orbit_hold] = np.inf
             changes["orbit_hold"] = empty
         if integral and self.integral_rows.size:
-            # removed, not given infinite bounds: FATROP keeps a slack and a
-            # barrier term for such a row (it changed the first stage's path)
+            # removed rather than given infinite bounds, so that the first
+            # homotopy is the case's NLP without the key, row for row (on the
+            # 13.5 g case FATROP's first stage went the same way either way)
             n = len(self.lbg) - self.integral_rows.size
             if not np.array_equal(self.integral_rows, np.arange(n, len(self.lbg))):
                 raise AssertionError("the integral-current rows are not the last rows")
