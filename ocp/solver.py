@@ -81,7 +81,9 @@ class SolverOptions:
     solve that must not hold up the rest, such as a re-plan in a study."""
 
     def sigmas(self) -> list[float]:
-        n = max(1, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
+        """The stages' relaxation bounds, ``sigma_start`` down to ``sigma_end``
+        (one stage when they are equal)."""
+        n = max(0, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
         out = [self.sigma_start * self.sigma_factor**k for k in range(n + 1)]
         out[-1] = min(out[-1], self.sigma_end) if out[-1] > self.sigma_end else out[-1]
         return out

@@ -247,6 +247,16 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
     assert np.array_equal(free.lbg, nlp.lbg) and np.array_equal(free.ubg, nlp.ubg)
 
 
+def test_homotopy_sigmas_run_from_start_to_end():
+    """nosnoc's schedule by default; a homotopy that starts where it ends (the
+    hold's one-stage step) is one stage, not two."""
+    from ocp.solver import SolverOptions
+
+    assert SolverOptions().sigmas() == pytest.approx([10.0**-k for k in range(9)])
+    assert SolverOptions(sigma_start=1e-2).sigmas() == pytest.approx([10.0**-k for k in range(2, 9)])
+    assert SolverOptions(sigma_start=1e-2, sigma_end=1e-2).sigmas() == [1e-2]
+
+
 def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     """The homotopy without the hold ends at ``hold_sigma_start``; the hold's
     starts from its solution, with IPOPT at that sigma, and runs to
