@@ -71,11 +71,13 @@ class SolverOptions:
     hold at sigma = 1e-2 in 353 iterations (1,302 s)."""
     ipopt_expand: bool = False
     """Expand IPOPT's NLP to SX before solving. Its function evaluations then
-    cost next to nothing (jac_g 0.01 s against 0.7 s on the 24 g NLP), and an
-    iteration took 0.57 times as long from the 24 g guess, but building the
-    solver took 66-74 s instead of 2-5 s (``python benchmarks/ocp.py
-    --compare-expand``). Off: the committed results were made without, and
-    the homotopy is sensitive to rounding (see the IPOPT options below)."""
+    cost next to nothing, but the solver takes far longer to build. From the
+    22 g guess an iteration took 0.71 times as long (evaluations 31 % of an
+    iteration on MX, 1 % expanded) and the build 54 s instead of 5 s
+    (``python benchmarks/ocp.py --case m22g --compare-expand``, two solves
+    sharing the cores); on the 24 g NLP 0.57 times, and 66-74 s. Off: the
+    committed results were made without, and the homotopy is sensitive to
+    rounding (see the IPOPT options below)."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""
