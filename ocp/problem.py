@@ -189,8 +189,9 @@ class RecoveryNlp:
             changes["orbit_hold"] = empty
         if integral and self.integral_rows.size:
             # removed rather than given infinite bounds, so that the first
-            # homotopy is the case's NLP without the key, row for row (on the
-            # 13.5 g case FATROP's first stage went the same way either way)
+            # homotopy is the case's NLP without the key, row for row. FATROP
+            # does not ignore such rows: at 24 g its first stage took 1,647
+            # iterations with them and 1,490 without (as before they existed)
             n = len(self.lbg) - self.integral_rows.size
             if not np.array_equal(self.integral_rows, np.arange(n, len(self.lbg))):
                 raise AssertionError("the integral-current rows are not the last rows")
