@@ -263,7 +263,9 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
     then the held homotopy with every condition from its solution. From the
     solution without either, the 24 g case's first stage with both had not
     converged after 102 minutes; from the hold-only optimum it took 214
-    iterations.
+    iterations. The hold-only stage itself is slow at 24 g: 353 iterations
+    (22 min) once, 543 (93 min) in a later run, and unfinished after an
+    hour in a third.
 
     With ``warm_start`` (``z0`` near a solution: a solved trajectory's
     simulation) one homotopy runs, with every condition in place, from
