@@ -61,7 +61,7 @@ def time_first_iterations(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions,
         st = sol.stages[0]
         per_it.append(st.time_s / max(st.iterations, 1))
         build.append(sol.build_time_s)
-        share.append(st.evaluation_time_s / st.time_s if st.time_s > 0 else 0.0)
+        share.append(st.evaluation_share)
     return {
         "s_per_iteration": statistics.median(per_it),
         "solver_build_s": statistics.median(build),
@@ -152,10 +152,9 @@ def main() -> None:
     print("stage  sigma    status                       iterations  time (s)  s/iteration  evaluations")
     for k, s in enumerate(sol.stages):
         per_it = s.time_s / max(s.iterations, 1)
-        share = s.evaluation_time_s / s.time_s if s.time_s > 0 else 0.0
         print(
             f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  "
-            f"{per_it:11.3f}  {100 * share:10.0f} %"
+            f"{per_it:11.3f}  {100 * s.evaluation_share:10.0f} %"
         )
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
 

@@ -172,22 +172,22 @@ class RecoveryNlp:
         integral-current rows (the last node keeps its terminal rows): the
         variables are the same, and the rows are those of the case without
         the integral condition."""
-        return self._lifted(hold=True, integral=True)
+        return self._without_integral_rows(lift_hold=True)
 
     def without_integral_current(self) -> RecoveryNlp:
         """The same NLP without the integral-current rows, the hold kept: the
         orbit hold's step on the way to every condition (:func:`ocp.solver.solve`)."""
-        return self._lifted(hold=False, integral=True)
+        return self._without_integral_rows(lift_hold=False)
 
-    def _lifted(self, hold: bool, integral: bool) -> RecoveryNlp:
+    def _without_integral_rows(self, lift_hold: bool) -> RecoveryNlp:
         lbx, ubx = self.lbx.copy(), self.ubx.copy()
         empty = np.zeros(0, dtype=int)
         changes: dict = {}
-        if hold:
+        if lift_hold:
             lbx[self.orbit_hold] = -np.inf
             ubx[self.orbit_hold] = np.inf
             changes["orbit_hold"] = empty
-        if integral and self.integral_rows.size:
+        if self.integral_rows.size:
             # removed rather than given infinite bounds, so that the first
             # homotopy is the case's NLP without the key, row for row. FATROP
             # does not ignore such rows: at 24 g its first stage took 1,647

@@ -126,6 +126,11 @@ class Stage:
     """For a failed stage, the constraint groups violated where it stopped,
     worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
 
+    @property
+    def evaluation_share(self) -> float:
+        """``evaluation_time_s`` as a fraction of ``time_s`` (0 for a stage that took no time)."""
+        return self.evaluation_time_s / self.time_s if self.time_s > 0 else 0.0
+
 
 @dataclass
 class OcpSolution:
