@@ -282,29 +282,25 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
     if not nlp.holds:
         return _homotopy(nlp, z0, opts)
     start = f"from sigma = {opts.hold_sigma_start:.0e}"
-    steps = [(nlp.without_orbit_hold(), replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end)), False, "")]
+    first_opts = replace(opts, sigma_end=max(opts.hold_sigma_start, opts.sigma_end))
+    held_steps: list[tuple[RecoveryNlp, SolverOptions, str]] = []
     if nlp.orbit_hold.size and nlp.integral_rows.size:
         hold_only = replace(held_opts, sigma_end=opts.hold_sigma_start)
-        steps.append((nlp.without_integral_current(), hold_only, True, f"ocp: now holding the orbit at the end, {start}"))
-    steps.append((nlp, held_opts, True, f"ocp: now with every terminal condition (orbit hold, integral currents), {start}"))
-    sol: OcpSolution | None = None
-    z = z0
-    for problem, o, held, message in steps:
-        if message and opts.progress:
-            log(message)
-        part = _homotopy(problem, z, o, held=held)
-        if sol is not None:
-            part = replace(
-                part,
-                stages=sol.stages + part.stages,
-                build_time_s=sol.build_time_s + part.build_time_s,
-                solve_time_s=sol.solve_time_s + part.solve_time_s,
-            )
-        sol = part
-        if not part.stages or not all(s.success for s in part.stages):
+        held_steps.append((nlp.without_integral_current(), hold_only, f"ocp: now holding the orbit at the end, {start}"))
+    held_steps.append((nlp, held_opts, f"ocp: now with every terminal condition (orbit hold, integral currents), {start}"))
+    sol = _homotopy(nlp.without_orbit_hold(), z0, first_opts)
+    for problem, o, message in held_steps:
+        if not sol.stages or not all(s.success for s in sol.stages):
             break
-        z = part.z
-    assert sol is not None
+        if opts.progress:
+            log(message)
+        part = _homotopy(problem, sol.z, o, held=True)
+        sol = replace(
+            part,
+            stages=sol.stages + part.stages,
+            build_time_s=sol.build_time_s + part.build_time_s,
+            solve_time_s=sol.solve_time_s + part.solve_time_s,
+        )
     return sol
 
 
@@ -367,18 +363,18 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         r_n, r_m = complementarity_residuals(lam_n, gaps)
         stages.append(
             Stage(
-                sigma,
-                status,
-                ok,
-                stage_iters,
-                stage_time,
-                float(res["f"]),
-                r_n,
-                r_m,
-                kind,
-                held,
-                bool(nlp.integral_rows.size),
-                stage_eval,
+                sigma=sigma,
+                status=status,
+                success=ok,
+                iterations=stage_iters,
+                time_s=stage_time,
+                objective=float(res["f"]),
+                complementarity_residual_N=r_n,
+                complementarity_residual_m=r_m,
+                solver=kind,
+                orbit_hold=held,
+                integral_current=bool(nlp.integral_rows.size),
+                evaluation_time_s=stage_eval,
             )
         )
         if opts.progress:
