@@ -113,7 +113,7 @@ ROBUSTNESS_SAMPLES = 200
 # so the closed-loop arm runs on the first few. m24g is not here: robustness does not
 # model its handover step
 ROBUSTNESS_CASES = {"m22g": 16}
-RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g", "tdb"), ("m22g_tdb", "tdb"), ("m13p5g", "both"))
+RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g_tdb", "tdb"), ("m22g_tdb", "tdb"), ("m13p5g", "both"))
 
 
 def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:

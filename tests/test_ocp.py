@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from model.linear_system import controlled_system
-from ocp.case import CASE_DIR, load_case
+from ocp.case import CASE_DIR, available_cases, load_case
 from ocp.model import N_W, W_CURRENT, build_ocp_model
 from ocp.recover import NotConverged, Recovery, paper_strategies, solve_case, trajectory_of
 
@@ -561,6 +561,19 @@ BAD = [
 @pytest.mark.parametrize("label,old,new,fragment", BAD, ids=[b[0] for b in BAD])
 def test_bad_case_file_is_refused(refused, rig, label, old, new, fragment):
     refused(CASE_DIR / "m22g.toml", old, new, lambda p: load_case(p, rig), fragment)
+
+
+def test_every_shipped_case_loads_and_the_results_run_names_them(rig):
+    """Each case file under ``ocp/cases`` passes the loader's checks under its
+    own name, and ``relev results`` asks only for cases that exist, with the
+    inputs the case file gives."""
+    from relev.sim_commands import RESULT_CASES
+
+    cases = {name: load_case(name, rig) for name in available_cases()}
+    assert all(c.name == name for name, c in cases.items())
+    for name, inputs in RESULT_CASES:
+        assert name in cases and cases[name].inputs == inputs
+    assert cases["m24g_tdb"].inputs == "tdb" and cases["m24g_tdb"].handover_follow_tdb == "A"
 
 
 def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
