@@ -113,7 +113,8 @@ ROBUSTNESS_SAMPLES = 200
 # so the closed-loop arm runs on the first few. m24g is not here: robustness does not
 # model its handover step
 ROBUSTNESS_CASES = {"m22g": 16}
-RESULT_CASES = (("m22g", "both"), ("m24g", "both"), ("m24g_tdb", "tdb"), ("m22g_tdb", "tdb"), ("m13p5g", "both"))
+# each with the inputs its case file gives (a TDB-only run is a case of its own)
+RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
 
 
 def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
@@ -125,13 +126,14 @@ def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
     out = {}
-    for name, inputs in RESULT_CASES:
-        log(f"results: recovery {name} ({inputs})")
-        case = load_case(name, rig).with_inputs(inputs)
+    for name in RESULT_CASES:
+        case = load_case(name, rig)
+        log(f"results: recovery {name} ({case.inputs})")
+        key = f"{name}_{case.inputs}"
         try:
-            out[f"{name}_{inputs}"] = recover(case, rig, rotor, sm, root / "recovery", args.pdf).summary()
+            out[key] = recover(case, rig, rotor, sm, root / "recovery", args.pdf).summary()
         except NothingToRecover as exc:
-            out[f"{name}_{inputs}"] = {"nothing_to_recover": str(exc)}
+            out[key] = {"nothing_to_recover": str(exc)}
     for name in ("p7p5g", "p10g"):
         case = load_case(name, rig)
         try:

@@ -565,14 +565,14 @@ def test_bad_case_file_is_refused(refused, rig, label, old, new, fragment):
 
 def test_every_shipped_case_loads_and_the_results_run_names_them(rig):
     """Each case file under ``ocp/cases`` passes the loader's checks under its
-    own name, and ``relev results`` asks only for cases that exist, with the
-    inputs the case file gives."""
+    own name, and ``relev results`` asks only for cases that exist (each run
+    with the inputs its file gives)."""
     from relev.sim_commands import RESULT_CASES
 
     cases = {name: load_case(name, rig) for name in available_cases()}
     assert all(c.name == name for name, c in cases.items())
-    for name, inputs in RESULT_CASES:
-        assert name in cases and cases[name].inputs == inputs
+    assert set(RESULT_CASES) <= set(cases)
+    assert [cases[n].inputs for n in RESULT_CASES] == ["both", "both", "tdb", "tdb", "both"]
     assert cases["m24g_tdb"].inputs == "tdb" and cases["m24g_tdb"].handover_follow_tdb == "A"
 
 
