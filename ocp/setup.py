@@ -116,18 +116,29 @@ def prepare(
     step if it has one, then :func:`plan_from` that state (with
     ``guess_inputs`` for the initial guess, if given)."""
     opt = options or SimOptions(progress=False)
+    rub, step = bring_into_rub(case, rig, sm, opt)
+    if step is None:
+        return plan_from(case, rig, rotor, sm, rub, opt, guess_inputs)
+    return replace(plan_from(case, rig, rotor, sm, step, opt, guess_inputs), handover=step, handover_start_state=rub.final_state)
+
+
+def bring_into_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | None = None) -> tuple[SimResult, SimResult | None]:
+    """The case's disturbance from the contact-free orbit, then its handover
+    step if it has one: ``(rub, handover)``. The OCP starts from the final
+    state of the handover, or of the rub without one."""
+    opt = options or SimOptions(progress=False)
     ub = unbalance_of(case, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
     rub = simulate(sm, SimSetup(case.rub_end_s, speed, ub, True, [case_disturbance(case)]), opt)
     if rub.partial:
         raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
     if not case.handover_follow_tdb:
-        return plan_from(case, rig, rotor, sm, rub, opt, guess_inputs)
+        return rub, None
     follow = [FollowSchedule(case.handover_follow_tdb, case.rub_end_s, float("inf"))]
     step = simulate(sm, SimSetup(case.handover_follow_s, speed, ub, True, follow=follow), opt, state=rub.final_state)
     if step.partial:
         raise RuntimeError(f"the handover step of case {case.name} failed: {step.message}")
-    return replace(plan_from(case, rig, rotor, sm, step, opt, guess_inputs), handover=step, handover_start_state=rub.final_state)
+    return rub, step
 
 
 def plan_from(

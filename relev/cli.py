@@ -122,6 +122,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.set_defaults(func=oc.cmd_recover)
 
+    c = sub.add_parser("schedules", help="TDB-only schedules beyond the paper's from a case's OCP start, and a TDB stroke scan")
+    _common(c, "out/schedules")
+    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
+    c.add_argument(
+        "--strokes-mm",
+        type=float,
+        nargs="+",
+        default=[0.1, 0.125, 0.15, 0.2],
+        help="TDB radial strokes for the follow schedules, mm (default 0.1 0.125 0.15 0.2)",
+    )
+    c.set_defaults(func=oc.cmd_schedules)
+
     c = sub.add_parser("sweep", help="speed x unbalance x disturbance x strategy sweep on Dask (resumable)")
     _common(c, "out/sweep")
     c.add_argument("spec", help="sweep SPEC: a name in analysis/sweeps or a TOML file")
@@ -156,7 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--only",
         nargs="+",
-        help="only these parts (amb campbell bode reduce scenarios map recover atlas robustness; index: the index alone)",
+        help="only these parts (amb campbell bode reduce scenarios map recover schedules atlas robustness; "
+        "index: the index alone)",
     )
     c.set_defaults(func=sc.cmd_results)
     return p

@@ -1,4 +1,4 @@
-"""Subcommands of the optimal recovery: recover."""
+"""Subcommands on the OCP cases: recover, and schedules (TDB-only schedules from a case's OCP start)."""
 
 from __future__ import annotations
 
@@ -13,7 +13,8 @@ from model.simulation.assembly import build_sim_model
 from model.trajectory import InputTrajectory
 from ocp.case import load_case
 from ocp.recover import NothingToRecover, recover
-from relev.cli import CommandFailed, emit, out_dir
+from ocp.setup import bring_into_rub, unbalance_of
+from relev.cli import BadInput, CommandFailed, emit, out_dir
 
 
 def cmd_recover(args: argparse.Namespace) -> dict[str, Any]:
@@ -63,4 +64,54 @@ def recovery_text(s: dict[str, Any]) -> str:
         lines.append(
             f"  paper strategy {name}: contact-free at end {v['contact_free_at_end']}, peak {v['peak_contact_force_N']:.0f} N"
         )
+    return "\n".join(lines)
+
+
+def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
+    """TDB-only schedules (:mod:`analysis.tdb_schedules`) from the state where
+    the case's OCP starts, and the follow schedules at other TDB strokes."""
+    from analysis.tdb_schedules import run_schedules, schedule_family, stroke_scan
+
+    rig = load_rig(args.rig)
+    case = load_case(args.case, rig)
+    bad = [mm for mm in args.strokes_mm if not 0.0 < mm * 1e-3 < rig.tdb.clearance_m]
+    if bad:
+        raise BadInput(f"--strokes-mm: {bad} outside (0, {rig.tdb.clearance_m * 1e3:g}) mm, the TDB clearance")
+    rotor = build_rotor(rig)
+    sm = build_sim_model(rig, rotor)
+    rub, handover = bring_into_rub(case, rig, sm)
+    state = (handover or rub).final_state
+    rubbing = [t.name for t, f in zip(rig.tdb.stations, state.lam) if f > 0]
+    if not rubbing:
+        raise CommandFailed(f"case {case.name}: no TDB in contact where its OCP starts; nothing to free")
+    first = case.handover_follow_tdb if case.handover_follow_tdb in rubbing else rubbing[0]
+    names = [t.name for t in rig.tdb.stations]
+    ub = unbalance_of(case, rig)
+    family = schedule_family(names, first)
+    study = run_schedules(sm, state, ub, case.speed_rad_s, family, label=f"schedules {case.name}")
+    follow = [s for s in family if s.kind == "follow"]
+    strokes = [mm * 1e-3 for mm in args.strokes_mm]
+    scan = stroke_scan(rig, sm, state, ub, case.speed_rad_s, strokes, follow)
+    out = out_dir(args) / case.name
+    s = {
+        "case": case.name,
+        "rig_hash": rig.hash,
+        "rubbing_at_start": rubbing,
+        "schedules": study.summary(),
+        "stroke_scan": scan.summary(),
+    }
+    s["figures"] = [str(p) for p in study.plot(out / "schedules", args.pdf) + scan.plot(out / "stroke_scan", args.pdf)]
+    write_json(out / "summary.json", s)
+    emit(args, s, lambda: schedules_text(s))
+    return s
+
+
+def schedules_text(s: dict[str, Any]) -> str:
+    lines = [f"case {s['case']}: TDB-only schedules from the OCP start (rubbing: {', '.join(s['rubbing_at_start'])})"]
+    for part in ("schedules", "stroke_scan"):
+        for f in s[part]["by_family"]:
+            lines.append(
+                f"  {f['kind']} {'+'.join(f['tdbs'])}, stroke {f['stroke_m'] * 1e3:g} mm: "
+                f"{f['recovered']} of {f['schedules']} recover"
+            )
     return "\n".join(lines)

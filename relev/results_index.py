@@ -207,6 +207,37 @@ def write_index(root: Path) -> Path:
             r = json.loads(p.read_text())
             lines.append(f"\n{r['case']}: {r['message']}")
         lines.append("")
+    scheds = sorted((root / "schedules").glob("*/summary.json")) if (root / "schedules").exists() else []
+    if scheds:
+        lines += _table_head(
+            "## TDB-only schedules (`schedules/<case>/schedules.png`, `schedules/<case>/stroke_scan.png`)",
+            "| case | rubbing at the OCP start | recovered per family (stroke 0.1 mm) | lowest-peak recovery "
+            "| follow with every TDB, by stroke |",
+            [
+                "From each case's OCP start: follow = the paper's law for 1-100 revolutions, then off; stroke = the "
+                "pistons on a synchronous circle of the whole stroke at a phase offset from the rotor, held 3-30 "
+                "revolutions, then ramped to zero over 0-50. Recovered: contact-free at the end, 0.5 s after the inputs."
+            ],
+        )
+        for p in scheds:
+            r = json.loads(p.read_text())
+            fam = ", ".join(
+                f"{f['kind']} {'+'.join(f['tdbs'])} {f['recovered']}/{f['schedules']}" for f in r["schedules"]["by_family"]
+            )
+            b = r["schedules"]["lowest_peak_recovered"]
+            best = (
+                "none"
+                if b is None
+                else f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
+            )
+            n_tdb = max(len(f["tdbs"]) for f in r["stroke_scan"]["by_family"])
+            scan = ", ".join(
+                f"{f['stroke_m'] * 1e3:g} mm {f['recovered']}/{f['schedules']}"
+                for f in r["stroke_scan"]["by_family"]
+                if len(f["tdbs"]) == n_tdb
+            )
+            lines.append(f"| {r['case']} | {', '.join(r['rubbing_at_start'])} | {fam} | {best} | {scan} |")
+        lines.append("")
     atlas = _load(root / "atlas" / "atlas_summary.json")
     if atlas:
         a = atlas["atlas"]

@@ -107,7 +107,7 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     return marks
 
 
-RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "atlas", "robustness")
+RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "schedules", "atlas", "robustness")
 ROBUSTNESS_SAMPLES = 200
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few. m24g is not here: robustness does not
@@ -115,6 +115,8 @@ ROBUSTNESS_SAMPLES = 200
 ROBUSTNESS_CASES = {"m22g": 16}
 # each with the inputs its case file gives (a TDB-only run is a case of its own)
 RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
+# the TDB-only cases: TDB schedules beyond the paper's from their OCP start
+SCHEDULE_CASES = ("m22g_tdb", "m24g_tdb")
 
 
 def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
@@ -201,6 +203,12 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
         )
     if "recover" in parts:
         done["recover"] = _results_recover(args, root)
+    if "schedules" in parts:
+        from relev import ocp_commands as oc
+
+        for name in SCHEDULE_CASES:
+            log(f"results: TDB-only schedules {name}")
+            done[f"schedules_{name}"] = oc.cmd_schedules(sub("schedules", case=name, strokes_mm=[0.1, 0.125, 0.15, 0.2]))
     if "atlas" in parts:
         from relev import sweep_commands as wc
 

@@ -14,7 +14,7 @@ def relev(*args, cwd=None):
 def test_help_lists_the_subcommands():
     r = relev("--help")
     assert r.returncode == 0
-    for cmd in ("rig", "amb", "campbell", "bode", "reduce", "simulate", "map", "results"):
+    for cmd in ("rig", "amb", "campbell", "bode", "reduce", "simulate", "map", "recover", "schedules", "results"):
         assert cmd in r.stdout
 
 
@@ -37,6 +37,7 @@ def test_bad_command_arguments_exit_2_with_one_message(tmp_path):
     cases = [
         (("results", "--only", "campbel", "--out", str(tmp_path)), "campbel"),
         (("robustness", "--case", "m22g", "--samples", "0", "--out", str(tmp_path)), "--samples"),
+        (("schedules", "--case", "m22g", "--strokes-mm", "0.5", "--out", str(tmp_path)), "--strokes-mm"),
     ]
     for args, fragment in cases:
         r = relev(*args)

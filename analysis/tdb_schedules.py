@@ -1,0 +1,360 @@
+"""TDB-only recovery schedules beyond the paper's, swept from one rub state.
+
+The paper's TDB strategies follow the rotor from a fixed time and never let
+go. To ask whether *any* simple use of the TDBs alone frees a rotor, two
+families are run in the high-fidelity simulator from the same state, each
+within the TDB's radial stroke:
+
+* **follow**: the chosen TDBs follow the rotor (the paper's law) for
+  ``hold_revolutions``, then stop (their pistons return to the centre);
+* **stroke**: the chosen TDBs' pistons describe a circle of the full radial
+  stroke, synchronous with the rotor and ``phase_offset_deg`` ahead of the
+  rotor's phase at that TDB (0: the TDB gives way along the rotor's
+  direction; 180: it moves into the rotor), for ``hold_revolutions``; the
+  radius then shrinks linearly to zero over ``ramp_revolutions`` (a slow
+  hand-back of the clearance).
+
+A schedule *recovers* when the run, continued ``settle_s`` after its inputs
+end, is contact-free at its end (:attr:`model.simulation.result.SimResult.contact_free_at_end`).
+:func:`stroke_scan` repeats the follow family with the stroke changed, to
+find the stroke a rub needs.
+
+Examples
+--------
+>>> s = TdbSchedule("stroke", ("B",), hold_revolutions=2, ramp_revolutions=1, phase_offset_deg=90.0)
+>>> s.label
+'stroke B hold 2 rev ramp 1 rev +90 deg'
+>>> s.input_revolutions
+3.0
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from model.output import save_figure
+from model.progress import Progress
+from model.rig import Rig
+from model.simulation.assembly import SimModel, build_sim_model
+from model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
+from model.simulation.result import SimResult
+from model.simulation.runner import SimOptions, SimState, simulate
+from model.unbalance import Unbalance
+
+SCHEDULE_KINDS = ("follow", "stroke")
+PHASE_SAMPLES_REVOLUTIONS = 10
+FINAL_WINDOW_S = 0.1
+TABLE_POINTS_PER_REVOLUTION = 96
+"""Samples per revolution of a stroke schedule's demand table (linearly
+interpolated by the simulator: 0.05 % radius error on the circle)."""
+
+
+@dataclass(frozen=True)
+class TdbSchedule:
+    """One TDB-only schedule; times in revolutions of the running speed from the start."""
+
+    kind: str
+    tdbs: tuple[str, ...]
+    hold_revolutions: float
+    ramp_revolutions: float = 0.0
+    phase_offset_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in SCHEDULE_KINDS:
+            raise ValueError(f"unknown schedule kind {self.kind!r}; expected one of {', '.join(SCHEDULE_KINDS)}")
+        if self.kind == "follow" and self.ramp_revolutions:
+            raise ValueError("a follow schedule has no ramp")
+
+    @property
+    def input_revolutions(self) -> float:
+        """How long the inputs last."""
+        return float(self.hold_revolutions + self.ramp_revolutions)
+
+    @property
+    def label(self) -> str:
+        who = "+".join(self.tdbs)
+        if self.kind == "follow":
+            return f"follow {who} {self.hold_revolutions:g} rev"
+        return (
+            f"stroke {who} hold {self.hold_revolutions:g} rev ramp {self.ramp_revolutions:g} rev {self.phase_offset_deg:+g} deg"
+        )
+
+    def stroke_demand(
+        self,
+        times_s: np.ndarray,
+        speed_rad_s: float,
+        t0_s: float,
+        phases_rad: dict[str, float],
+        stroke_m: float,
+        axes: np.ndarray,
+        tdb_names: list[str],
+    ) -> np.ndarray:
+        """The stroke schedule's piston demand per axis ``(len(times_s), 2 n_tdb)`` (m) at times
+        ``t0_s + times_s``: radius ``stroke_m`` during the hold, then a linear ramp to zero.
+        ``axes`` holds the piston axes' unit vectors in (x, y) as rows
+        (:attr:`model.simulation.assembly.SimModel.axis_tdb`)."""
+        rev = 2 * np.pi / speed_rad_s
+        hold, ramp = self.hold_revolutions * rev, self.ramp_revolutions * rev
+        radius = np.where(times_s < hold, stroke_m, 0.0)
+        if ramp > 0:
+            radius = np.where(times_s >= hold, stroke_m * np.clip(1.0 - (times_s - hold) / ramp, 0.0, 1.0), radius)
+        out = np.zeros((len(times_s), 2 * len(tdb_names)))
+        for name in self.tdbs:
+            j = 2 * tdb_names.index(name)
+            angle = speed_rad_s * (t0_s + times_s) + phases_rad[name] + np.deg2rad(self.phase_offset_deg)
+            xy = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
+            out[:, j : j + 2] = xy @ axes.T
+        return out
+
+    def inputs(
+        self,
+        speed_rad_s: float,
+        t0_s: float,
+        phases_rad: dict[str, float],
+        stroke_m: float,
+        axes: np.ndarray,
+        tdb_names: list[str],
+    ) -> tuple[list[FollowSchedule], list[TimeTable]]:
+        """The simulator inputs of the schedule started at ``t0_s``."""
+        rev = 2 * np.pi / speed_rad_s
+        if self.kind == "follow":
+            return [FollowSchedule(n, t0_s, t0_s + self.hold_revolutions * rev) for n in self.tdbs], []
+        n = int(np.ceil(self.input_revolutions * TABLE_POINTS_PER_REVOLUTION)) + 1
+        times = np.linspace(0.0, self.input_revolutions * rev, n)
+        demand = self.stroke_demand(times, speed_rad_s, t0_s, phases_rad, stroke_m, axes, tdb_names)
+        return [], [TimeTable(times, None, demand, offset_s=t0_s)]
+
+
+def schedule_family(
+    tdb_names: list[str],
+    first_tdb: str,
+    follow_revolutions: tuple[float, ...] = (1, 3, 10, 30, 100),
+    hold_revolutions: tuple[float, ...] = (3, 10, 30),
+    ramp_revolutions: tuple[float, ...] = (0, 10, 50),
+    phase_step_deg: float = 15.0,
+) -> list[TdbSchedule]:
+    """The follow and stroke families, each for ``first_tdb`` alone and for every TDB."""
+    who = [(first_tdb,), tuple(tdb_names)]
+    out = [TdbSchedule("follow", w, k) for w, k in itertools.product(who, follow_revolutions)]
+    phases = np.arange(0.0, 360.0, phase_step_deg)
+    out += [
+        TdbSchedule("stroke", w, k, m, float(p if p <= 180 else p - 360))
+        for w, k, m, p in itertools.product(who, hold_revolutions, ramp_revolutions, phases)
+    ]
+    return out
+
+
+def rub_phases(
+    sm: SimModel, state: SimState, unbalance: Unbalance, speed_rad_s: float, revolutions: int = PHASE_SAMPLES_REVOLUTIONS
+) -> dict[str, float]:
+    """The rotor's phase at each TDB relative to ``speed_rad_s * t`` (rad), a
+    circular mean over ``revolutions`` of the zero-input continuation of ``state``."""
+    run = simulate(
+        sm,
+        SimSetup(revolutions * 2 * np.pi / speed_rad_s, SpeedProfile.constant(speed_rad_s), unbalance, True),
+        SimOptions(progress=False),
+        state=state,
+    )
+    t = run.time_s
+    out = {}
+    for name in run.tdb_names:
+        z = run.channels[f"tdb_{name}_rotor_x_m"] + 1j * run.channels[f"tdb_{name}_rotor_y_m"]
+        out[name] = float(np.angle(np.mean(z / np.abs(np.maximum(np.abs(z), 1e-12)) * np.exp(-1j * speed_rad_s * t))))
+    return out
+
+
+@dataclass
+class ScheduleOutcome:
+    schedule: TdbSchedule
+    stroke_m: float
+    contact_free_at_end: bool
+    last_contact_s: float | None
+    """Last contact after the start (s after it; None if there was none)."""
+    peak_contact_force_N: float
+    final_mean_contact_force_N: float
+    """Mean of the summed TDB contact forces over the last :data:`FINAL_WINDOW_S` of the run."""
+    status: str
+
+    def row(self) -> dict[str, Any]:
+        return {
+            **dataclasses.asdict(self.schedule),
+            "label": self.schedule.label,
+            "stroke_m": self.stroke_m,
+            "contact_free_at_end": self.contact_free_at_end,
+            "last_contact_s": self.last_contact_s,
+            "peak_contact_force_N": self.peak_contact_force_N,
+            "final_mean_contact_force_N": self.final_mean_contact_force_N,
+            "status": self.status,
+        }
+
+
+def outcome_of(run: SimResult, schedule: TdbSchedule, stroke_m: float, t0_s: float) -> ScheduleOutcome:
+    t = run.time_s
+    final = t >= t[-1] - FINAL_WINDOW_S
+    force = sum(run.channels[f"tdb_{n}_contact_force_N"] for n in run.tdb_names)
+    last = [s.get("last_contact_s") for s in run.contact_stats.values()]
+    last = [x - t0_s for x in last if x is not None and x >= t0_s]
+    return ScheduleOutcome(
+        schedule,
+        stroke_m,
+        bool(run.contact_free_at_end),
+        max(last) if last else None,
+        run.peak_contact_force_N,
+        float(np.mean(force[final])),
+        run.status,
+    )
+
+
+@dataclass
+class ScheduleStudy:
+    """The outcomes of TDB-only schedules from one state."""
+
+    outcomes: list[ScheduleOutcome]
+    speed_rad_s: float
+    start_s: float
+    phases_rad: dict[str, float]
+    metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def recovered(self) -> list[ScheduleOutcome]:
+        return [o for o in self.outcomes if o.contact_free_at_end]
+
+    def summary(self) -> dict[str, Any]:
+        by: dict[tuple, dict[str, Any]] = {}
+        for o in self.outcomes:
+            key = (o.schedule.kind, o.schedule.tdbs, o.stroke_m)
+            d = by.setdefault(key, {"kind": key[0], "tdbs": list(key[1]), "stroke_m": key[2], "schedules": 0, "recovered": 0})
+            d["schedules"] += 1
+            d["recovered"] += int(o.contact_free_at_end)
+        best = min(self.recovered, key=lambda o: o.peak_contact_force_N, default=None)
+        return {
+            **self.metadata,
+            "speed_rad_s": self.speed_rad_s,
+            "start_s": self.start_s,
+            "rotor_phase_at_tdb_rad": self.phases_rad,
+            "schedules": len(self.outcomes),
+            "recovered": len(self.recovered),
+            "by_family": list(by.values()),
+            "lowest_peak_recovered": None if best is None else best.row(),
+            "outcomes": [o.row() for o in self.outcomes],
+        }
+
+    def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
+        """Final contact force per schedule: follow against its length, stroke
+        against its phase offset (one line per hold and ramp); one column per
+        TDB set, one row per family and stroke. A recovered schedule sits at
+        0 N, ringed."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        sets = list(dict.fromkeys(o.schedule.tdbs for o in self.outcomes))
+        panels = list(dict.fromkeys((o.schedule.kind, o.stroke_m) for o in self.outcomes))
+        top = 1.1 * max((o.final_mean_contact_force_N for o in self.outcomes), default=1.0) + 1.0
+        fig, axes = plt.subplots(len(panels), len(sets), figsize=(5.5 * len(sets), 3.0 * len(panels)), squeeze=False)
+        for (kind, stroke), ax_row in zip(panels, axes):
+            for who, ax in zip(sets, ax_row):
+                sel = [o for o in self.outcomes if (o.schedule.kind, o.stroke_m, o.schedule.tdbs) == (kind, stroke, who)]
+                if not sel:
+                    ax.set_visible(False)
+                    continue
+                groups: dict[str, list[ScheduleOutcome]] = {}
+                for o in sel:
+                    sch = o.schedule
+                    key = "" if kind == "follow" else f"hold {sch.hold_revolutions:g}, ramp {sch.ramp_revolutions:g} rev"
+                    groups.setdefault(key, []).append(o)
+                for name, g in groups.items():
+                    x = [o.schedule.hold_revolutions if kind == "follow" else o.schedule.phase_offset_deg for o in g]
+                    order = np.argsort(x)
+                    xs = np.asarray(x)[order]
+                    ax.plot(xs, [g[i].final_mean_contact_force_N for i in order], ".-", label=name or None)
+                    ax.plot(
+                        xs[[g[i].contact_free_at_end for i in order]],
+                        np.zeros(sum(o.contact_free_at_end for o in g)),
+                        "o",
+                        mfc="none",
+                        mec="k",
+                        ms=8,
+                    )
+                if kind == "follow":
+                    ax.set_xscale("log")
+                    ax.set_xlabel("follow length (revolutions)")
+                else:
+                    ax.set_xlabel("phase offset from the rotor (deg)")
+                    ax.legend(fontsize=6)
+                ax.set_ylim(-0.04 * top, top)
+                ax.set_ylabel("final mean contact force (N)")
+                ax.set_title(f"{kind} {'+'.join(who)}, stroke {stroke * 1e3:g} mm", fontsize=9)
+                ax.grid(True, alpha=0.3)
+        fig.suptitle(
+            f"TDB-only schedules from t = {self.start_s:.3f} s at {self.speed_rad_s:g} rad/s (ringed: contact-free at the end)",
+            fontsize=10,
+        )
+        fig.tight_layout()
+        return save_figure(fig, path_stem, pdf)
+
+
+def run_schedules(
+    sm: SimModel,
+    state: SimState,
+    unbalance: Unbalance,
+    speed_rad_s: float,
+    schedules: list[TdbSchedule],
+    settle_s: float = 0.5,
+    progress: bool = True,
+    label: str = "TDB schedules",
+) -> ScheduleStudy:
+    """Each schedule from ``state``, its run continued ``settle_s`` after its inputs end."""
+    t0 = float(state.t_s)
+    phases = rub_phases(sm, state, unbalance, speed_rad_s)
+    names = sm.tdb_names
+    stroke = sm.rig.tdb.stroke_radial_m
+    rev = 2 * np.pi / speed_rad_s
+    bar = Progress(label, len(schedules), "schedules", progress)
+    outcomes = []
+    for i, s in enumerate(schedules):
+        follow, inputs = s.inputs(speed_rad_s, t0, phases, stroke, sm.axis_tdb, names)
+        setup = SimSetup(
+            s.input_revolutions * rev + settle_s,
+            SpeedProfile.constant(speed_rad_s),
+            unbalance,
+            True,
+            follow=follow,
+            inputs=inputs,
+        )
+        outcomes.append(outcome_of(simulate(sm, setup, SimOptions(progress=False), state=state), s, stroke, t0))
+        bar.update(i + 1, s.label)
+    bar.close()
+    return ScheduleStudy(outcomes, speed_rad_s, t0, phases)
+
+
+def stroke_scan(
+    rig: Rig,
+    sm: SimModel,
+    state: SimState,
+    unbalance: Unbalance,
+    speed_rad_s: float,
+    strokes_m: list[float],
+    schedules: list[TdbSchedule],
+    settle_s: float = 0.5,
+    progress: bool = True,
+) -> ScheduleStudy:
+    """``schedules`` (follow ones: a stroke schedule uses the whole stroke by
+    definition) with the rig's TDB stroke set to each of ``strokes_m``; the
+    state, and so the rub, is the same for all."""
+    outcomes = []
+    phases: dict[str, float] = {}
+    for stroke in strokes_m:
+        rig_s = dataclasses.replace(rig, tdb=dataclasses.replace(rig.tdb, stroke_radial_m=stroke))
+        sm_s = sm if stroke == rig.tdb.stroke_radial_m else build_sim_model(rig_s, sm.rotor)
+        study = run_schedules(sm_s, state, unbalance, speed_rad_s, schedules, settle_s, progress, f"stroke {stroke * 1e3:g} mm")
+        outcomes += study.outcomes
+        phases = study.phases_rad
+    return ScheduleStudy(outcomes, speed_rad_s, float(state.t_s), phases)
