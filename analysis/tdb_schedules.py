@@ -225,6 +225,16 @@ class ScheduleStudy:
     def recovered(self) -> list[ScheduleOutcome]:
         return [o for o in self.outcomes if o.contact_free_at_end]
 
+    def fastest_recovery(self, kind: str = "stroke") -> ScheduleOutcome | None:
+        """The recovered ``kind`` schedule whose last contact comes first (then
+        the one with the shortest inputs, then the lowest peak), if any."""
+        ok = [o for o in self.recovered if o.schedule.kind == kind]
+        return min(
+            ok,
+            key=lambda o: (o.last_contact_s or 0.0, o.schedule.input_revolutions, o.peak_contact_force_N),
+            default=None,
+        )
+
     def summary(self) -> dict[str, Any]:
         by: dict[tuple, dict[str, Any]] = {}
         for o in self.outcomes:
@@ -242,6 +252,7 @@ class ScheduleStudy:
             "recovered": len(self.recovered),
             "by_family": list(by.values()),
             "lowest_peak_recovered": None if best is None else best.row(),
+            "fastest_stroke_recovery": None if (f := self.fastest_recovery()) is None else f.row(),
             "outcomes": [o.row() for o in self.outcomes],
         }
 

@@ -90,3 +90,22 @@ def test_at_24_g_following_needs_more_than_the_rigs_stroke(rig, sim_model):
     assert not small.contact_free_at_end and small.final_mean_contact_force_N > 500.0
     assert large.contact_free_at_end
     assert sim_model.rig.tdb.stroke_radial_m == 1e-4
+
+
+def test_the_fastest_recovery_is_the_earliest_release_then_the_shortest_inputs():
+    from analysis.tdb_schedules import ScheduleOutcome, ScheduleStudy
+
+    def outcome(hold, ramp, free, last, peak, kind="stroke"):
+        return ScheduleOutcome(TdbSchedule(kind, ("A", "B"), hold, ramp), 1e-4, free, last, peak, 0.0, "complete")
+
+    rows = [
+        outcome(3, 0, False, 0.5, 900.0),  # never released
+        outcome(30, 0, True, 0.014, 1300.0),
+        outcome(10, 10, True, 0.014, 1300.0),  # same release, shorter inputs
+        outcome(3, 50, True, 0.022, 1200.0),  # lower peak, later release
+        outcome(1, 0, True, 0.001, 100.0, kind="follow"),  # not open-loop
+    ]
+    study = ScheduleStudy(rows, SPEED, 2.1, {"A": 0.0, "B": 0.0})
+    assert study.fastest_recovery() is rows[2]
+    assert study.summary()["lowest_peak_recovered"]["hold_revolutions"] == 1
+    assert ScheduleStudy(rows[:1], SPEED, 2.1, {}).fastest_recovery() is None
