@@ -212,7 +212,7 @@ def write_index(root: Path) -> Path:
         lines += _table_head(
             "## TDB-only schedules (`schedules/<case>/schedules.png`, `schedules/<case>/stroke_scan.png`)",
             "| case | rubbing at the OCP start | recovered per family (stroke 0.1 mm) | lowest-peak recovery "
-            "| follow with every TDB, by stroke |",
+            "| fastest stroke recovery (`fastest_stroke_recovery.npz`) | follow with every TDB, by stroke |",
             [
                 "From each case's OCP start: follow = the paper's law for 1-100 revolutions, then off; stroke = the "
                 "pistons on a synchronous circle of the whole stroke at a phase offset from the rotor, held 3-30 "
@@ -224,19 +224,21 @@ def write_index(root: Path) -> Path:
             fam = ", ".join(
                 f"{f['kind']} {'+'.join(f['tdbs'])} {f['recovered']}/{f['schedules']}" for f in r["schedules"]["by_family"]
             )
-            b = r["schedules"]["lowest_peak_recovered"]
-            best = (
-                "none"
-                if b is None
-                else f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
-            )
+
+            def recovery(b: dict | None) -> str:
+                if b is None:
+                    return "none"
+                return f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
+
+            best = recovery(r["schedules"]["lowest_peak_recovered"])
+            fastest = recovery(r["schedules"]["fastest_stroke_recovery"])
             n_tdb = max(len(f["tdbs"]) for f in r["stroke_scan"]["by_family"])
             scan = ", ".join(
                 f"{f['stroke_m'] * 1e3:g} mm {f['recovered']}/{f['schedules']}"
                 for f in r["stroke_scan"]["by_family"]
                 if len(f["tdbs"]) == n_tdb
             )
-            lines.append(f"| {r['case']} | {', '.join(r['rubbing_at_start'])} | {fam} | {best} | {scan} |")
+            lines.append(f"| {r['case']} | {', '.join(r['rubbing_at_start'])} | {fam} | {best} | {fastest} | {scan} |")
         lines.append("")
     atlas = _load(root / "atlas" / "atlas_summary.json")
     if atlas:
