@@ -107,7 +107,7 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     return marks
 
 
-RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "recover", "schedules", "atlas", "robustness")
+RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "schedules", "recover", "atlas", "robustness")
 ROBUSTNESS_SAMPLES = 200
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few. m24g is not here: robustness does not
@@ -117,6 +117,9 @@ ROBUSTNESS_CASES = {"m22g": 16}
 RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
 # the TDB-only cases: TDB schedules beyond the paper's from their OCP start
 SCHEDULE_CASES = ("m22g_tdb", "m24g_tdb")
+# cases solved from a trajectory the schedules part writes (file under the results root):
+# the follow-the-rotor guess cannot free the 24 g rotor with the TDBs alone
+RESULT_GUESSED_CASES = {"m24g_tdb_long": "schedules/m24g_tdb/fastest_stroke_recovery.npz"}
 
 
 def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
@@ -136,6 +139,14 @@ def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
             out[key] = recover(case, rig, rotor, sm, root / "recovery", args.pdf).summary()
         except NothingToRecover as exc:
             out[key] = {"nothing_to_recover": str(exc)}
+    for name, rel in RESULT_GUESSED_CASES.items():
+        case = load_case(name, rig)
+        path = root / rel
+        if not path.exists():
+            raise BadInput(f"{path}: missing; case {name} starts from it (run relev results --only schedules first)")
+        log(f"results: recovery {name} ({case.inputs}) from {path}")
+        guess = InputTrajectory.read(path, rig)
+        out[f"{name}_{case.inputs}"] = recover(case, rig, rotor, sm, root / "recovery", args.pdf, guess=guess).summary()
     for name in ("p7p5g", "p10g"):
         case = load_case(name, rig)
         try:
@@ -201,14 +212,14 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
                 workers=None,
             )
         )
-    if "recover" in parts:
-        done["recover"] = _results_recover(args, root)
     if "schedules" in parts:
         from relev import ocp_commands as oc
 
         for name in SCHEDULE_CASES:
             log(f"results: TDB-only schedules {name}")
             done[f"schedules_{name}"] = oc.cmd_schedules(sub("schedules", case=name, strokes_mm=[0.1, 0.125, 0.15, 0.2]))
+    if "recover" in parts:
+        done["recover"] = _results_recover(args, root)
     if "atlas" in parts:
         from relev import sweep_commands as wc
 

@@ -567,11 +567,13 @@ def test_every_shipped_case_loads_and_the_results_run_names_them(rig):
     """Each case file under ``ocp/cases`` passes the loader's checks under its
     own name, and ``relev results`` asks only for cases that exist (each run
     with the inputs its file gives)."""
-    from relev.sim_commands import RESULT_CASES
+    from relev.sim_commands import RESULT_CASES, RESULT_GUESSED_CASES, SCHEDULE_CASES
 
     cases = {name: load_case(name, rig) for name in available_cases()}
     assert all(c.name == name for name, c in cases.items())
-    assert set(RESULT_CASES) <= set(cases)
+    assert set(RESULT_CASES) | set(RESULT_GUESSED_CASES) | set(SCHEDULE_CASES) <= set(cases)
+    # each guess is written by the schedules part, which runs first
+    assert all(rel.split("/")[:2] in (["schedules", n] for n in SCHEDULE_CASES) for rel in RESULT_GUESSED_CASES.values())
     assert [cases[n].inputs for n in RESULT_CASES] == ["both", "both", "tdb", "tdb", "both"]
     assert cases["m24g_tdb"].inputs == "tdb" and cases["m24g_tdb"].handover_follow_tdb == "A"
 
