@@ -105,7 +105,7 @@ def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
     s["figures"] = [str(p) for p in study.plot(out / "schedules", args.pdf) + scan.plot(out / "stroke_scan", args.pdf)]
     fastest = study.fastest_recovery()
     if fastest is not None:
-        # open-loop by construction, so it replays as a file and seeds an OCP (recover --guess)
+        # open-loop by construction, so it can seed an OCP from the same start (recover --guess)
         _, (table,) = fastest.schedule.inputs(
             case.speed_rad_s, study.start_s, study.phases_rad, fastest.stroke_m, sm.axis_tdb, names
         )
