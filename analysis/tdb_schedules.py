@@ -165,7 +165,7 @@ def rub_phases(
     out = {}
     for name in run.tdb_names:
         z = run.channels[f"tdb_{name}_rotor_x_m"] + 1j * run.channels[f"tdb_{name}_rotor_y_m"]
-        out[name] = float(np.angle(np.mean(z / np.abs(np.maximum(np.abs(z), 1e-12)) * np.exp(-1j * speed_rad_s * t))))
+        out[name] = float(np.angle(np.mean(z / np.maximum(np.abs(z), 1e-12) * np.exp(-1j * speed_rad_s * t))))
     return out
 
 
@@ -219,7 +219,6 @@ class ScheduleStudy:
     speed_rad_s: float
     start_s: float
     phases_rad: dict[str, float]
-    metadata: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
     def recovered(self) -> list[ScheduleOutcome]:
@@ -244,7 +243,6 @@ class ScheduleStudy:
             d["recovered"] += int(o.contact_free_at_end)
         best = min(self.recovered, key=lambda o: o.peak_contact_force_N, default=None)
         return {
-            **self.metadata,
             "speed_rad_s": self.speed_rad_s,
             "start_s": self.start_s,
             "rotor_phase_at_tdb_rad": self.phases_rad,

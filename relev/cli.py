@@ -129,8 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--strokes-mm",
         type=float,
         nargs="+",
-        default=[0.1, 0.125, 0.15, 0.2],
-        help="TDB radial strokes for the follow schedules, mm (default 0.1 0.125 0.15 0.2)",
+        default=oc.STROKE_SCAN_MM,
+        help=f"TDB radial strokes for the follow schedules, mm (default {' '.join(f'{x:g}' for x in oc.STROKE_SCAN_MM)})",
     )
     c.set_defaults(func=oc.cmd_schedules)
 

@@ -18,6 +18,9 @@ from ocp.recover import NothingToRecover, recover
 from ocp.setup import bring_into_rub, unbalance_of
 from relev.cli import BadInput, CommandFailed, emit, out_dir
 
+STROKE_SCAN_MM = [0.1, 0.125, 0.15, 0.2]
+"""The TDB strokes (mm) of ``relev schedules``' follow scan: the rig's 0.1 mm and up to twice it."""
+
 
 def cmd_recover(args: argparse.Namespace) -> dict[str, Any]:
     rig = load_rig(args.rig)

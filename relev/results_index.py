@@ -48,6 +48,12 @@ def _paper_ref(scenario: str, window: str, tdb: str, pv: dict[str, float]) -> st
     return ""
 
 
+def _schedule_cell(b: dict[str, Any] | None) -> str:
+    if b is None:
+        return "none"
+    return f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
+
+
 def write_index(root: Path) -> Path:
     lines = [
         "# relev results",
@@ -224,14 +230,8 @@ def write_index(root: Path) -> Path:
             fam = ", ".join(
                 f"{f['kind']} {'+'.join(f['tdbs'])} {f['recovered']}/{f['schedules']}" for f in r["schedules"]["by_family"]
             )
-
-            def recovery(b: dict | None) -> str:
-                if b is None:
-                    return "none"
-                return f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
-
-            best = recovery(r["schedules"]["lowest_peak_recovered"])
-            fastest = recovery(r["schedules"]["fastest_stroke_recovery"])
+            best = _schedule_cell(r["schedules"]["lowest_peak_recovered"])
+            fastest = _schedule_cell(r["schedules"]["fastest_stroke_recovery"])
             n_tdb = max(len(f["tdbs"]) for f in r["stroke_scan"]["by_family"])
             scan = ", ".join(
                 f"{f['stroke_m'] * 1e3:g} mm {f['recovered']}/{f['schedules']}"

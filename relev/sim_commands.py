@@ -127,6 +127,9 @@ def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
     from ocp.case import load_case
     from ocp.recover import NothingToRecover, recover
 
+    missing = [root / rel for rel in RESULT_GUESSED_CASES.values() if not (root / rel).exists()]
+    if missing:
+        raise BadInput(f"{missing[0]}: missing; a recovery case starts from it (run relev results --only schedules first)")
     rig = load_rig(args.rig)
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
@@ -142,8 +145,6 @@ def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
     for name, rel in RESULT_GUESSED_CASES.items():
         case = load_case(name, rig)
         path = root / rel
-        if not path.exists():
-            raise BadInput(f"{path}: missing; case {name} starts from it (run relev results --only schedules first)")
         log(f"results: recovery {name} ({case.inputs}) from {path}")
         guess = InputTrajectory.read(path, rig)
         out[f"{name}_{case.inputs}"] = recover(case, rig, rotor, sm, root / "recovery", args.pdf, guess=guess).summary()
@@ -217,7 +218,7 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
 
         for name in SCHEDULE_CASES:
             log(f"results: TDB-only schedules {name}")
-            done[f"schedules_{name}"] = oc.cmd_schedules(sub("schedules", case=name, strokes_mm=[0.1, 0.125, 0.15, 0.2]))
+            done[f"schedules_{name}"] = oc.cmd_schedules(sub("schedules", case=name, strokes_mm=oc.STROKE_SCAN_MM))
     if "recover" in parts:
         done["recover"] = _results_recover(args, root)
     if "atlas" in parts:
