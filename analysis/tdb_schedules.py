@@ -45,6 +45,7 @@ from model.simulation.assembly import SimModel, build_sim_model
 from model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
 from model.simulation.result import SimResult
 from model.simulation.runner import SimOptions, SimState, simulate
+from model.trajectory import InputTrajectory
 from model.unbalance import Unbalance
 
 SCHEDULE_KINDS = ("follow", "stroke")
@@ -233,6 +234,22 @@ class ScheduleStudy:
             key=lambda o: (o.last_contact_s or 0.0, o.schedule.input_revolutions, o.peak_contact_force_N),
             default=None,
         )
+
+    def trajectory(self, outcome: ScheduleOutcome, sm: SimModel, metadata: dict[str, Any]) -> InputTrajectory:
+        """A stroke schedule's inputs as an input trajectory whose time origin is
+        the study's start (zero AMB currents), with ``metadata`` added."""
+        if outcome.schedule.kind != "stroke":
+            raise ValueError(f"{outcome.schedule.label}: only a stroke schedule is open-loop")
+        _, (table,) = outcome.schedule.inputs(
+            self.speed_rad_s, self.start_s, self.phases_rad, outcome.stroke_m, sm.axis_tdb, sm.tdb_names
+        )
+        meta = {
+            "time_origin_s": self.start_s,
+            "inputs": "tdb",
+            "solver_status": f"not an OCP: the TDB schedule '{outcome.schedule.label}'",
+        }
+        n = len(table.times_s)
+        return InputTrajectory(table.times_s, np.zeros((n, sm.n_axes)), table.tdb, {**meta, **metadata})
 
     def summary(self) -> dict[str, Any]:
         by: dict[tuple, dict[str, Any]] = {}

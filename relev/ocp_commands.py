@@ -6,13 +6,11 @@ import argparse
 import dataclasses
 from typing import Any
 
-import numpy as np
-
 from model.output import write_json
 from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
-from model.trajectory import InputTrajectory, amb_axes
+from model.trajectory import InputTrajectory
 from ocp.case import load_case
 from ocp.recover import NothingToRecover, recover
 from ocp.setup import bring_into_rub, unbalance_of
@@ -109,19 +107,12 @@ def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
     fastest = study.fastest_recovery()
     if fastest is not None:
         # open-loop by construction, so it can seed an OCP from the same start (recover --guess)
-        _, (table,) = fastest.schedule.inputs(
-            case.speed_rad_s, study.start_s, study.phases_rad, fastest.stroke_m, sm.axis_tdb, names
-        )
         meta = {
             "case": case.name,
-            "time_origin_s": study.start_s,
-            "solver_status": f"not an OCP: the TDB schedule '{fastest.schedule.label}'",
-            "inputs": "tdb",
             "handover_follow_tdb": case.handover_follow_tdb,
             "handover_follow_s": case.handover_follow_s,
         }
-        n = len(table.times_s)
-        traj = InputTrajectory(table.times_s, np.zeros((n, len(amb_axes(rig)))), table.tdb, meta)
+        traj = study.trajectory(fastest, sm, meta)
         s["fastest_stroke_recovery_inputs"] = [str(p) for p in traj.write(out / "fastest_stroke_recovery", rig)]
     write_json(out / "summary.json", s)
     emit(args, s, lambda: schedules_text(s))

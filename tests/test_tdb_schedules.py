@@ -109,3 +109,36 @@ def test_the_fastest_recovery_is_the_earliest_release_then_the_shortest_inputs()
     assert study.fastest_recovery() is rows[2]
     assert study.summary()["lowest_peak_recovered"]["hold_revolutions"] == 1
     assert ScheduleStudy(rows[:1], SPEED, 2.1, {}).fastest_recovery() is None
+
+
+def test_an_exported_stroke_schedule_replays_as_the_schedule_itself(rig, sim_model, tmp_path):
+    """The trajectory file of a stroke schedule, read back, drives the
+    simulator exactly as the schedule's own inputs do from the same start."""
+    from analysis.tdb_schedules import ScheduleOutcome, ScheduleStudy
+    from model.trajectory import InputTrajectory
+
+    ub = Unbalance.on_disks(rig, {"disk1": 5e-3})
+    free = simulate(sim_model, SimSetup(3 * REV, SpeedProfile.constant(SPEED), ub, True), SimOptions(progress=False))
+    start = free.final_state
+    s = TdbSchedule("stroke", ("A", "B"), hold_revolutions=2, ramp_revolutions=2, phase_offset_deg=-75.0)
+    study = ScheduleStudy(
+        [ScheduleOutcome(s, 1e-4, True, None, 0.0, 0.0, "complete")], SPEED, float(start.t_s), {"A": 0.4, "B": 1.9}
+    )
+    path = study.trajectory(study.outcomes[0], sim_model, {"case": "demo"}).write(tmp_path / "s", rig, formats=("npz",))[0]
+    back = InputTrajectory.read(path, rig)
+    assert back.metadata["time_origin_s"] == pytest.approx(float(start.t_s)) and back.metadata["case"] == "demo"
+    _, own = s.inputs(SPEED, float(start.t_s), study.phases_rad, 1e-4, sim_model.axis_tdb, sim_model.tdb_names)
+    runs = [
+        simulate(
+            sim_model,
+            SimSetup(5 * REV, SpeedProfile.constant(SPEED), ub, True, inputs=i),
+            SimOptions(progress=False),
+            state=start,
+        )
+        for i in (own, [back.to_table()])
+    ]
+    for ch in ("tdb_A_piston_demand_x_m", "tdb_B_piston_demand_y_m", "tdb_B_piston_x_m", "tdb_A_rotor_x_m"):
+        assert np.max(np.abs(runs[0].channels[ch] - runs[1].channels[ch])) < 1e-12, ch
+    assert np.max(np.abs(runs[0].channels["tdb_B_piston_demand_x_m"])) > 0.9e-4
+    with pytest.raises(ValueError, match="open-loop"):
+        study.trajectory(ScheduleOutcome(TdbSchedule("follow", ("A",), 3), 1e-4, True, None, 0.0, 0.0, "complete"), sim_model, {})
