@@ -57,6 +57,25 @@ interpolated by the simulator: 0.05 % radius error on the circle)."""
 
 
 @dataclass(frozen=True)
+class ScheduleStart:
+    """What a schedule needs of where it starts: the running speed, the start
+    time, the rotor's phase at each TDB (:func:`rub_phases`), the stroke, and
+    the simulator model's piston axes (unit vectors in (x, y) as rows,
+    :attr:`model.simulation.assembly.SimModel.axis_tdb`) and TDB order."""
+
+    speed_rad_s: float
+    t0_s: float
+    phases_rad: dict[str, float]
+    stroke_m: float
+    axes: np.ndarray
+    tdb_names: list[str]
+
+    @property
+    def revolution_s(self) -> float:
+        return 2 * np.pi / self.speed_rad_s
+
+
+@dataclass(frozen=True)
 class TdbSchedule:
     """One TDB-only schedule; times in revolutions of the running speed from the start."""
 
@@ -86,50 +105,30 @@ class TdbSchedule:
             f"stroke {who} hold {self.hold_revolutions:g} rev ramp {self.ramp_revolutions:g} rev {self.phase_offset_deg:+g} deg"
         )
 
-    def stroke_demand(
-        self,
-        times_s: np.ndarray,
-        speed_rad_s: float,
-        t0_s: float,
-        phases_rad: dict[str, float],
-        stroke_m: float,
-        axes: np.ndarray,
-        tdb_names: list[str],
-    ) -> np.ndarray:
+    def stroke_demand(self, times_s: np.ndarray, start: ScheduleStart) -> np.ndarray:
         """The stroke schedule's piston demand per axis ``(len(times_s), 2 n_tdb)`` (m) at times
-        ``t0_s + times_s``: radius ``stroke_m`` during the hold, then a linear ramp to zero.
-        ``axes`` holds the piston axes' unit vectors in (x, y) as rows
-        (:attr:`model.simulation.assembly.SimModel.axis_tdb`)."""
-        rev = 2 * np.pi / speed_rad_s
+        ``start.t0_s + times_s``: radius ``start.stroke_m`` during the hold, then a linear ramp to zero."""
+        rev = start.revolution_s
         hold, ramp = self.hold_revolutions * rev, self.ramp_revolutions * rev
-        radius = np.where(times_s < hold, stroke_m, 0.0)
+        radius = np.where(times_s < hold, start.stroke_m, 0.0)
         if ramp > 0:
-            radius = np.where(times_s >= hold, stroke_m * np.clip(1.0 - (times_s - hold) / ramp, 0.0, 1.0), radius)
-        out = np.zeros((len(times_s), 2 * len(tdb_names)))
+            radius = np.where(times_s >= hold, start.stroke_m * np.clip(1.0 - (times_s - hold) / ramp, 0.0, 1.0), radius)
+        out = np.zeros((len(times_s), 2 * len(start.tdb_names)))
         for name in self.tdbs:
-            j = 2 * tdb_names.index(name)
-            angle = speed_rad_s * (t0_s + times_s) + phases_rad[name] + np.deg2rad(self.phase_offset_deg)
+            j = 2 * start.tdb_names.index(name)
+            angle = start.speed_rad_s * (start.t0_s + times_s) + start.phases_rad[name] + np.deg2rad(self.phase_offset_deg)
             xy = np.column_stack([radius * np.cos(angle), radius * np.sin(angle)])
-            out[:, j : j + 2] = xy @ axes.T
+            out[:, j : j + 2] = xy @ start.axes.T
         return out
 
-    def inputs(
-        self,
-        speed_rad_s: float,
-        t0_s: float,
-        phases_rad: dict[str, float],
-        stroke_m: float,
-        axes: np.ndarray,
-        tdb_names: list[str],
-    ) -> tuple[list[FollowSchedule], list[TimeTable]]:
-        """The simulator inputs of the schedule started at ``t0_s``."""
-        rev = 2 * np.pi / speed_rad_s
+    def inputs(self, start: ScheduleStart) -> tuple[list[FollowSchedule], list[TimeTable]]:
+        """The simulator inputs of the schedule started at ``start.t0_s``."""
+        rev = start.revolution_s
         if self.kind == "follow":
-            return [FollowSchedule(n, t0_s, t0_s + self.hold_revolutions * rev) for n in self.tdbs], []
+            return [FollowSchedule(n, start.t0_s, start.t0_s + self.hold_revolutions * rev) for n in self.tdbs], []
         n = int(np.ceil(self.input_revolutions * TABLE_POINTS_PER_REVOLUTION)) + 1
         times = np.linspace(0.0, self.input_revolutions * rev, n)
-        demand = self.stroke_demand(times, speed_rad_s, t0_s, phases_rad, stroke_m, axes, tdb_names)
-        return [], [TimeTable(times, None, demand, offset_s=t0_s)]
+        return [], [TimeTable(times, None, self.stroke_demand(times, start), offset_s=start.t0_s)]
 
 
 def schedule_family(
@@ -240,9 +239,8 @@ class ScheduleStudy:
         the study's start (zero AMB currents), with ``metadata`` added."""
         if outcome.schedule.kind != "stroke":
             raise ValueError(f"{outcome.schedule.label}: only a stroke schedule is open-loop")
-        _, (table,) = outcome.schedule.inputs(
-            self.speed_rad_s, self.start_s, self.phases_rad, outcome.stroke_m, sm.axis_tdb, sm.tdb_names
-        )
+        start = ScheduleStart(self.speed_rad_s, self.start_s, self.phases_rad, outcome.stroke_m, sm.axis_tdb, sm.tdb_names)
+        _, (table,) = outcome.schedule.inputs(start)
         meta = {
             "time_origin_s": self.start_s,
             "inputs": "tdb",
@@ -336,29 +334,29 @@ def run_schedules(
     settle_s: float = 0.5,
     progress: bool = True,
     label: str = "TDB schedules",
+    phases_rad: dict[str, float] | None = None,
 ) -> ScheduleStudy:
-    """Each schedule from ``state``, its run continued ``settle_s`` after its inputs end."""
-    t0 = float(state.t_s)
-    phases = rub_phases(sm, state, unbalance, speed_rad_s)
-    names = sm.tdb_names
-    stroke = sm.rig.tdb.stroke_radial_m
-    rev = 2 * np.pi / speed_rad_s
+    """Each schedule from ``state``, its run continued ``settle_s`` after its
+    inputs end; ``phases_rad`` if known, else :func:`rub_phases` of ``state``."""
+    phases = rub_phases(sm, state, unbalance, speed_rad_s) if phases_rad is None else phases_rad
+    start = ScheduleStart(speed_rad_s, float(state.t_s), phases, sm.rig.tdb.stroke_radial_m, sm.axis_tdb, sm.tdb_names)
     bar = Progress(label, len(schedules), "schedules", progress)
     outcomes = []
     for i, s in enumerate(schedules):
-        follow, inputs = s.inputs(speed_rad_s, t0, phases, stroke, sm.axis_tdb, names)
+        follow, inputs = s.inputs(start)
         setup = SimSetup(
-            s.input_revolutions * rev + settle_s,
+            s.input_revolutions * start.revolution_s + settle_s,
             SpeedProfile.constant(speed_rad_s),
             unbalance,
             True,
             follow=follow,
             inputs=inputs,
         )
-        outcomes.append(outcome_of(simulate(sm, setup, SimOptions(progress=False), state=state), s, stroke, t0))
+        run = simulate(sm, setup, SimOptions(progress=False), state=state)
+        outcomes.append(outcome_of(run, s, start.stroke_m, start.t0_s))
         bar.update(i + 1, s.label)
     bar.close()
-    return ScheduleStudy(outcomes, speed_rad_s, t0, phases)
+    return ScheduleStudy(outcomes, speed_rad_s, start.t0_s, phases)
 
 
 def stroke_scan(
@@ -371,16 +369,22 @@ def stroke_scan(
     schedules: list[TdbSchedule],
     settle_s: float = 0.5,
     progress: bool = True,
+    base: ScheduleStudy | None = None,
 ) -> ScheduleStudy:
     """``schedules`` (follow ones: a stroke schedule uses the whole stroke by
     definition) with the rig's TDB stroke set to each of ``strokes_m``; the
-    state, and so the rub, is the same for all."""
-    outcomes = []
-    phases: dict[str, float] = {}
+    state, and so the rub, is the same for all. ``base``, a study from the
+    same state on the rig as it is (``sm``), gives its phases and its
+    outcomes at the rig's stroke, which are then not run again."""
+    phases = base.phases_rad if base is not None else rub_phases(sm, state, unbalance, speed_rad_s)
+    known = {} if base is None else {o.schedule: o for o in base.outcomes}
+    outcomes: list[ScheduleOutcome] = []
     for stroke in strokes_m:
+        if stroke == rig.tdb.stroke_radial_m and all(s in known for s in schedules):
+            outcomes += [known[s] for s in schedules]
+            continue
         rig_s = dataclasses.replace(rig, tdb=dataclasses.replace(rig.tdb, stroke_radial_m=stroke))
         sm_s = sm if stroke == rig.tdb.stroke_radial_m else build_sim_model(rig_s, sm.rotor)
-        study = run_schedules(sm_s, state, unbalance, speed_rad_s, schedules, settle_s, progress, f"stroke {stroke * 1e3:g} mm")
-        outcomes += study.outcomes
-        phases = study.phases_rad
+        label = f"stroke {stroke * 1e3:g} mm"
+        outcomes += run_schedules(sm_s, state, unbalance, speed_rad_s, schedules, settle_s, progress, label, phases).outcomes
     return ScheduleStudy(outcomes, speed_rad_s, float(state.t_s), phases)

@@ -84,17 +84,16 @@ def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
     sm = build_sim_model(rig, rotor)
     rub, handover = bring_into_rub(case, rig, sm)
     state = (handover or rub).final_state
-    rubbing = [t.name for t, f in zip(rig.tdb.stations, state.lam) if f > 0]
+    rubbing = [n for n, f in zip(sm.tdb_names, state.lam) if f > 0]
     if not rubbing:
         raise CommandFailed(f"case {case.name}: no TDB in contact where its OCP starts; nothing to free")
     first = case.handover_follow_tdb if case.handover_follow_tdb in rubbing else rubbing[0]
-    names = [t.name for t in rig.tdb.stations]
     ub = unbalance_of(case, rig)
-    family = schedule_family(names, first)
+    family = schedule_family(sm.tdb_names, first)
     study = run_schedules(sm, state, ub, case.speed_rad_s, family, label=f"schedules {case.name}")
     follow = [s for s in family if s.kind == "follow"]
     strokes = [mm * 1e-3 for mm in args.strokes_mm]
-    scan = stroke_scan(rig, sm, state, ub, case.speed_rad_s, strokes, follow)
+    scan = stroke_scan(rig, sm, state, ub, case.speed_rad_s, strokes, follow, base=study)
     out = out_dir(args) / case.name
     s = {
         "case": case.name,

@@ -134,20 +134,16 @@ def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
     out = {}
-    for name in RESULT_CASES:
+    for name in (*RESULT_CASES, *RESULT_GUESSED_CASES):
         case = load_case(name, rig)
-        log(f"results: recovery {name} ({case.inputs})")
+        path = root / RESULT_GUESSED_CASES[name] if name in RESULT_GUESSED_CASES else None
+        log(f"results: recovery {name} ({case.inputs})" + (f" from {path}" if path else ""))
+        guess = InputTrajectory.read(path, rig) if path else None
         key = f"{name}_{case.inputs}"
         try:
-            out[key] = recover(case, rig, rotor, sm, root / "recovery", args.pdf).summary()
+            out[key] = recover(case, rig, rotor, sm, root / "recovery", args.pdf, guess=guess).summary()
         except NothingToRecover as exc:
             out[key] = {"nothing_to_recover": str(exc)}
-    for name, rel in RESULT_GUESSED_CASES.items():
-        case = load_case(name, rig)
-        path = root / rel
-        log(f"results: recovery {name} ({case.inputs}) from {path}")
-        guess = InputTrajectory.read(path, rig)
-        out[f"{name}_{case.inputs}"] = recover(case, rig, rotor, sm, root / "recovery", args.pdf, guess=guess).summary()
     for name in ("p7p5g", "p10g"):
         case = load_case(name, rig)
         try:

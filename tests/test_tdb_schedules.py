@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from analysis.tdb_schedules import TdbSchedule, run_schedules, schedule_family, stroke_scan
+from analysis.tdb_schedules import ScheduleStart, TdbSchedule, run_schedules, schedule_family, stroke_scan
 from model.simulation.inputs import SimSetup, SpeedProfile
 from model.simulation.runner import SimOptions, simulate
 from model.unbalance import Unbalance
@@ -21,7 +21,7 @@ def test_stroke_demand_is_the_stroke_circle_then_a_linear_ramp(sim_model):
     axes = sim_model.axis_tdb
     s = TdbSchedule("stroke", ("B",), hold_revolutions=2, ramp_revolutions=4, phase_offset_deg=-75.0)
     t = np.linspace(0.0, 6 * REV, 601)
-    per_axis = s.stroke_demand(t, SPEED, 2.1, {"A": 0.3, "B": 1.9}, 1e-4, axes, ["A", "B"])
+    per_axis = s.stroke_demand(t, ScheduleStart(SPEED, 2.1, {"A": 0.3, "B": 1.9}, 1e-4, axes, ["A", "B"]))
     assert np.all(per_axis[:, :2] == 0.0)
     xy = per_axis[:, 2:] @ axes  # p = sum_k p_k e_k, as the simulator adds them
     radius = np.hypot(xy[:, 0], xy[:, 1])
@@ -38,7 +38,7 @@ def test_the_simulated_piston_runs_the_demanded_circle_behind_its_lag(rig, sim_m
     runs it at |H(j Omega)| of the stroke and atan(Omega / omega_p) behind."""
     ub = Unbalance.on_disks(rig, {"disk1": 5e-3})
     s = TdbSchedule("stroke", ("A",), hold_revolutions=12)
-    _, inputs = s.inputs(SPEED, 0.0, {"A": 0.0, "B": 0.0}, rig.tdb.stroke_radial_m, sim_model.axis_tdb, ["A", "B"])
+    _, inputs = s.inputs(ScheduleStart(SPEED, 0.0, {"A": 0.0, "B": 0.0}, rig.tdb.stroke_radial_m, sim_model.axis_tdb, ["A", "B"]))
     r = simulate(sim_model, SimSetup(12 * REV, SpeedProfile.constant(SPEED), ub, True, inputs=inputs), SimOptions(progress=False))
     t, c = r.time_s, r.channels
     late = (t > 6 * REV) & (t < 11.5 * REV)
@@ -127,7 +127,7 @@ def test_an_exported_stroke_schedule_replays_as_the_schedule_itself(rig, sim_mod
     path = study.trajectory(study.outcomes[0], sim_model, {"case": "demo"}).write(tmp_path / "s", rig, formats=("npz",))[0]
     back = InputTrajectory.read(path, rig)
     assert back.metadata["time_origin_s"] == pytest.approx(float(start.t_s)) and back.metadata["case"] == "demo"
-    _, own = s.inputs(SPEED, float(start.t_s), study.phases_rad, 1e-4, sim_model.axis_tdb, sim_model.tdb_names)
+    _, own = s.inputs(ScheduleStart(SPEED, float(start.t_s), study.phases_rad, 1e-4, sim_model.axis_tdb, sim_model.tdb_names))
     runs = [
         simulate(
             sim_model,
