@@ -79,6 +79,18 @@ class ReducedRotor:
     def translation_map(self, station: str) -> np.ndarray:
         return self.full.translation_map(station) @ self.T
 
+    def project(self, full: np.ndarray) -> np.ndarray:
+        """Reduced coordinates ``T' M q`` of full-model displacements (or
+        velocities, accelerations) ``q``: exact for ``q`` in the basis, since
+        ``T`` is mass-orthonormal."""
+        return self.T.T @ (self.full.M @ full)
+
+
+def bearing_stations(rig: Rig) -> tuple[str, ...]:
+    """The AMB and TDB stations, where the bearing and contact forces act:
+    the static corrections of the OCP's rotor."""
+    return tuple(f"amb_{s.name}" for s in rig.amb.stations) + tuple(f"tdb_{s.name}" for s in rig.tdb.stations)
+
 
 def reduce_rotor(
     rotor: RotorModel,

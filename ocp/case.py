@@ -123,6 +123,18 @@ class Case:
     the inputs end can then reach a TDB (24 g: 0.41 mm at TDB-B for a 0.33 mm
     orbit)."""
     orbit_hold_tolerance_m: float = 10e-6
+    max_approach_speed_m_s: float | None = None
+    """With a value, the rotor may approach either TDB ring at no more than
+    this radial speed where it touches it, and at most
+    ``max_approach_speed_m_s + room / approach_braking_time_s`` where it has
+    ``room`` (m) left, at every node after the first. An impact lasts 40-60
+    us, less than a contact-window interval, and neither that grid nor a
+    reduced rotor predicts its force (``relev reduction-replay``): the 24 g
+    TDB-only optimum struck TDB-A at 0.36 m/s, 3.31 kN in the plant against
+    435 N in its model, while a 0.09 m/s contact gave 1.30 kN, within 5 % of
+    the reduced rotor's. So the plan keeps its impacts slow. ``None``: no
+    limit."""
+    approach_braking_time_s: float = 0.2e-3
     terminal_integral_current_tolerance_a: float | None = None
     """With a value, the integral action of every AMB axis ends within this
     current (A) of its value on the contact-free orbit, at the last node and
@@ -276,6 +288,8 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         free_clearance_margin_m=o.nonnegative("free_clearance_margin_m", Case.free_clearance_margin_m),
         orbit_hold_revolutions=o.integer("orbit_hold_revolutions", Case.orbit_hold_revolutions, minimum=0),
         orbit_hold_tolerance_m=o.positive("orbit_hold_tolerance_m", Case.orbit_hold_tolerance_m),
+        max_approach_speed_m_s=o.positive("max_approach_speed_m_s") if o.has("max_approach_speed_m_s") else None,
+        approach_braking_time_s=o.positive("approach_braking_time_s", Case.approach_braking_time_s),
         terminal_integral_current_tolerance_a=(
             o.positive("terminal_integral_current_tolerance_a") if o.has("terminal_integral_current_tolerance_a") else None
         ),

@@ -49,7 +49,7 @@ from model.amb import axis_vectors, linearisation
 from model.contact import HertzLaw
 from model.controller import INTEGRAL_STATE, actuator_rate_rad_s, controller_ss
 from model.linear_system import amb_axis_maps
-from model.reduction import ReducedRotor, reduce_rotor
+from model.reduction import ReducedRotor, bearing_stations, reduce_rotor
 from model.rig import Rig
 from model.rotor import GRAVITY_M_S2, RotorModel, gravity_load
 from model.unbalance import Unbalance
@@ -131,6 +131,21 @@ class OcpModel:
         out = np.zeros_like(self.command)
         out[axes, cols] = self.command[axes, cols]
         return out
+
+    @property
+    def tdb_relative_velocity(self) -> np.ndarray:
+        """``(4, n_x)``: velocity of the rotor relative to the TDB mass, (x, y) at each TDB."""
+        out = np.zeros((4, self.n_x))
+        out[:, self.i_v] = self.tdb_rotor[:, self.i_q]
+        out[:, self.i_tdbv] = -self.tdb_mass[:, self.i_tdb]
+        return out
+
+    def approach_speed(self, y: ca.SX, x_dot_rel: ca.SX) -> ca.SX:
+        """Radial speed (m/s) of the rotor towards each TDB ring, from the
+        outputs ``y`` and the relative velocities ``tdb_relative_velocity @ x``."""
+        rel = y[12:16] - y[16:20]
+        r = self.relative_radius(y)
+        return ca.vertcat(*[(rel[2 * j] * x_dot_rel[2 * j] + rel[2 * j + 1] * x_dot_rel[2 * j + 1]) / r[j] for j in range(2)])
 
     def osc_state(self, theta_rad: float) -> np.ndarray:
         return np.array([np.cos(theta_rad), np.sin(theta_rad)])
@@ -264,9 +279,7 @@ def build_ocp_model(
     phases_deg: dict[str, float] | None = None,
 ) -> OcpModel:
     """Assemble the OCP's linear system at ``speed_rad_s`` (see module docstring)."""
-    # static corrections at the AMB and TDB stations, where the forces act
-    bearings = tuple(f"amb_{s.name}" for s in rig.amb.stations) + tuple(f"tdb_{s.name}" for s in rig.tdb.stations)
-    red = reduce_rotor(rotor, rig, cutoff_rad_s, stations=bearings)
+    red = reduce_rotor(rotor, rig, cutoff_rad_s, stations=bearing_stations(rig))
     nr = red.n_dof
     ki, kx = linearisation(rig.amb)
     s_axes = amb_axis_maps(red, rig)
@@ -378,12 +391,11 @@ def state_from_simulation(om: OcpModel, sim_state: object, n_full_rotor: int, th
     """
     st = sim_state
     red = om.reduced
-    t, mf = red.T, red.full.M
     x = np.zeros(om.n_x)
     q = np.asarray(st.q)  # type: ignore[attr-defined]
     v = np.asarray(st.v)  # type: ignore[attr-defined]
-    x[om.i_q] = t.T @ (mf @ q[:n_full_rotor])
-    x[om.i_v] = t.T @ (mf @ v[:n_full_rotor])
+    x[om.i_q] = red.project(q[:n_full_rotor])
+    x[om.i_v] = red.project(v[:n_full_rotor])
     x[om.i_tdb] = q[n_full_rotor : n_full_rotor + 4]
     x[om.i_tdbv] = v[n_full_rotor : n_full_rotor + 4]
     x[om.i_ctrl] = np.asarray(st.ctrl_z).ravel()  # type: ignore[attr-defined]

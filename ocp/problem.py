@@ -41,6 +41,12 @@ per instant: the rotor relative to each TDB); the stage structure stays.
 Without those checks a coarse plan can pass the rotor through the TDB between
 two nodes.
 
+With ``max_approach_speed_m_s`` set, every node after the first also bounds
+the rotor's radial speed towards each ring by that speed plus the room left
+over the braking time (:attr:`ocp.case.Case.max_approach_speed_m_s`): an
+impact is shorter than an interval, and its force is out of the model's
+reach, so the plan keeps impacts slow.
+
 The objective is ``int sum lambda^2 dt`` (kN^2 s over the horizon) plus small
 penalties on the controls, their rate and the contact-force rate (a force
 that falls in a few nodes is a release the grid cannot resolve), a penalty on
@@ -66,6 +72,7 @@ from ocp.model import N_W, OcpModel
 
 FORCE_SCALE_N = 1e3
 DISP_SCALE_M = 1e-4
+APPROACH_SCALE_M_S = 0.1
 N_U = 8
 STROKE_FILL = 1.0 - 1e-3
 N_L = 2
@@ -344,6 +351,8 @@ def build_nlp(
     w_phys = dm(s_w) * w
     cv = c_out @ v
     c_rel_v = (om.tdb_rotor - om.tdb_mass) @ v
+    approach = case.max_approach_speed_m_s is not None and not simulate_only
+    c_vel = om.tdb_relative_velocity
 
     safe = (rig.tdb.clearance_m - case.proximity_margin_m) / DISP_SCALE_M
     over = om.relative_radius(y_phys) / DISP_SCALE_M - safe
@@ -360,6 +369,7 @@ def build_nlp(
     def stage_path(hi: float) -> tuple[list[ca.SX], ca.SX]:
         """The stage constraints at a node reached through an interval of ``hi``, and ``xi`` there."""
         g1 = mats[hi][3]
+        xi = dm(s_z) * zeta + dm(g1) @ w_phys
         cv_z = cv * s_z[None, :] / s_y[:, None]
         cv_w = (cv @ g1 + c_out @ d_fast) * s_w[None, :] / s_y[:, None]
         gap = om.gap(y_phys, lam_phys) / DISP_SCALE_M
@@ -379,12 +389,18 @@ def build_nlp(
             ]
             if peak:
                 path.append(lam - tpk)
+            if approach:
+                speed = om.approach_speed(y_phys, dm(c_vel @ v) @ xi + dm(c_vel @ d_fast) @ w_phys)
+                room = rig.tdb.clearance_m - om.relative_radius(y_phys)
+                # the positive part of the room, smoothed over 1 um (in a rub it is negative)
+                room = 0.5 * (room + ca.sqrt(room**2 + 1e-12))
+                path.append((speed - room / case.approach_braking_time_s) / APPROACH_SCALE_M_S)
         # the clearance between the nodes of the interval that ends here: the part
         # of the previous node carried in ``sub`` plus this node's inputs
         for i, (_, _, g1_s) in enumerate(subs[hi]):
             rel = sub[4 * i : 4 * i + 4] + dm(c_rel_v @ g1_s / DISP_SCALE_M) @ w_phys
             path.append(ca.vertcat(rel[0] ** 2 + rel[1] ** 2, rel[2] ** 2 + rel[3] ** 2))
-        return path, dm(s_z) * zeta + dm(g1) @ w_phys
+        return path, xi
 
     def stage_fn(hi: float, ho: float) -> ca.Function:
         path, xi = stage_path(hi)
@@ -463,6 +479,7 @@ def build_nlp(
     if not simulate_only:
         path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
         path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
+        path_groups += ["approach speed"] * (N_L if approach else 0)
     path_groups += ["TDB clearance between the nodes"] * n_sub_rows
 
     def rows(name: str) -> slice:
@@ -482,6 +499,9 @@ def build_nlp(
         if peak:
             lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
             ub_p = np.r_[ub_p, np.zeros(N_L)]
+        if approach:
+            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
+            ub_p = np.r_[ub_p, case.max_approach_speed_m_s / APPROACH_SCALE_M_S * np.ones(N_L)]
     lb_p = np.r_[lb_p, -np.inf * np.ones(n_sub_rows)]
     ub_p = np.r_[ub_p, np.inf * np.ones(n_sub_rows)]
     lbp = np.tile(lb_p, (k_n, 1))
@@ -500,6 +520,8 @@ def build_nlp(
         for amb in (cap, rows("AMB displacement")):
             lbp[0, amb] = -np.inf
             ubp[0, amb] = np.inf
+        if approach:
+            ubp[0, rows("approach speed")] = np.inf
         # and the AMB load it starts with may exceed the capacity (24 g: 1.35 x).
         # The coil current follows its command only through the amplifier lag,
         # so no input can unload the AMB at once: for three lag time constants

@@ -7,7 +7,9 @@
    NPZ with units and metadata); an unconverged one is reported and never
    exported;
 4. the trajectory is replayed open-loop in the high-fidelity simulator for the
-   horizon plus ``replay_extra_s`` with the inputs at zero afterwards;
+   horizon plus ``replay_extra_s`` with the inputs at zero afterwards, and
+   again with the OCP's reduced rotor in the simulator (the share of the
+   prediction error that is the rotor reduction's);
 5. the paper's strategies run from the same rub state for comparison;
 6. a figure and a JSON summary are written.
 """
@@ -25,8 +27,9 @@ from model.output import package_version, save_figure, write_json
 from model.progress import log
 from model.rig import Rig
 from model.rotor import RotorModel
-from model.simulation.assembly import SimModel
+from model.simulation.assembly import SimModel, build_sim_model
 from model.simulation.inputs import SimSetup, SpeedProfile
+from model.simulation.reduced import reduced_state
 from model.simulation.result import SimResult
 from model.simulation.runner import SimOptions, SimState, simulate
 from model.trajectory import InputTrajectory, TrajectoryError
@@ -55,6 +58,8 @@ class Recovery:
     solution: OcpSolution
     trajectory: InputTrajectory | None = None
     replay: SimResult | None = None
+    replay_ocp_rotor: SimResult | None = None
+    """The same replay with the OCP's reduced rotor in the simulator (:func:`replay_on_ocp_rotor`)."""
     strategies: dict[str, SimResult] = field(default_factory=dict)
     strategies_before: dict[str, SimResult] = field(default_factory=dict)
     """With a handover step: each strategy's run up to the OCP start."""
@@ -142,6 +147,13 @@ class Recovery:
                 and rep["contact_end_difference_revolutions"] <= 1.0
             )
             out["replay"] = rep
+        if self.replay_ocp_rotor is not None:
+            red = om.reduced
+            out["replay_ocp_rotor"] = {
+                **_outcome(self.replay_ocp_rotor, self.t0),
+                "rotor_dof": red.n_dof,
+                "cutoff_rad_s": red.cutoff_rad_s,
+            }
         out["strategies"] = {name: _outcome(r, self.t0) for name, r in self.strategies.items()}
         for name, r in self.strategies_before.items():
             out["strategies"][name]["peak_contact_force_before_ocp_start_N"] = r.peak_contact_force_N
@@ -168,7 +180,12 @@ class Recovery:
             r_pred = np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ x))
             ax[0, j].plot(t_ms, sol.lam_n[j] / 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
             ax[1, j].plot(t_ms, r_pred * 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
-            runs = ([("replay", self.replay)] if self.replay is not None else []) + list(self.strategies.items())
+            runs = [
+                (label, r)
+                for label, r in (("replay", self.replay), ("replay, OCP's rotor", self.replay_ocp_rotor))
+                if r is not None
+            ]
+            runs += list(self.strategies.items())
             for label, run in runs:
                 tt = (run.time_s - self.t0) * 1e3
                 lw = 1.0 if label == "replay" else 0.6
@@ -220,6 +237,16 @@ def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
     }
 
 
+def check_origin(case: Case, tr: InputTrajectory) -> None:
+    """Refuse a trajectory that does not start where the case's OCP starts."""
+    origin = float(tr.metadata.get("time_origin_s", 0.0))
+    if abs(origin - case.ocp_start_s) > 0.5 * SimOptions().step_s:
+        raise TrajectoryError(
+            f"{tr.source or 'the trajectory'}: metadata 'time_origin_s' is {origin:g} s, "
+            f"but case {case.name}'s OCP starts at {case.ocp_start_s:g} s"
+        )
+
+
 def solve_case(
     case: Case, rig: Rig, rotor: RotorModel, sm: SimModel, progress: bool = True, guess: InputTrajectory | None = None
 ) -> Recovery:
@@ -227,12 +254,7 @@ def solve_case(
     trajectory solved before, for this case's start) the initial guess is
     its simulation and the homotopy is warm-started (:func:`ocp.solver.solve`)."""
     if guess is not None:
-        origin = float(guess.metadata.get("time_origin_s", 0.0))
-        if abs(origin - case.ocp_start_s) > 0.5 * SimOptions().step_s:
-            raise TrajectoryError(
-                f"{guess.source or 'the guess trajectory'}: metadata 'time_origin_s' is {origin:g} s, "
-                f"but case {case.name}'s OCP starts at {case.ocp_start_s:g} s"
-            )
+        check_origin(case, guess)
     if progress:
         how = f"{case.disturbance_force_n:g} N on {case.disturbance_station}"
         if case.handover_follow_tdb:
@@ -321,20 +343,36 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
     return InputTrajectory(sol.times_s, sol.u[:4].T.copy(), sol.u[4:].T.copy(), meta, extra)
 
 
-def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = False) -> SimResult:
+def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = False, state: SimState | None = None) -> SimResult:
+    """``tr`` open-loop on ``sm`` from the case's rub state (or ``state``, in
+    ``sm``'s coordinates) for the horizon plus ``replay_extra_s``."""
     case = rec.case
     rig = rec.setup.model.rig
-    setup = SimSetup(
-        case.horizon_s + case.replay_extra_s,
-        SpeedProfile.constant(case.speed_rad_s),
-        unbalance_of(case, rig),
-        True,
-        inputs=[tr.to_table()],
-    )
     meta = {"rig_hash": rig.hash, "case": case.name, "inputs": "optimal trajectory"}
     opt = SimOptions(progress=progress, progress_label=f"replay {case.name}")
     # the state where the inputs end, for the integral wind-up it leaves
-    return simulate(sm, setup, opt, rec.setup.rub_state, meta, snapshot_times_s=[rec.t0 + case.horizon_s])
+    start = rec.setup.rub_state if state is None else state
+    return simulate(sm, replay_setup(case, rig, tr), opt, start, meta, snapshot_times_s=[rec.t0 + case.horizon_s])
+
+
+def replay_setup(case: Case, rig: Rig, tr: InputTrajectory) -> SimSetup:
+    """The replay of ``tr`` from the case's OCP start: the horizon plus
+    ``replay_extra_s``, the inputs at zero after the file's end."""
+    speed = SpeedProfile.constant(case.speed_rad_s)
+    return SimSetup(case.horizon_s + case.replay_extra_s, speed, unbalance_of(case, rig), True, inputs=[tr.to_table()])
+
+
+def replay_on_ocp_rotor(rec: Recovery, tr: InputTrajectory) -> SimResult:
+    """The replay with the OCP's reduced rotor in place of the FE rotor,
+    everything else the simulator's, from the rub state projected onto it.
+
+    Between the prediction and the replay lie the rotor reduction and the
+    rest of the OCP model (node spacing, the contact compliance, the rounded
+    saturation); this run falls between the two, so the summary says which
+    share of a miss is the reduction's.
+    """
+    red = rec.setup.model.reduced
+    return replay(rec, build_sim_model(rec.setup.model.rig, red), tr, state=reduced_state(rec.setup.rub_state, red))
 
 
 def paper_strategies(
@@ -386,6 +424,7 @@ def recover(
         if progress:
             log(f"recover {case.name}: replaying the optimal inputs in the high-fidelity simulator")
         rec.replay = replay(rec, sm, rec.trajectory)
+        rec.replay_ocp_rotor = replay_on_ocp_rotor(rec, rec.trajectory)
     elif progress:
         log(f"recover {case.name}: OCP did not converge ({rec.solution.status}); no trajectory exported")
     if progress:

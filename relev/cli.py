@@ -134,6 +134,23 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.set_defaults(func=oc.cmd_schedules)
 
+    c = sub.add_parser(
+        "reduction-replay", help="a case's trajectory replayed on the full rotor and on reduced rotors (the cutoff an OCP needs)"
+    )
+    _common(c, "out/reduction_replay")
+    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
+    c.add_argument(
+        "--trajectory", required=True, metavar="FILE", help="input trajectory from the case's OCP start (CSV, MAT or NPZ)"
+    )
+    c.add_argument(
+        "--cutoffs-rad-s",
+        type=float,
+        nargs="+",
+        default=oc.REDUCTION_CUTOFFS_RAD_S,
+        help=f"mode cutoffs of the reduced rotors, rad/s (default {' '.join(f'{x:g}' for x in oc.REDUCTION_CUTOFFS_RAD_S)})",
+    )
+    c.set_defaults(func=oc.cmd_reduction_replay)
+
     c = sub.add_parser("sweep", help="speed x unbalance x disturbance x strategy sweep on Dask (resumable)")
     _common(c, "out/sweep")
     c.add_argument("spec", help="sweep SPEC: a name in analysis/sweeps or a TOML file")

@@ -1,4 +1,5 @@
-"""Subcommands on the OCP cases: recover, and schedules (TDB-only schedules from a case's OCP start)."""
+"""Subcommands on the OCP cases: recover; schedules (TDB-only schedules from a case's OCP start);
+reduction-replay (a case's trajectory on the full and on reduced rotors)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,12 @@ from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
 from model.trajectory import InputTrajectory
 from ocp.case import load_case
-from ocp.recover import NothingToRecover, recover
+from ocp.recover import NothingToRecover, check_origin, recover, replay_setup
 from ocp.setup import bring_into_rub, unbalance_of
 from relev.cli import BadInput, CommandFailed, emit, out_dir
+
+REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 9000.0, 12000.0, 20000.0]
+"""The cutoffs of ``relev reduction-replay``: the OCP's default 3000 rad/s and up."""
 
 STROKE_SCAN_MM = [0.1, 0.125, 0.15, 0.2]
 """The TDB strokes (mm) of ``relev schedules``' follow scan: the rig's 0.1 mm and up to twice it."""
@@ -63,10 +67,65 @@ def recovery_text(s: dict[str, Any]) -> str:
             if end is not None
             else f"  replay: contact-free at end {r['contact_free_at_end']}, peak {r['peak_contact_force_N']:.0f} N"
         )
+    if "replay_ocp_rotor" in s:
+        r = s["replay_ocp_rotor"]
+        lines.append(
+            f"  replay on the OCP's rotor ({r['rotor_dof']} dof): contact-free at end {r['contact_free_at_end']}, "
+            f"peak {r['peak_contact_force_N']:.0f} N"
+        )
     for name, v in s["strategies"].items():
         lines.append(
             f"  paper strategy {name}: contact-free at end {v['contact_free_at_end']}, peak {v['peak_contact_force_N']:.0f} N"
         )
+    return "\n".join(lines)
+
+
+def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
+    """A trajectory of the case replayed from its OCP start on the full
+    rotor and on the rotor reduced at each cutoff
+    (:mod:`analysis.reduction_replay`)."""
+    from analysis.reduction_replay import replay_on_reductions
+
+    rig = load_rig(args.rig)
+    case = load_case(args.case, rig)
+    bad = [c for c in args.cutoffs_rad_s if c <= 0.0]
+    if bad:
+        raise BadInput(f"--cutoffs-rad-s: {bad} are not positive")
+    tr = InputTrajectory.read(args.trajectory, rig)
+    check_origin(case, tr)
+    rotor = build_rotor(rig)
+    sm = build_sim_model(rig, rotor)
+    rub, handover = bring_into_rub(case, rig, sm)
+    study = replay_on_reductions(
+        rig, rotor, sm, (handover or rub).final_state, replay_setup(case, rig, tr), args.cutoffs_rad_s, progress=True
+    )
+    out = out_dir(args) / case.name
+    s = {"case": case.name, "rig_hash": rig.hash, "trajectory": args.trajectory, "ocp_cutoff_rad_s": case.reduction_cutoff_rad_s}
+    s.update(study.summary())
+    s["figures"] = [str(p) for p in study.plot(out / "reduction_replay", args.pdf)]
+    write_json(out / "summary.json", s)
+    emit(args, s, lambda: reduction_replay_text(s))
+    return s
+
+
+def reduction_replay_text(s: dict[str, Any]) -> str:
+    def row(label: str, r: dict[str, Any]) -> str:
+        parts = []
+        for n in (k for k in r if isinstance(r[k], dict)):
+            v = r[n]
+            imp = (
+                "none"
+                if v["first_impact_peak_N"] is None
+                else f"{v['first_impact_peak_N']:.0f} N at {v['first_impact_start_s'] * 1e3:.2f} ms"
+            )
+            parts.append(f"TDB-{n} peak {v['peak_contact_force_N']:.0f} N, first impact {imp}")
+        return f"  {label}: " + "; ".join(parts)
+
+    lines = [
+        f"case {s['case']}: {s['trajectory']} on the full rotor and reduced rotors (the OCP's: {s['ocp_cutoff_rad_s']:g} rad/s)"
+    ]
+    lines.append(row(f"full ({s['full']['rotor_dof']} dof)", s["full"]))
+    lines += [row(f"{r['cutoff_rad_s']:g} rad/s ({r['rotor_dof']} dof)", r) for r in s["reduced"]]
     return "\n".join(lines)
 
 

@@ -165,6 +165,51 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
             assert path[ng - 2 * n_f + 2 * i :][:2] == pytest.approx(want, rel=1e-6), (k, i)
 
 
+def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, rig):
+    """With an approach-speed limit, each node after the first gets one row
+    per TDB. At the initial guess (the simulated rub) a row is the rotor's
+    radial speed relative to the ring less the room over the braking time,
+    and the speed is the time derivative of the relative radius along the
+    guess (centred differences on the contact window's grid)."""
+    import dataclasses
+
+    import casadi as ca
+
+    from ocp.problem import APPROACH_SCALE_M_S, build_nlp
+    from ocp.recover import initial_guess
+
+    su = rub_setup
+    case = dataclasses.replace(su.case, max_approach_speed_m_s=0.1)
+    om = su.model
+    nlp = build_nlp(case, om, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    z0 = initial_guess(nlp, su)
+    g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(z0)).ravel()
+    rows = np.flatnonzero(nlp.row_group == "approach speed")
+    assert len(rows) == 2 * nlp.layout.n_nodes
+    assert np.all(np.isinf(nlp.ubg[rows[nlp.row_node[rows] == 0]]))
+    assert np.all(nlp.ubg[rows[nlp.row_node[rows] > 0]] == pytest.approx(0.1 / APPROACH_SCALE_M_S))
+    x = nlp.unscale(z0)[0]
+    rel = (om.tdb_rotor - om.tdb_mass) @ x
+    vel = om.tdb_relative_velocity @ x
+    r = np.hypot(rel[0::2], rel[1::2])
+    speed = (rel[0::2] * vel[0::2] + rel[1::2] * vel[1::2]) / r
+    room = rig.tdb.clearance_m - r
+    room = 0.5 * (room + np.sqrt(room**2 + 1e-12))
+    want = (speed - room / case.approach_braking_time_s) / APPROACH_SCALE_M_S
+    got = g[rows].reshape(-1, 2).T
+    assert got == pytest.approx(want, rel=1e-6, abs=1e-9)
+    t = case.node_times_s
+    fine = slice(1, case.fine_intervals)
+    diff = (r[:, 2:] - r[:, :-2]) / (t[2:] - t[:-2])
+    scale = np.abs(speed[:, fine]).max()
+    assert scale > 1e-3  # the rub moves: the check is not on a rotor at rest
+    # 0.7 % and 4.6 % of the largest speed on the 22 g guess; differences
+    # across the guess's impacts, shorter than an interval, are not derivatives
+    err = np.abs(diff[:, : case.fine_intervals - 1] - speed[:, fine])
+    assert np.median(err) < 0.02 * scale
+    assert np.percentile(err, 90) < 0.1 * scale
+
+
 def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig):
     """A rub state whose AMB load exceeds the capacity (the 24 g start: 1.35 x)
     cannot be unloaded faster than the amplifier lag lets the current follow:
