@@ -185,8 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--only",
         nargs="+",
-        help="only these parts (amb campbell bode reduce scenarios map recover schedules atlas robustness; "
-        "index: the index alone)",
+        help=f"only these parts ({' '.join(sc.RESULT_PARTS)}; index: the index alone)",
     )
     c.set_defaults(func=sc.cmd_results)
     return p

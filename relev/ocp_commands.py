@@ -17,8 +17,9 @@ from ocp.recover import NothingToRecover, check_origin, recover, replay_setup
 from ocp.setup import bring_into_rub, unbalance_of
 from relev.cli import BadInput, CommandFailed, emit, out_dir
 
-REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 9000.0, 12000.0, 20000.0]
-"""The cutoffs of ``relev reduction-replay``: the OCP's default 3000 rad/s and up."""
+REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 12000.0, 30000.0, 60000.0, 100000.0]
+"""The cutoffs of ``relev reduction-replay``: the OCP's default 3000 rad/s up to
+the time scale of an impact (40-60 us), where the contact peaks converge."""
 
 STROKE_SCAN_MM = [0.1, 0.125, 0.15, 0.2]
 """The TDB strokes (mm) of ``relev schedules``' follow scan: the rig's 0.1 mm and up to twice it."""

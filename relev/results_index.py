@@ -165,7 +165,8 @@ def write_index(root: Path) -> Path:
     if recs:
         lines += _table_head(
             "## Optimal recovery (`recovery/<case>_<inputs>/recovery.png`)",
-            "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay: free at end / peak / "
+            "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay on the OCP's rotor: peak "
+            "| replay: free at end / peak / "
             "contact-free after | prediction agreement | together | staggered | staggered + sync |",
         )
         handovers = []
@@ -186,6 +187,8 @@ def write_index(root: Path) -> Path:
                 )
             else:
                 rep_cell, agree = "not exported", "-"
+            own = r.get("replay_ocp_rotor")
+            own_cell = f"{own['peak_contact_force_N']:.0f} N ({own['rotor_dof']} dof)" if own else "-"
             st = r["strategies"]
 
             def cell(name: str, st: dict = st) -> str:
@@ -194,7 +197,9 @@ def write_index(root: Path) -> Path:
 
             lines.append(
                 f"| {r['case']} ({r['paper_label']}) | {r['inputs']} | {ocp_cell} | {o['predicted_peak_contact_force_N']:.0f} N "
-                f"| {rep_cell} | {agree} | {cell('tdb_together')} | {cell('tdb_staggered')} | {cell('tdb_staggered_amb_sync')} |"
+                f"| {own_cell} | {rep_cell} | {agree} | "
+                + " | ".join(cell(n) for n in ("tdb_together", "tdb_staggered", "tdb_staggered_amb_sync"))
+                + " |"
             )
             h = r.get("handover")
             if h:
@@ -212,6 +217,29 @@ def write_index(root: Path) -> Path:
         for p in sorted((root / "recovery").glob("*_nothing_to_recover.json")):
             r = json.loads(p.read_text())
             lines.append(f"\n{r['case']}: {r['message']}")
+        lines.append("")
+    rreps = sorted((root / "reduction_replay").glob("*/summary.json")) if (root / "reduction_replay").exists() else []
+    if rreps:
+        first = json.loads(rreps[0].read_text())
+        cuts = [r["cutoff_rad_s"] for r in first["reduced"]]
+        lines += _table_head(
+            "## Reduced rotor in the replays (`reduction_replay/<case>/reduction_replay.png`)",
+            "| case | OCP cutoff | full FE rotor | " + " | ".join(f"{c:g} rad/s" for c in cuts) + " |",
+            [
+                "Each exported recovery trajectory replayed from its case's OCP start on the FE rotor and on rotors "
+                "reduced at each cutoff (modes below it plus static corrections at the AMB and TDB stations), "
+                "everything else the simulator's. Cells: peak contact force at TDB-A / TDB-B."
+            ],
+        )
+        for p in rreps:
+            r = json.loads(p.read_text())
+            names = [k for k in r["full"] if isinstance(r["full"][k], dict)]
+
+            def peaks(row: dict, names: list[str] = names) -> str:
+                return " / ".join(f"{row[n]['peak_contact_force_N']:.0f} N" for n in names)
+
+            cells = " | ".join(f"{peaks(row)} ({row['rotor_dof']} dof)" for row in r["reduced"])
+            lines.append(f"| {r['case']} | {r['ocp_cutoff_rad_s']:g} rad/s | {peaks(r['full'])} | {cells} |")
         lines.append("")
     scheds = sorted((root / "schedules").glob("*/summary.json")) if (root / "schedules").exists() else []
     if scheds:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
@@ -107,7 +108,19 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     return marks
 
 
-RESULT_PARTS = ("amb", "campbell", "bode", "reduce", "scenarios", "map", "schedules", "recover", "atlas", "robustness")
+RESULT_PARTS = (
+    "amb",
+    "campbell",
+    "bode",
+    "reduce",
+    "scenarios",
+    "map",
+    "schedules",
+    "recover",
+    "reduction_replay",
+    "atlas",
+    "robustness",
+)
 ROBUSTNESS_SAMPLES = 200
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few. m24g is not here: robustness does not
@@ -217,6 +230,15 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
             done[f"schedules_{name}"] = oc.cmd_schedules(sub("schedules", case=name, strokes_mm=oc.STROKE_SCAN_MM))
     if "recover" in parts:
         done["recover"] = _results_recover(args, root)
+    if "reduction_replay" in parts:
+        from relev import ocp_commands as oc
+
+        # every exported recovery trajectory, from its own case's start
+        for p in sorted((root / "recovery").glob("*/optimal_inputs.npz")):
+            name = json.loads((p.parent / "summary.json").read_text())["case"]
+            log(f"results: reduction replay {name}")
+            ns = sub("reduction_replay", case=name, trajectory=str(p), cutoffs_rad_s=oc.REDUCTION_CUTOFFS_RAD_S)
+            done[f"reduction_replay_{name}"] = oc.cmd_reduction_replay(ns)
     if "atlas" in parts:
         from relev import sweep_commands as wc
 

@@ -38,6 +38,10 @@ def test_bad_command_arguments_exit_2_with_one_message(tmp_path):
         (("results", "--only", "campbel", "--out", str(tmp_path)), "campbel"),
         (("robustness", "--case", "m22g", "--samples", "0", "--out", str(tmp_path)), "--samples"),
         (("schedules", "--case", "m22g", "--strokes-mm", "0.5", "--out", str(tmp_path)), "--strokes-mm"),
+        (
+            ("reduction-replay", "--case", "m22g", "--trajectory", "x.npz", "--cutoffs-rad-s", "0", "--out", str(tmp_path)),
+            "--cutoffs-rad-s",
+        ),
     ]
     for args, fragment in cases:
         r = relev(*args)
@@ -47,8 +51,8 @@ def test_bad_command_arguments_exit_2_with_one_message(tmp_path):
 
 
 def test_a_guess_for_another_start_is_refused(tmp_path):
-    """``recover --guess`` with a trajectory whose time origin is not the
-    case's OCP start: exit 2, one message naming the file and the key, before
+    """``recover --guess`` and ``reduction-replay --trajectory`` with a
+    trajectory whose time origin is not the case's OCP start: exit 2, one message naming the file and the key, before
     any simulation, and nothing written."""
     import numpy as np
 
@@ -61,7 +65,8 @@ def test_a_guess_for_another_start_is_refused(tmp_path):
         tmp_path / "early", rig, formats=("npz",)
     )[0]
     out = tmp_path / "out"
-    r = relev("recover", "--case", "m22g", "--guess", str(path), "--out", str(out))
-    assert r.returncode == 2, r.stderr
-    assert "early.npz" in r.stderr and "time_origin_s" in r.stderr and "Traceback" not in r.stderr
-    assert not out.exists() or list(out.iterdir()) == []
+    for args in (("recover", "--case", "m22g", "--guess"), ("reduction-replay", "--case", "m22g", "--trajectory")):
+        r = relev(*args, str(path), "--out", str(out))
+        assert r.returncode == 2, r.stderr
+        assert "early.npz" in r.stderr and "time_origin_s" in r.stderr and "Traceback" not in r.stderr
+        assert not out.exists() or list(out.iterdir()) == []

@@ -49,3 +49,39 @@ def test_reduced_matrices_as_arrays_and_casadi(rig, rotor):
     acc = np.array(fns["acceleration"](q, v, f, 500.0)).ravel()
     expected = np.linalg.solve(red.M, f - (red.C + 500.0 * red.G) @ v - (red.K + 500.0 * red.circulatory()) @ q)
     assert np.allclose(acc, expected)
+
+
+def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim_model):
+    """From the 22 g rub at TDB-B, both rings stroke one revolution 45 deg
+    behind the rotor: TDB-B releases and TDB-A is struck. On the simulator
+    with reduced rotors the contact peaks and first impacts approach the FE
+    rotor's as the cutoff rises to the contact's own time scale (an impact
+    lasts 40-60 us): at 1e5 rad/s within 0.5 %. At the OCP's 3000 rad/s they
+    are off by more than 5 %, so the check can tell the models apart."""
+    from analysis.reduction_replay import replay_on_reductions
+    from analysis.tdb_schedules import ScheduleStart, TdbSchedule, rub_phases
+    from model.simulation.inputs import SimSetup, SpeedProfile
+    from ocp.case import CASE_DIR, load_case
+    from ocp.setup import bring_into_rub, unbalance_of
+
+    case = load_case(CASE_DIR / "m22g_tdb.toml", rig)
+    state = bring_into_rub(case, rig, sim_model)[0].final_state
+    ub = unbalance_of(case, rig)
+    phases = rub_phases(sim_model, state, ub, case.speed_rad_s)
+    start = ScheduleStart(
+        case.speed_rad_s, float(state.t_s), phases, rig.tdb.stroke_radial_m, sim_model.axis_tdb, sim_model.tdb_names
+    )
+    follow, inputs = TdbSchedule("stroke", ("A", "B"), 1.0, 0.0, -45.0).inputs(start)
+    setup = SimSetup(0.03, SpeedProfile.constant(case.speed_rad_s), ub, True, follow=follow, inputs=inputs)
+    study = replay_on_reductions(rig, rotor, sim_model, state, setup, [3000.0, 1e5]).summary()
+    full = study["full"]
+    assert full["A"]["first_impact_peak_N"] > 1000.0 and full["B"]["peak_contact_force_N"] > 1000.0
+
+    def worst_error(row: dict) -> float:
+        return max(
+            abs(row[n][key] / full[n][key] - 1.0) for n in ("A", "B") for key in ("peak_contact_force_N", "first_impact_peak_N")
+        )
+
+    coarse, fine = study["reduced"]
+    assert worst_error(fine) < 5e-3
+    assert worst_error(coarse) > 0.05
