@@ -644,6 +644,32 @@ def replayed(small, rig, sim_model, tmp_path_factory):
     return path, tr, replay(small, sim_model, tr)
 
 
+def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
+    """The OCP-rotor replay starts from the rub state projected onto the
+    reduced basis: at the first record (0.1 ms in) the rotor at each TDB is
+    within 1 um of the FE replay's and the TDB ring within 10 nm (the
+    committed 22 g plan: 73 nm and 2.4 nm). On the 22 g plan, a rub released
+    without impacts, its peak is within 10 % of the FE replay's (committed:
+    1,066 against 1,034 N); the summary reports it with the rotor's size."""
+    from ocp.recover import replay_on_ocp_rotor
+
+    _, tr, full = replayed
+    own = replay_on_ocp_rotor(small, tr)
+    red = small.setup.model.reduced
+    st = small.setup.rub_state
+    assert own.final_state.q.shape[0] == red.n_dof + 4
+    for name in small.setup.model.tdb_names:
+        a = full.channels[f"tdb_{name}_rotor_radius_m"][0]
+        b = own.channels[f"tdb_{name}_rotor_radius_m"][0]
+        assert abs(a - b) < 1e-6, name
+    assert abs(own.channels["tdb_B_bearing_x_m"][0] - full.channels["tdb_B_bearing_x_m"][0]) < 1e-8
+    assert st.lam[1] > 0
+    assert own.peak_contact_force_N == pytest.approx(full.peak_contact_force_N, rel=0.1)
+    rec = Recovery(small.case, small.setup, small.nlp, small.solution, replay_ocp_rotor=own)
+    s = rec.summary()["replay_ocp_rotor"]
+    assert s["rotor_dof"] == red.n_dof and s["peak_contact_force_N"] == own.peak_contact_force_N
+
+
 def test_replay_applies_the_files_inputs(replayed, rig):
     from model.trajectory import amb_axes
 
