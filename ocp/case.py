@@ -132,7 +132,8 @@ class Case:
     reduced rotor predicts its force (``relev reduction-replay``): the 24 g
     TDB-only optimum struck TDB-A at 0.36 m/s, 3.31 kN in the plant against
     435 N in its model, while a 0.09 m/s contact gave 1.30 kN, within 5 % of
-    the reduced rotor's. So the plan keeps its impacts slow. ``None``: no
+    the reduced rotor's. So the plan keeps its impacts slow: with 0.1 m/s
+    that case's replay peak is within 1 % of its prediction. ``None``: no
     limit."""
     approach_braking_time_s: float = 0.2e-3
     terminal_integral_current_tolerance_a: float | None = None
