@@ -82,8 +82,8 @@ class ReductionReplay:
     rotor_dof: list[int]
     reduced: list[SimResult]
 
-    def _run_summary(self, run: SimResult) -> dict[str, Any]:
-        out: dict[str, Any] = {"status": run.status}
+    def _per_tdb(self, run: SimResult) -> dict[str, dict[str, Any]]:
+        out = {}
         for n in self.tdb_names:
             eps = contact_episodes(run, n, self.t0_s)
             imp = first_impact(eps)
@@ -96,18 +96,21 @@ class ReductionReplay:
         return out
 
     def summary(self) -> dict[str, Any]:
-        full = self._run_summary(self.full)
+        """Per run (``full``, then ``reduced`` by cutoff): status, rotor size
+        and, per TDB (``tdbs``), the peak force, the number of contact
+        episodes and the first impact; for the reduced runs also their ratios
+        to the full run's."""
+        full = self._per_tdb(self.full)
         reduced = []
         for cut, dof, run in zip(self.cutoffs_rad_s, self.rotor_dof, self.reduced):
-            row = {"cutoff_rad_s": cut, "rotor_dof": dof, **self._run_summary(run)}
-            for n in self.tdb_names:
-                a, b = full[n]["first_impact_peak_N"], row[n]["first_impact_peak_N"]
-                row[n]["first_impact_peak_vs_full"] = b / a if (a and b is not None) else None
-                row[n]["peak_vs_full"] = (
-                    row[n]["peak_contact_force_N"] / full[n]["peak_contact_force_N"] if full[n]["peak_contact_force_N"] else None
-                )
-            reduced.append(row)
-        return {"full": {"rotor_dof": self.full_dof, **full}, "reduced": reduced}
+            tdbs = self._per_tdb(run)
+            for n, v in tdbs.items():
+                a, b = full[n]["first_impact_peak_N"], v["first_impact_peak_N"]
+                v["first_impact_peak_vs_full"] = b / a if (a and b is not None) else None
+                p = full[n]["peak_contact_force_N"]
+                v["peak_vs_full"] = v["peak_contact_force_N"] / p if p else None
+            reduced.append({"cutoff_rad_s": cut, "rotor_dof": dof, "status": run.status, "tdbs": tdbs})
+        return {"full": {"rotor_dof": self.full_dof, "status": self.full.status, "tdbs": full}, "reduced": reduced}
 
     def plot(self, path_stem: str | Path, pdf: bool = False, window_s: float | None = None) -> list[Path]:
         """Contact force at each TDB, the full rotor against each reduction."""

@@ -112,8 +112,7 @@ def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
 def reduction_replay_text(s: dict[str, Any]) -> str:
     def row(label: str, r: dict[str, Any]) -> str:
         parts = []
-        for n in (k for k in r if isinstance(r[k], dict)):
-            v = r[n]
+        for n, v in r["tdbs"].items():
             imp = (
                 "none"
                 if v["first_impact_peak_N"] is None

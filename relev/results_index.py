@@ -233,10 +233,9 @@ def write_index(root: Path) -> Path:
         )
         for p in rreps:
             r = json.loads(p.read_text())
-            names = [k for k in r["full"] if isinstance(r["full"][k], dict)]
 
-            def peaks(row: dict, names: list[str] = names) -> str:
-                return " / ".join(f"{row[n]['peak_contact_force_N']:.0f} N" for n in names)
+            def peaks(row: dict) -> str:
+                return " / ".join(f"{v['peak_contact_force_N']:.0f} N" for v in row["tdbs"].values())
 
             cells = " | ".join(f"{peaks(row)} ({row['rotor_dof']} dof)" for row in r["reduced"])
             lines.append(f"| {r['case']} | {r['ocp_cutoff_rad_s']:g} rad/s | {peaks(r['full'])} | {cells} |")

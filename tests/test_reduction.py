@@ -74,12 +74,14 @@ def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim
     follow, inputs = TdbSchedule("stroke", ("A", "B"), 1.0, 0.0, -45.0).inputs(start)
     setup = SimSetup(0.03, SpeedProfile.constant(case.speed_rad_s), ub, True, follow=follow, inputs=inputs)
     study = replay_on_reductions(rig, rotor, sim_model, state, setup, [3000.0, 1e5]).summary()
-    full = study["full"]
+    full = study["full"]["tdbs"]
     assert full["A"]["first_impact_peak_N"] > 1000.0 and full["B"]["peak_contact_force_N"] > 1000.0
 
     def worst_error(row: dict) -> float:
         return max(
-            abs(row[n][key] / full[n][key] - 1.0) for n in ("A", "B") for key in ("peak_contact_force_N", "first_impact_peak_N")
+            abs(row["tdbs"][n][key] / full[n][key] - 1.0)
+            for n in ("A", "B")
+            for key in ("peak_contact_force_N", "first_impact_peak_N")
         )
 
     coarse, fine = study["reduced"]
