@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -202,9 +203,9 @@ class Recovery:
                 a.grid(True, alpha=0.3)
                 a.set_xlim(-2, (self.case.horizon_s + 0.1) * 1e3)
         ax[0, 0].legend(fontsize=7)
-        fig.suptitle(
-            f"{self.case.name}: {self.case.description}\nOCP {self.solution.status}; inputs: {self.case.inputs}", fontsize=9
-        )
+        # wrapped: a case's description may be wider than the figure
+        title = textwrap.fill(f"{self.case.name}: {self.case.description}", 150)
+        fig.suptitle(f"{title}\nOCP {self.solution.status}; inputs: {self.case.inputs}", fontsize=9)
         fig.tight_layout()
         return save_figure(fig, path_stem, pdf)
 
