@@ -558,6 +558,15 @@ def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
     assert "predicted_tdb_A_contact_force_N" in back.extra
 
 
+def test_recovery_figure_is_written_with_a_long_description(small, tmp_path):
+    import dataclasses
+
+    case = dataclasses.replace(small.case, description="a very long description " * 20)
+    rec = Recovery(case, small.setup, small.nlp, small.solution)
+    paths = rec.plot(tmp_path / "recovery", pdf=True)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size > 0 for p in paths)
+
+
 def test_unconverged_solve_is_never_exported(small):
     import dataclasses
 
