@@ -141,6 +141,13 @@ def bring_into_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | Non
     return rub, step
 
 
+def ocp_start_state(case: Case, rig: Rig, sm: SimModel) -> SimState:
+    """The simulator state where the case's OCP starts: the end of its
+    handover step, or of the rub without one (:func:`bring_into_rub`)."""
+    rub, step = bring_into_rub(case, rig, sm)
+    return (step or rub).final_state
+
+
 def plan_from(
     case: Case,
     rig: Rig,

@@ -38,6 +38,12 @@ def _common(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument("--pdf", action="store_true", help="write PDF figures beside the PNG ones")
 
 
+def _numbers(p: argparse.ArgumentParser, flag: str, default: list[float], what: str) -> None:
+    """A list-of-numbers option whose help names its default."""
+    shown = " ".join(f"{x:g}" for x in default)
+    p.add_argument(flag, type=float, nargs="+", default=default, help=f"{what} (default {shown})")
+
+
 def _dask(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
     p.add_argument("--workers", type=int, help="local cluster workers (default: one per core)")
@@ -125,13 +131,7 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("schedules", help="TDB-only schedules beyond the paper's from a case's OCP start, and a TDB stroke scan")
     _common(c, "out/schedules")
     c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
-    c.add_argument(
-        "--strokes-mm",
-        type=float,
-        nargs="+",
-        default=oc.STROKE_SCAN_MM,
-        help=f"TDB radial strokes for the follow schedules, mm (default {' '.join(f'{x:g}' for x in oc.STROKE_SCAN_MM)})",
-    )
+    _numbers(c, "--strokes-mm", oc.STROKE_SCAN_MM, "TDB radial strokes for the follow schedules, mm")
     c.set_defaults(func=oc.cmd_schedules)
 
     c = sub.add_parser(
@@ -142,13 +142,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument(
         "--trajectory", required=True, metavar="FILE", help="input trajectory from the case's OCP start (CSV, MAT or NPZ)"
     )
-    c.add_argument(
-        "--cutoffs-rad-s",
-        type=float,
-        nargs="+",
-        default=oc.REDUCTION_CUTOFFS_RAD_S,
-        help=f"mode cutoffs of the reduced rotors, rad/s (default {' '.join(f'{x:g}' for x in oc.REDUCTION_CUTOFFS_RAD_S)})",
-    )
+    _numbers(c, "--cutoffs-rad-s", oc.REDUCTION_CUTOFFS_RAD_S, "mode cutoffs of the reduced rotors, rad/s")
     c.set_defaults(func=oc.cmd_reduction_replay)
 
     c = sub.add_parser("sweep", help="speed x unbalance x disturbance x strategy sweep on Dask (resumable)")

@@ -14,7 +14,7 @@ from model.simulation.assembly import build_sim_model
 from model.trajectory import InputTrajectory
 from ocp.case import load_case
 from ocp.recover import NothingToRecover, check_origin, recover, replay_setup
-from ocp.setup import bring_into_rub, unbalance_of
+from ocp.setup import ocp_start_state, unbalance_of
 from relev.cli import BadInput, CommandFailed, emit, out_dir
 
 REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 12000.0, 30000.0, 60000.0, 100000.0]
@@ -96,9 +96,8 @@ def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
     check_origin(case, tr)
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
-    rub, handover = bring_into_rub(case, rig, sm)
     study = replay_on_reductions(
-        rig, rotor, sm, (handover or rub).final_state, replay_setup(case, rig, tr), args.cutoffs_rad_s, progress=True
+        rig, rotor, sm, ocp_start_state(case, rig, sm), replay_setup(case, rig, tr), args.cutoffs_rad_s, progress=True
     )
     out = out_dir(args) / case.name
     s = {"case": case.name, "rig_hash": rig.hash, "trajectory": args.trajectory, "ocp_cutoff_rad_s": case.reduction_cutoff_rad_s}
@@ -141,8 +140,7 @@ def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
         raise BadInput(f"--strokes-mm: {bad} outside (0, {rig.tdb.clearance_m * 1e3:g}) mm, the TDB clearance")
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
-    rub, handover = bring_into_rub(case, rig, sm)
-    state = (handover or rub).final_state
+    state = ocp_start_state(case, rig, sm)
     rubbing = [n for n, f in zip(sm.tdb_names, state.lam) if f > 0]
     if not rubbing:
         raise CommandFailed(f"case {case.name}: no TDB in contact where its OCP starts; nothing to free")
