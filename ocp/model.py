@@ -140,11 +140,11 @@ class OcpModel:
         out[:, self.i_tdbv] = -self.tdb_mass[:, self.i_tdb]
         return out
 
-    def approach_speed(self, y: ca.SX, x_dot_rel: ca.SX) -> ca.SX:
+    def approach_speed(self, y: ca.SX, x_dot_rel: ca.SX, r: ca.SX) -> ca.SX:
         """Radial speed (m/s) of the rotor towards each TDB ring, from the
-        outputs ``y`` and the relative velocities ``tdb_relative_velocity @ x``."""
+        outputs ``y``, the relative velocities ``tdb_relative_velocity @ x``
+        and the relative radii ``r`` (:meth:`relative_radius` of ``y``)."""
         rel = y[12:16] - y[16:20]
-        r = self.relative_radius(y)
         return ca.vertcat(*[(rel[2 * j] * x_dot_rel[2 * j] + rel[2 * j + 1] * x_dot_rel[2 * j + 1]) / r[j] for j in range(2)])
 
     def osc_state(self, theta_rad: float) -> np.ndarray:

@@ -355,7 +355,9 @@ def build_nlp(
     c_vel = om.tdb_relative_velocity
 
     safe = (rig.tdb.clearance_m - case.proximity_margin_m) / DISP_SCALE_M
-    over = om.relative_radius(y_phys) / DISP_SCALE_M - safe
+    # the rotor's radius relative to each ring, one expression for every row that needs it
+    r_tdb = om.relative_radius(y_phys)
+    over = r_tdb / DISP_SCALE_M - safe
     prox = ca.sumsqr(0.5 * (over + ca.sqrt(over**2 + 1e-4)))
     n_ref = case.horizon_revolutions * case.intervals_per_revolution
     if simulate_only:
@@ -385,13 +387,13 @@ def build_nlp(
                 y_phys[0:4] / rig.amb.clearance_m,
                 ca.vertcat(u[4] ** 2 + u[5] ** 2, u[6] ** 2 + u[7] ** 2),
                 u[4:8] - up[4:8],
-                om.relative_radius(y_phys) / DISP_SCALE_M,
+                r_tdb / DISP_SCALE_M,
             ]
             if peak:
                 path.append(lam - tpk)
             if approach:
-                speed = om.approach_speed(y_phys, dm(c_vel @ v) @ xi + dm(c_vel @ d_fast) @ w_phys)
-                room = rig.tdb.clearance_m - om.relative_radius(y_phys)
+                speed = om.approach_speed(y_phys, dm(c_vel @ v) @ xi + dm(c_vel @ d_fast) @ w_phys, r_tdb)
+                room = rig.tdb.clearance_m - r_tdb
                 # the positive part of the room, smoothed over 1 um (in a rub it is negative)
                 room = 0.5 * (room + ca.sqrt(room**2 + 1e-12))
                 path.append((speed - room / case.approach_braking_time_s) / APPROACH_SCALE_M_S)

@@ -52,8 +52,9 @@ def test_bad_command_arguments_exit_2_with_one_message(tmp_path):
 
 def test_a_guess_for_another_start_is_refused(tmp_path):
     """``recover --guess`` and ``reduction-replay --trajectory`` with a
-    trajectory whose time origin is not the case's OCP start: exit 2, one message naming the file and the key, before
-    any simulation, and nothing written."""
+    trajectory whose time origin is not the case's OCP start: exit 2, one
+    message naming the file and the key, before any simulation, and nothing
+    written."""
     import numpy as np
 
     from model.rig import load_rig
