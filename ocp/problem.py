@@ -84,18 +84,37 @@ ORBIT_OUTPUTS = np.r_[12:16, 0:4]
 
 @dataclass
 class Layout:
-    """Sizes and offsets of the stage-structured variable vector."""
+    """Sizes and offsets of the stage-structured variable vector.
+
+    A node's state carries the clearance checks' part (``sub``) only where
+    its incoming interval has those checks (:func:`build_nlp`); elsewhere it
+    would be dead weight in every KKT factorisation.
+    """
 
     n_x: int
     n_y: int
     n_nodes: int
     peak: bool = False
     n_sub: int = 0
-    """Carried parts of the clearance checks between the nodes (see :func:`build_nlp`)."""
+    """Carried parts of the clearance checks between the nodes, at a node that has them."""
+    sub_nodes: np.ndarray | None = None
+    """Per node, whether its state carries ``sub`` (``None``: every node, if ``n_sub``)."""
+
+    def __post_init__(self) -> None:
+        has = np.ones(self.n_nodes, dtype=bool) if self.sub_nodes is None else np.asarray(self.sub_nodes, dtype=bool)
+        if has.shape != (self.n_nodes,):
+            raise ValueError(f"sub_nodes has {has.size} entries for {self.n_nodes} nodes")
+        self.sub_nodes = has & (self.n_sub > 0)
+        self._start = np.r_[0, np.cumsum([self.ns(k) + self.nc for k in range(self.n_nodes)])]
 
     @property
-    def ns(self) -> int:
-        return self.n_x + N_U + N_L + int(self.peak) + self.n_sub
+    def ns_base(self) -> int:
+        """The state size without ``sub``."""
+        return self.n_x + N_U + N_L + int(self.peak)
+
+    def ns(self, k: int) -> int:
+        """The state size at node ``k``."""
+        return self.ns_base + (self.n_sub if self.sub_nodes[k] else 0)
 
     @property
     def nc(self) -> int:
@@ -103,10 +122,10 @@ class Layout:
 
     @property
     def n_vars(self) -> int:
-        return (self.ns + self.nc) * self.n_nodes
+        return int(self._start[-1])
 
     def stage_start(self, k: int) -> int:
-        return (self.ns + self.nc) * k
+        return int(self._start[k])
 
     def state(self, k: int, name: str = "zeta") -> np.ndarray:
         off, size = {
@@ -114,7 +133,7 @@ class Layout:
             "up": (self.n_x, N_U),
             "lp": (self.n_x + N_U, N_L),
             "peak": (self.n_x + N_U + N_L, int(self.peak)),
-            "sub": (self.n_x + N_U + N_L + int(self.peak), self.n_sub),
+            "sub": (self.ns_base, self.ns(k) - self.ns_base),
         }[name]
         s = self.stage_start(k) + off
         return np.arange(s, s + size)
@@ -122,7 +141,7 @@ class Layout:
     def control(self, k: int, name: str) -> np.ndarray:
         off = {"y": 0, "lam": self.n_y, "u": self.n_y + N_L, "w": self.n_y + N_L + N_U}[name]
         size = {"y": self.n_y, "lam": N_L, "u": N_U, "w": N_W}[name]
-        s = self.stage_start(k) + self.ns + off
+        s = self.stage_start(k) + self.ns(k) + off
         return np.arange(s, s + size)
 
     def gather(self, z: np.ndarray, kind: str, name: str) -> np.ndarray:
@@ -156,7 +175,7 @@ class RecoveryNlp:
     gap_fn: ca.Function
     structure: dict
     next_fn: ca.Function
-    """Scaled variables to the states each stage hands on (``ns x N``)."""
+    """Scaled variables to the states each stage hands on, node after node in one vector."""
     row_group: np.ndarray
     """Per constraint row, what it constrains (``"AMB capacity"``, ...)."""
     row_node: np.ndarray
@@ -259,10 +278,12 @@ class RecoveryNlp:
             z[lay.control(k, "w")] = w[:, k] / sc["w"]
         # the carried states (previous controls and forces, the clearance
         # checks' part known at the interval's start) follow from the rest
-        carried = np.asarray(self.next_fn(z))[lay.n_x :]
+        handed = np.asarray(self.next_fn(z)).ravel()
+        at = 0
         for k in range(1, lay.n_nodes):
-            s0 = lay.stage_start(k)
-            z[s0 + lay.n_x : s0 + lay.ns] = carried[:, k - 1]
+            s0, ns = lay.stage_start(k), lay.ns(k)
+            z[s0 + lay.n_x : s0 + ns] = handed[at + lay.n_x : at + ns]
+            at += ns
         return z
 
     def unscale(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -313,8 +334,83 @@ def build_nlp(
     subs = {h: [om.modal_discretisation(h, fraction=f)[1:4] for f in fractions] for h in mats}
     g1_node = [mats[h][3] for h in h_in]
     n_s = vinv.shape[0]
-    lay = Layout(n_s, n_y, k_n, peak, 4 * len(fractions))
     rig = om.rig
+    # --- bounds of the stage constraints, per node (rows in stage_path's order)
+    n_eq = n_y + N_W
+    approach = case.max_approach_speed_m_s is not None and not simulate_only
+    lb_p = np.r_[np.zeros(n_eq), np.zeros(N_L), -np.inf * np.ones(N_L)]
+    ub_p = np.r_[np.zeros(n_eq), np.inf * np.ones(N_L), case.sigma_start * np.ones(N_L)]
+    rev = case.intervals_per_revolution
+    n_sub_rows = 2 * len(fractions)
+    # what each row of a stage's path block constrains, in stage_path's order
+    path_groups = ["outputs"] * n_y + ["nonlinear inputs"] * N_W + ["contact gap"] * N_L + ["complementarity"] * N_L
+    if not simulate_only:
+        path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
+        path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
+        path_groups += ["approach speed"] * (N_L if approach else 0)
+    path_groups += ["TDB clearance between the nodes"] * n_sub_rows
+
+    def rows(name: str) -> slice:
+        i = path_groups.index(name) if name in path_groups else 0
+        return slice(i, i + path_groups.count(name))
+
+    compl = rows("complementarity")
+    if not simulate_only:
+        lim = case.amb_displacement_limit_fraction
+        # a hair inside the stroke: IPOPT meets inequalities only to its
+        # tolerance, and the exported trajectory must not exceed the actuator
+        stroke = (STROKE_FILL * case.max_demand_m / DISP_SCALE_M) ** 2
+        lb_p = np.r_[lb_p, -np.ones(4), -lim * np.ones(4), -np.inf * np.ones(2), np.zeros(4), -np.inf * np.ones(2)]
+        ub_p = np.r_[ub_p, np.ones(4), lim * np.ones(4), stroke * np.ones(2), np.zeros(4), np.inf * np.ones(2)]
+        if peak:
+            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
+            ub_p = np.r_[ub_p, np.zeros(N_L)]
+        if approach:
+            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
+            ub_p = np.r_[ub_p, case.max_approach_speed_m_s / APPROACH_SCALE_M_S * np.ones(N_L)]
+    lb_p = np.r_[lb_p, -np.inf * np.ones(n_sub_rows)]
+    ub_p = np.r_[ub_p, np.inf * np.ones(n_sub_rows)]
+    lbp = np.tile(lb_p, (k_n, 1))
+    ubp = np.tile(ub_p, (k_n, 1))
+    if not simulate_only:
+        # the demand rate the piston bandwidth allows over the interval that ends at the node
+        rate_rows = rows("piston rate")
+        rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h_in / DISP_SCALE_M
+        lbp[:, rate_rows] = -rate[:, None]
+        ubp[:, rate_rows] = rate[:, None]
+        margin = (rig.tdb.clearance_m - case.terminal_clearance_margin_m) / DISP_SCALE_M
+        rad = rows("TDB clearance at the nodes")
+        ubp[k_n - rev :, rad] = margin
+        # the first node is the given rub state: its AMB may sit beyond the limits
+        cap = rows("AMB capacity")
+        for amb in (cap, rows("AMB displacement")):
+            lbp[0, amb] = -np.inf
+            ubp[0, amb] = np.inf
+        if approach:
+            ubp[0, rows("approach speed")] = np.inf
+        # and the AMB load it starts with may exceed the capacity (24 g: 1.35 x).
+        # The coil current follows its command only through the amplifier lag,
+        # so no input can unload the AMB at once: for three lag time constants
+        # the bound is the start's load where that is the larger
+        start_load = np.abs(np.asarray(om.amb_force(c_out @ x_init))) / rig.amb.capacity_per_axis_n
+        held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
+        held[0] = False  # the given state keeps the unbounded rows set above
+        lbp[held, cap] = -np.maximum(1.0, start_load)
+        ubp[held, cap] = np.maximum(1.0, start_load)
+        if window:
+            free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
+            ubp[n_fine:, rad] = np.minimum(ubp[n_fine:, rad], free)
+            ubp[n_fine + 1 :, rows("TDB clearance between the nodes")] = free**2
+    # a row with neither bound constrains nothing: each node keeps only the
+    # others, and carries the clearance checks' part (sub) only where its
+    # checks are bounded (after the contact window). In the window those
+    # rows and states were 30 % of an IPOPT iteration at 24 g.
+    keep = np.isfinite(lbp) | np.isfinite(ubp)
+    sub_rows = rows("TDB clearance between the nodes")
+    sub_nodes = keep[:, sub_rows].any(axis=1)
+    if not np.array_equal(keep[:, sub_rows].all(axis=1), sub_nodes):
+        raise AssertionError("the clearance checks between the nodes are bounded in part at a node")
+    lay = Layout(n_s, n_y, k_n, peak, 4 * len(fractions), sub_nodes)
 
     ys = ca.SX.sym("y", n_y)
     ls = ca.SX.sym("lam", N_L)
@@ -343,7 +439,10 @@ def build_nlp(
     u = ca.SX.sym("u", N_U)
     w = ca.SX.sym("w", N_W)
     par = ca.SX.sym("p", 3)
-    s_vec = ca.vertcat(zeta, up, lp, tpk, sub)
+
+    def s_vec(with_sub: bool) -> ca.SX:
+        return ca.vertcat(zeta, up, lp, tpk, *([sub] if with_sub else []))
+
     c_vec = ca.vertcat(y, lam, u, w)
     y_phys = dm(s_y) * y
     lam_phys = lam * FORCE_SCALE_N
@@ -351,7 +450,6 @@ def build_nlp(
     w_phys = dm(s_w) * w
     cv = c_out @ v
     c_rel_v = (om.tdb_rotor - om.tdb_mass) @ v
-    approach = case.max_approach_speed_m_s is not None and not simulate_only
     c_vel = om.tdb_relative_velocity
 
     safe = (rig.tdb.clearance_m - case.proximity_margin_m) / DISP_SCALE_M
@@ -404,7 +502,7 @@ def build_nlp(
             path.append(ca.vertcat(rel[0] ** 2 + rel[1] ** 2, rel[2] ** 2 + rel[3] ** 2))
         return path, xi
 
-    def stage_fn(hi: float, ho: float) -> ca.Function:
+    def stage_fn(hi: float, ho: float, sub_in: bool, sub_out: bool, kept: tuple[int, ...]) -> ca.Function:
         path, xi = stage_path(hi)
         phi, g0 = mats[ho][1:3]
         b_w = (phi @ mats[hi][3] + g0) * s_w[None, :] / s_z[:, None]
@@ -412,12 +510,13 @@ def build_nlp(
         sub_next = [
             dm(c_rel_v @ phi_s / DISP_SCALE_M) @ xi + dm(c_rel_v @ g0_s / DISP_SCALE_M) @ w_phys for phi_s, g0_s, _ in subs[ho]
         ]
-        s_next = ca.vertcat(zeta_next, u, lam, tpk, *sub_next)
-        return ca.Function("stage", [s_vec, c_vec, par], [s_next, ca.vertcat(*path), cost])
+        s_next = ca.vertcat(zeta_next, u, lam, tpk, *(sub_next if sub_out else []))
+        return ca.Function("stage", [s_vec(sub_in), c_vec, par], [s_next, ca.vertcat(*path)[list(kept)], cost])
 
     path_last, xi_last = stage_path(h_in[-1])
-    ng = ca.vertcat(*path_last).numel()
-    n_eq = n_y + N_W
+    if len(path_groups) != ca.vertcat(*path_last).numel():
+        raise AssertionError(f"path rows: {len(path_groups)} labelled, {ca.vertcat(*path_last).numel()} built")
+    kept_rows = [tuple(np.flatnonzero(keep[k]).tolist()) for k in range(k_n)]
     x_orbit = np.asarray(x_orbit).reshape(om.n_x, -1)
     if x_orbit.shape[1] != len(case.orbit_nodes):
         raise ValueError(f"x_orbit has {x_orbit.shape[1]} columns for {len(case.orbit_nodes)} held nodes")
@@ -429,7 +528,7 @@ def build_nlp(
         """Scaled bounds of the picked outputs: the orbit target plus or minus ``tol``."""
         return (y_target[pick] - tol) / s_y[pick], (y_target[pick] + tol) / s_y[pick]
 
-    last_g = list(path_last)
+    last_g = [ca.vertcat(*path_last)[list(kept_rows[-1])]]
     last_cost = cost
     integral = not simulate_only and case.terminal_integral_current_tolerance_a is not None
     ic = om.integral_current
@@ -440,7 +539,7 @@ def build_nlp(
         last_cost = cost + case.weight_terminal * ca.sumsqr((xi_last - dm(xi_orb)) / dm(s_z)) / n_s
         if peak:
             last_cost += tpk[0]
-    f_last = ca.Function("last", [s_vec, c_vec, par], [ca.vertcat(*last_g), last_cost])
+    f_last = ca.Function("last", [s_vec(sub_nodes[-1]), c_vec, par], [ca.vertcat(*last_g), last_cost])
 
     # per-node weights: the time each node stands for, relative to the outer step
     h_ref = case.step_s
@@ -449,115 +548,60 @@ def build_nlp(
 
     # --- assemble: [s0 c0 s1 c1 ... sN cN]; g = [dyn0 path0 dyn1 path1 ... pathN]
     z = ca.MX.sym("z", lay.n_vars)
-    blk = ca.reshape(z, lay.ns + lay.nc, k_n)
-    s_all, c_all = blk[: lay.ns, :], blk[lay.ns :, :]
+
+    def nodes(a: int, b: int) -> tuple[ca.MX, ca.MX]:
+        """States and controls of the nodes ``a`` to ``b - 1``, which have one size, as columns."""
+        ns = lay.ns(a)
+        blk = ca.reshape(z[lay.stage_start(a) : lay.stage_start(b)], ns + lay.nc, b - a)
+        return blk[:ns, :], blk[ns:, :]
+
+    def key(k: int) -> tuple:
+        return h_in[k], h_out[k], bool(sub_nodes[k]), bool(sub_nodes[k + 1]), kept_rows[k]
+
     p_all = ca.DM(params)
-    nxt, paths, costs = [], [], []
+    stage_fns: dict[tuple, ca.Function] = {}
+    nxt, g_parts, costs = [], [], []
     start = 0
     while start < n:
-        key = (h_in[start], h_out[start])
         stop = start + 1
-        while stop < n and (h_in[stop], h_out[stop]) == key:
+        while stop < n and key(stop) == key(start):
             stop += 1
-        f = stage_fn(*key).map(stop - start)
-        a_, b_, c_ = f(s_all[:, start:stop], c_all[:, start:stop], p_all[:, start:stop])
-        nxt.append(a_)
-        paths.append(b_)
+        if key(start) not in stage_fns:
+            stage_fns[key(start)] = stage_fn(*key(start))
+        s_k, c_k = nodes(start, stop)
+        a_, b_, c_ = stage_fns[key(start)].map(stop - start)(s_k, c_k, p_all[:, start:stop])
+        nxt.append(ca.vec(a_))
+        g_parts.append(ca.vec(ca.vertcat(nodes(start + 1, stop + 1)[0] - a_, b_)))
         costs.append(c_)
         start = stop
-    next_fn = ca.Function("next", [z], [ca.horzcat(*nxt)])
-    g_mid = ca.vertcat(s_all[:, 1:] - ca.horzcat(*nxt), ca.horzcat(*paths))
-    g_last, cost_last = f_last(s_all[:, -1], c_all[:, -1], p_all[:, -1])
-    g = ca.vertcat(ca.vec(g_mid), g_last)
+    next_fn = ca.Function("next", [z], [ca.vertcat(*nxt)])
+    g_last, cost_last = f_last(*nodes(n, k_n), p_all[:, -1])
+    g = ca.vertcat(*g_parts, g_last)
     obj = sum(ca.sum2(c) for c in costs) + cost_last
 
-    # --- bounds of the stage constraints
-    lb_p = np.r_[np.zeros(n_eq), np.zeros(N_L), -np.inf * np.ones(N_L)]
-    ub_p = np.r_[np.zeros(n_eq), np.inf * np.ones(N_L), case.sigma_start * np.ones(N_L)]
-    rev = case.intervals_per_revolution
-    n_sub_rows = 2 * len(fractions)
-    # what each row of a stage's path block constrains, in stage_path's order
-    path_groups = ["outputs"] * n_y + ["nonlinear inputs"] * N_W + ["contact gap"] * N_L + ["complementarity"] * N_L
-    if not simulate_only:
-        path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
-        path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
-        path_groups += ["approach speed"] * (N_L if approach else 0)
-    path_groups += ["TDB clearance between the nodes"] * n_sub_rows
-
-    def rows(name: str) -> slice:
-        i = path_groups.index(name)
-        return slice(i, i + path_groups.count(name))
-
-    if len(path_groups) != ng:
-        raise AssertionError(f"path rows: {len(path_groups)} labelled, {ng} built")
-    compl = rows("complementarity")
-    if not simulate_only:
-        lim = case.amb_displacement_limit_fraction
-        # a hair inside the stroke: IPOPT meets inequalities only to its
-        # tolerance, and the exported trajectory must not exceed the actuator
-        stroke = (STROKE_FILL * case.max_demand_m / DISP_SCALE_M) ** 2
-        lb_p = np.r_[lb_p, -np.ones(4), -lim * np.ones(4), -np.inf * np.ones(2), np.zeros(4), -np.inf * np.ones(2)]
-        ub_p = np.r_[ub_p, np.ones(4), lim * np.ones(4), stroke * np.ones(2), np.zeros(4), np.inf * np.ones(2)]
-        if peak:
-            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
-            ub_p = np.r_[ub_p, np.zeros(N_L)]
-        if approach:
-            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
-            ub_p = np.r_[ub_p, case.max_approach_speed_m_s / APPROACH_SCALE_M_S * np.ones(N_L)]
-    lb_p = np.r_[lb_p, -np.inf * np.ones(n_sub_rows)]
-    ub_p = np.r_[ub_p, np.inf * np.ones(n_sub_rows)]
-    lbp = np.tile(lb_p, (k_n, 1))
-    ubp = np.tile(ub_p, (k_n, 1))
-    if not simulate_only:
-        # the demand rate the piston bandwidth allows over the interval that ends at the node
-        rate_rows = rows("piston rate")
-        rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h_in / DISP_SCALE_M
-        lbp[:, rate_rows] = -rate[:, None]
-        ubp[:, rate_rows] = rate[:, None]
-        margin = (rig.tdb.clearance_m - case.terminal_clearance_margin_m) / DISP_SCALE_M
-        rad = rows("TDB clearance at the nodes")
-        ubp[k_n - rev :, rad] = margin
-        # the first node is the given rub state: its AMB may sit beyond the limits
-        cap = rows("AMB capacity")
-        for amb in (cap, rows("AMB displacement")):
-            lbp[0, amb] = -np.inf
-            ubp[0, amb] = np.inf
-        if approach:
-            ubp[0, rows("approach speed")] = np.inf
-        # and the AMB load it starts with may exceed the capacity (24 g: 1.35 x).
-        # The coil current follows its command only through the amplifier lag,
-        # so no input can unload the AMB at once: for three lag time constants
-        # the bound is the start's load where that is the larger
-        start_load = np.abs(np.asarray(om.amb_force(c_out @ x_init))) / rig.amb.capacity_per_axis_n
-        held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
-        held[0] = False  # the given state keeps the unbounded rows set above
-        lbp[held, cap] = -np.maximum(1.0, start_load)
-        ubp[held, cap] = np.maximum(1.0, start_load)
-        if window:
-            free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
-            ubp[n_fine:, rad] = np.minimum(ubp[n_fine:, rad], free)
-            ubp[n_fine + 1 :, rows("TDB clearance between the nodes")] = free**2
-    lbg, ubg, comp_rows, groups, nodes = [], [], [], [], []
+    lbg, ubg, comp_rows, groups, row_nodes = [], [], [], [], []
     row = 0
     for k in range(k_n):
         if k < n:
-            lbg.append(np.zeros(lay.ns))
-            ubg.append(np.zeros(lay.ns))
-            groups += ["shooting defects"] * lay.ns
-            nodes += [k + 1] * lay.ns  # the defect shows at the interval's end
-            row += lay.ns
-        lbg.append(lbp[k])
-        ubg.append(ubp[k])
-        groups += path_groups
-        nodes += [k] * ng
-        comp_rows += [row + j for j in range(compl.start, compl.stop)]
-        row += ng
+            ns = lay.ns(k + 1)
+            lbg.append(np.zeros(ns))
+            ubg.append(np.zeros(ns))
+            groups += ["shooting defects"] * ns
+            row_nodes += [k + 1] * ns  # the defect shows at the interval's end
+            row += ns
+        kept = list(kept_rows[k])
+        lbg.append(lbp[k, kept])
+        ubg.append(ubp[k, kept])
+        groups += [path_groups[i] for i in kept]
+        row_nodes += [k] * len(kept)
+        comp_rows += [row + j for j, i in enumerate(kept) if compl.start <= i < compl.stop]
+        row += len(kept)
     if not simulate_only:
         lo, hi = orbit_band(y_orb, case.terminal_orbit_tolerance_m)
         lbg.append(lo)
         ubg.append(hi)
         groups += ["terminal orbit"] * len(pick)
-        nodes += [n] * len(pick)
+        row_nodes += [n] * len(pick)
     n_int = ic.shape[0] if integral else 0
     if integral:
         i_orb = ic @ x_orbit[:, -1]
@@ -565,7 +609,7 @@ def build_nlp(
         lbg.append(i_orb - tol_i)
         ubg.append(i_orb + tol_i)
         groups += ["terminal integral current"] * n_int
-        nodes += [n] * n_int
+        row_nodes += [n] * n_int
 
     # --- variable bounds; the initial state is fixed through zeta_0 = xi_0 - G1 W_0,
     # which leaves W_0 free: the first stage's Y constraint then pins xi_0 = V^-1 x_init
@@ -600,15 +644,17 @@ def build_nlp(
     # xi_0 = V^-1 x_init is imposed as an extra equality of the first stage on zeta_0 + G1 W_0
     structure = {
         "N": n,
-        "nx": [lay.ns] * k_n,
+        "nx": [lay.ns(k) for k in range(k_n)],
         "nu": [lay.nc] * k_n,
-        "ng": [ng + n_s] + [ng] * (n - 1) + [ng + (0 if simulate_only else len(pick)) + n_int],
+        "ng": [len(r) for r in kept_rows],
     }
+    structure["ng"][0] += n_s
+    structure["ng"][-1] += (0 if simulate_only else len(pick)) + n_int
     _, xi_first = stage_path(h_in[0])
-    init = ca.Function("init", [s_vec, c_vec], [xi_first / dm(s_z)])
-    g_init = init(s_all[:, 0], c_all[:, 0])
+    init = ca.Function("init", [s_vec(sub_nodes[0]), c_vec], [xi_first / dm(s_z)])
+    g_init = init(*nodes(0, 1))
     # the first stage's path block gets the initial-state rows appended (same stage)
-    first = lay.ns + ng
+    first = lay.ns(1) + len(kept_rows[0])
     g = ca.vertcat(g[:first], g_init, g[first:])
     xi0 = (vinv @ x_init) / s_z
     lbg_all = np.concatenate(lbg)
@@ -616,7 +662,7 @@ def build_nlp(
     lbg_all = np.r_[lbg_all[:first], xi0, lbg_all[first:]]
     ubg_all = np.r_[ubg_all[:first], xi0, ubg_all[first:]]
     row_group = np.array(groups[:first] + ["initial state"] * n_s + groups[first:])
-    row_node = np.array(nodes[:first] + [0] * n_s + nodes[first:])
+    row_node = np.array(row_nodes[:first] + [0] * n_s + row_nodes[first:])
     comp = np.array(comp_rows)
     comp[comp >= first] += n_s
     return RecoveryNlp(

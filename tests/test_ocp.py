@@ -149,20 +149,42 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
     w = np.column_stack([np.asarray(nlp.w_fn(y[:, k], lam[:, k], u[:, k])).ravel() for k in range(lay.n_nodes)])
     rel_map = (om.tdb_rotor - om.tdb_mass) / DISP_SCALE_M
     n_f = lay.n_sub // 4
-    ng = nlp.structure["ng"][1]
-    for k in range(lay.n_nodes):
-        # rows: [dyn_k, path_k] per node, the initial-state rows after path_0, no dyn at the last node
-        start = k * (lay.ns + ng) + (lay.n_x if k > 0 else 0)
-        if k < lay.n_nodes - 1:
-            assert np.abs(g[start + lay.n_x : start + lay.ns]).max() < 1e-9, k
-        if k == 0:
+    checks = nlp.row_group == "TDB clearance between the nodes"
+    checked = sorted(set(nlp.row_node[checks]))
+    # the checks (and the carried states they need) are where contact is forbidden, after the window
+    assert checked == list(range(case.fine_intervals + 1, lay.n_nodes))
+    assert lay.sub_nodes.sum() == len(checked) and not lay.sub_nodes[: case.fine_intervals + 1].any()
+    for k in range(1, lay.n_nodes):
+        defect = g[(nlp.row_group == "shooting defects") & (nlp.row_node == k)]
+        assert len(defect) == lay.ns(k)
+        assert np.abs(defect[lay.n_x :]).max() < 1e-9, k
+        if k not in checked:
             continue
-        path = g[start + (lay.ns if k < lay.n_nodes - 1 else 0) :][:ng]
+        path = g[checks & (nlp.row_node == k)]
         for i in range(n_f):
             phi, g0, g1 = first_order_hold(om.A, om.B, case.steps_s[k - 1], (i + 1) / (n_f + 1))
             rel = rel_map @ (phi @ x[:, k - 1] + g0 @ w[:, k - 1] + g1 @ w[:, k])
             want = [rel[0] ** 2 + rel[1] ** 2, rel[2] ** 2 + rel[3] ** 2]
-            assert path[ng - 2 * n_f + 2 * i :][:2] == pytest.approx(want, rel=1e-6), (k, i)
+            assert path[2 * i : 2 * i + 2] == pytest.approx(want, rel=1e-6), (k, i)
+
+
+def test_rows_without_a_bound_are_left_out(rub_setup):
+    """Every path row of the NLP has a bound; the ones without (the clearance
+    checks inside the contact window, the first node's AMB limits) are not in
+    it, and the structure the stage-wise solver gets adds up to the NLP."""
+    from ocp.problem import build_nlp
+
+    su = rub_setup
+    nlp = build_nlp(su.case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    path = nlp.row_group != "shooting defects"
+    assert np.all(np.isfinite(nlp.lbg[path]) | np.isfinite(nlp.ubg[path]))
+    first = (nlp.row_node == 0) & path
+    assert "AMB capacity" not in set(nlp.row_group[first]) and "contact gap" in set(nlp.row_group[first])
+    window = (nlp.row_node < su.case.fine_intervals) & path
+    assert "TDB clearance at the nodes" not in set(nlp.row_group[window])
+    st = nlp.structure
+    assert sum(st["nx"]) + sum(st["nu"]) == nlp.nlp["x"].numel()
+    assert sum(st["ng"]) + sum(st["nx"][1:]) == nlp.nlp["g"].numel()
 
 
 def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, rig):
@@ -185,9 +207,9 @@ def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, r
     z0 = initial_guess(nlp, su)
     g = np.asarray(ca.Function("g", [nlp.nlp["x"]], [nlp.nlp["g"]])(z0)).ravel()
     rows = np.flatnonzero(nlp.row_group == "approach speed")
-    assert len(rows) == 2 * nlp.layout.n_nodes
-    assert np.all(np.isinf(nlp.ubg[rows[nlp.row_node[rows] == 0]]))
-    assert np.all(nlp.ubg[rows[nlp.row_node[rows] > 0]] == pytest.approx(0.1 / APPROACH_SCALE_M_S))
+    # every node but the given first, where nothing bounds them
+    assert len(rows) == 2 * (nlp.layout.n_nodes - 1) and np.all(nlp.row_node[rows] > 0)
+    assert np.all(nlp.ubg[rows] == pytest.approx(0.1 / APPROACH_SCALE_M_S))
     x = nlp.unscale(z0)[0]
     rel = (om.tdb_rotor - om.tdb_mass) @ x
     vel = om.tdb_relative_velocity @ x
@@ -197,7 +219,7 @@ def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, r
     room = 0.5 * (room + np.sqrt(room**2 + 1e-12))
     want = (speed - room / case.approach_braking_time_s) / APPROACH_SCALE_M_S
     got = g[rows].reshape(-1, 2).T
-    assert got == pytest.approx(want, rel=1e-6, abs=1e-9)
+    assert got == pytest.approx(want[:, 1:], rel=1e-6, abs=1e-9)
     t = case.node_times_s
     fine = slice(1, case.fine_intervals)
     diff = (r[:, 2:] - r[:, :-2]) / (t[2:] - t[:-2])
@@ -231,11 +253,11 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
     nlp = build_nlp(case, om, x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
     assert 1 < held.sum() < len(held)
-    for k in range(len(held)):
-        cap = nlp.comp_rows[2 * k] + 2  # the rows after the two relaxed complementarity rows
-        if k == 0:  # the given state: its load is what it is, not a bound to meet
-            assert np.all(np.isinf(nlp.ubg[cap : cap + 4])) and np.all(np.isinf(nlp.lbg[cap : cap + 4]))
-            continue
+    capacity = nlp.row_group == "AMB capacity"
+    # the given state: its load is what it is, not a bound to meet
+    assert not np.any(capacity & (nlp.row_node == 0))
+    for k in range(1, len(held)):
+        cap = np.flatnonzero(capacity & (nlp.row_node == k))[0]
         want = np.maximum(1.0, load) if held[k] else np.ones(4)
         assert nlp.ubg[cap : cap + 4] == pytest.approx(want), k
         assert nlp.lbg[cap : cap + 4] == pytest.approx(-want), k
