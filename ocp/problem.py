@@ -552,6 +552,8 @@ def build_nlp(
     def nodes(a: int, b: int) -> tuple[ca.MX, ca.MX]:
         """States and controls of the nodes ``a`` to ``b - 1``, which have one size, as columns."""
         ns = lay.ns(a)
+        if any(lay.ns(k) != ns for k in range(a, b)):
+            raise AssertionError(f"nodes {a} to {b - 1} differ in size")
         blk = ca.reshape(z[lay.stage_start(a) : lay.stage_start(b)], ns + lay.nc, b - a)
         return blk[:ns, :], blk[ns:, :]
 
