@@ -124,12 +124,13 @@ def main() -> None:
     opts = dataclasses.replace(options_for(case, progress=not args.json), solver=args.solver)
     sol = solve(nlp, z0, opts)
     total = t_build + sol.build_time_s + sol.solve_time_s
+    sizes = sorted(set(nlp.structure["nx"]))
     out = {
         "case": case.name,
         "solver": args.solver,
         "n_variables": sol.n_variables,
         "n_constraints": sol.n_constraints,
-        "n_states_per_node": sorted(set(nlp.structure["nx"])),
+        "n_states_per_node": sizes,
         "intervals": case.n_intervals,
         "prepare_s": t_prep,
         "nlp_build_s": t_build,
@@ -146,7 +147,7 @@ def main() -> None:
         return
     print(
         f"{case.name} with {args.solver}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
-        f"{'/'.join(map(str, sorted(set(nlp.structure['nx']))))} states per node, {case.n_intervals} intervals"
+        f"{'/'.join(map(str, sizes))} states per node, {case.n_intervals} intervals"
     )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
     print("stage  sigma    status                       iterations  time (s)  s/iteration  evaluations")

@@ -539,7 +539,7 @@ def build_nlp(
         last_cost = cost + case.weight_terminal * ca.sumsqr((xi_last - dm(xi_orb)) / dm(s_z)) / n_s
         if peak:
             last_cost += tpk[0]
-    f_last = ca.Function("last", [s_vec(sub_nodes[-1]), c_vec, par], [ca.vertcat(*last_g), last_cost])
+    f_last = ca.Function("last", [s_vec(lay.sub_nodes[-1]), c_vec, par], [ca.vertcat(*last_g), last_cost])
 
     # per-node weights: the time each node stands for, relative to the outer step
     h_ref = case.step_s
@@ -558,7 +558,7 @@ def build_nlp(
         return blk[:ns, :], blk[ns:, :]
 
     def key(k: int) -> tuple:
-        return h_in[k], h_out[k], bool(sub_nodes[k]), bool(sub_nodes[k + 1]), kept_rows[k]
+        return h_in[k], h_out[k], bool(lay.sub_nodes[k]), bool(lay.sub_nodes[k + 1]), kept_rows[k]
 
     p_all = ca.DM(params)
     stage_fns: dict[tuple, ca.Function] = {}
@@ -653,7 +653,7 @@ def build_nlp(
     structure["ng"][0] += n_s
     structure["ng"][-1] += (0 if simulate_only else len(pick)) + n_int
     _, xi_first = stage_path(h_in[0])
-    init = ca.Function("init", [s_vec(sub_nodes[0]), c_vec], [xi_first / dm(s_z)])
+    init = ca.Function("init", [s_vec(lay.sub_nodes[0]), c_vec], [xi_first / dm(s_z)])
     g_init = init(*nodes(0, 1))
     # the first stage's path block gets the initial-state rows appended (same stage)
     first = lay.ns(1) + len(kept_rows[0])
