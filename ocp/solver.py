@@ -28,6 +28,8 @@ from model.progress import log
 from ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 
 WARM_MU_INIT = 1e-6
+"""FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
+WARM_ADAPTIVE_MU_INIT = 1e-4
 RESIDUAL_GOAL_N = 1.0
 RESIDUAL_GOAL_M = 10e-9
 WORST_REPORTED = 4
@@ -78,6 +80,16 @@ class SolverOptions:
     sharing the cores); on the 24 g NLP 0.57 times, and 66-74 s. Off: the
     committed results were made without, and the homotopy is sensitive to
     rounding (see the IPOPT options below)."""
+    monotone_down_to_sigma: float = 1e-4
+    """A warm-started IPOPT stage with sigma at or above this keeps the barrier
+    parameter monotone from :data:`WARM_MU_INIT`; the smaller sigmas let
+    IPOPT adapt it from :data:`WARM_ADAPTIVE_MU_INIT`. On the 24 g warm
+    homotopy the adaptive rule raised it from 1e-9 to 4e-3 in the first
+    iterations at sigma = 1e-3 and took 215 iterations where the monotone
+    one took 50; below 1e-4 the adaptive rule was the faster (9-11
+    iterations a stage against 14-25, and a stall at 1e-8 with a fixed
+    1e-6). From the simulated guess (no multipliers) the adaptive rule
+    stays: 110 iterations against 186 (see results/NOTES.md)."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""
@@ -115,6 +127,8 @@ class Stage:
     complementarity_residual_m: float
     solver: str = ""
     """The solver that finished the stage (with its failed attempts counted in time and iterations)."""
+    barrier: str = ""
+    """How IPOPT moved its barrier parameter in the stage: ``monotone`` or ``adaptive`` (FATROP: its own)."""
     orbit_hold: bool = False
     """A stage after the first homotopy, with the orbit hold in place."""
     integral_current: bool = False
@@ -209,8 +223,13 @@ def _kind(opts: SolverOptions, sigma: float) -> str:
     return opts.solver
 
 
-def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -> ca.Function:
-    """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP."""
+def _monotone(opts: SolverOptions, sigma: float, warm: bool) -> bool:
+    return warm and sigma >= opts.monotone_down_to_sigma * (1 - 1e-9)
+
+
+def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False) -> ca.Function:
+    """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
+    ``monotone`` for a warm IPOPT stage with a monotone barrier parameter."""
     if kind == "fatrop":
         st = nlp.structure
         fopts: dict[str, Any] = {"print_level": opts.print_level, "tol": opts.tol, "max_iter": opts.max_iter}
@@ -252,7 +271,9 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool) -
     if opts.max_wall_time_s is not None:
         ipopt["ipopt.max_wall_time"] = float(opts.max_wall_time_s)
     if warm:
-        ipopt.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-4})
+        ipopt.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": WARM_ADAPTIVE_MU_INIT})
+    if warm and monotone:
+        ipopt.update({"ipopt.mu_strategy": "monotone", "ipopt.mu_init": WARM_MU_INIT})
     return ca.nlpsol("recovery", "ipopt", nlp.nlp, ipopt)
 
 
@@ -307,16 +328,17 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
 def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool = False) -> OcpSolution:
     sigmas = opts.sigmas()
     label = "ocp held stage" if held else "ocp stage"
-    solvers: dict[tuple[str, bool], ca.Function] = {}
+    solvers: dict[tuple[str, bool, bool], ca.Function] = {}
     build = 0.0
 
-    def solver_for(kind: str, warm: bool) -> ca.Function:
+    def solver_for(kind: str, warm: bool, monotone: bool = False) -> ca.Function:
         nonlocal build
-        if (kind, warm) not in solvers:
+        key = (kind, warm, monotone and kind == "ipopt")
+        if key not in solvers:
             t = time.perf_counter()
-            solvers[kind, warm] = _make_solver(nlp, opts, kind, warm)
+            solvers[key] = _make_solver(nlp, opts, *key)
             build += time.perf_counter() - t
-        return solvers[kind, warm]
+        return solvers[key]
 
     solver_for(_kind(opts, sigmas[0]), False)
     n_var = int(nlp.nlp["x"].numel())
@@ -334,13 +356,16 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         kinds = [_kind(opts, sigma)]
         if kinds[0] == "fatrop" and opts.solver == "hybrid":
             kinds.append("ipopt")
-        stage_time, stage_iters, stage_eval = 0.0, 0, 0.0
+        stage_time, stage_iters, stage_eval, barrier = 0.0, 0, 0.0, ""
         for kind in kinds:
             args: dict[str, Any] = {"x0": z, "lbx": nlp.lbx, "ubx": nlp.ubx, "lbg": nlp.lbg, "ubg": ubg}
             if lam_g is not None:
                 args["lam_g0"] = lam_g
                 args["lam_x0"] = lam_x
-            solver = solver_for(kind, lam_g is not None)
+            warm = lam_g is not None
+            monotone = _monotone(opts, sigma, warm)
+            barrier = "" if kind == "fatrop" else "monotone" if monotone else "adaptive"
+            solver = solver_for(kind, warm, monotone)
             ts = time.perf_counter()
             res = solver(**args)
             dt = time.perf_counter() - ts
@@ -372,6 +397,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
                 complementarity_residual_N=r_n,
                 complementarity_residual_m=r_m,
                 solver=kind,
+                barrier=barrier,
                 orbit_hold=held,
                 integral_current=bool(nlp.integral_rows.size),
                 evaluation_time_s=stage_eval,
@@ -379,7 +405,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         )
         if opts.progress:
             log(
-                f"{label} {k + 1}: sigma={sigma:.0e} {kind} {status} in {stage_iters} it, {stage_time:.1f} s; "
+                f"{label} {k + 1}: sigma={sigma:.0e} {' '.join(filter(None, (kind, barrier)))} {status} "
+                f"in {stage_iters} it, {stage_time:.1f} s; "
                 f"peak {lam_n.max():.0f} N; complementarity {r_n:.2g} N / {r_m:.2g} m"
             )
         if not ok:
