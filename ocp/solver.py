@@ -84,12 +84,14 @@ class SolverOptions:
     """A warm-started IPOPT stage with sigma at or above this keeps the barrier
     parameter monotone from :data:`WARM_MU_INIT`; the smaller sigmas let
     IPOPT adapt it from :data:`WARM_ADAPTIVE_MU_INIT`. On the 24 g warm
-    homotopy the adaptive rule raised it from 1e-9 to 4e-3 in the first
+    homotopy the adaptive rule raised it from 1e-9 to 0.25 in the first nine
     iterations at sigma = 1e-3 and took 215 iterations where the monotone
     one took 50; below 1e-4 the adaptive rule was the faster (9-11
     iterations a stage against 14-25, and a stall at 1e-8 with a fixed
     1e-6). From the simulated guess (no multipliers) the adaptive rule
-    stays: 110 iterations against 186 (see results/NOTES.md)."""
+    stays: 110 iterations against 186. Over the five exported cases the
+    rule took 0.82 times the iterations (m24g 0.47, but the two TDB-only
+    cases 1.21 and 1.24; results/NOTES.md, "Warm-stage barrier")."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""

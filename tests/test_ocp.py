@@ -534,6 +534,20 @@ def test_small_ocp_solves_with_complementarity_and_bounds(small, rig):
     assert np.all(sol.lam_n[:, c.fine_intervals :] == 0.0)
 
 
+def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(small):
+    """After the first stage (FATROP, its own rule) each IPOPT stage starts
+    from the one before; it keeps the barrier parameter monotone while sigma
+    is at least ``monotone_down_to_sigma`` and lets IPOPT adapt it below."""
+    from ocp.solver import SolverOptions
+
+    stages = small.solution.stages
+    edge = SolverOptions().monotone_down_to_sigma
+    assert stages[0].solver == "fatrop" and stages[0].barrier == ""
+    expected = ["monotone" if s.sigma >= edge * (1 - 1e-9) else "adaptive" for s in stages[1:]]
+    assert [s.barrier for s in stages[1:]] == expected
+    assert "monotone" in expected and "adaptive" in expected
+
+
 def test_prediction_is_converged_in_the_step(small):
     """The optimal controls run through the OCP model on a uniform grid four
     times finer than the contact window's: the same forces, and no contact
