@@ -129,8 +129,6 @@ class Stage:
     complementarity_residual_m: float
     solver: str = ""
     """The solver that finished the stage (with its failed attempts counted in time and iterations)."""
-    barrier: str = ""
-    """How IPOPT moved its barrier parameter in the stage: ``monotone`` or ``adaptive`` (FATROP: its own)."""
     orbit_hold: bool = False
     """A stage after the first homotopy, with the orbit hold in place."""
     integral_current: bool = False
@@ -141,6 +139,8 @@ class Stage:
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
     """For a failed stage, the constraint groups violated where it stopped,
     worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
+    barrier: str = ""
+    """How IPOPT moved its barrier parameter in the stage: ``monotone`` or ``adaptive`` (FATROP: its own)."""
 
     @property
     def evaluation_share(self) -> float:
