@@ -324,6 +324,28 @@ def test_homotopy_sigmas_run_from_start_to_end():
     assert SolverOptions(sigma_start=1e-2, sigma_end=1e-2).sigmas() == [1e-2]
 
 
+def test_warm_ipopt_gets_the_barrier_rule_it_is_labelled_with(monkeypatch):
+    """The options that reach IPOPT: a cold stage adaptive from IPOPT's own
+    start, a warm one adaptive from 1e-4, and a warm one marked monotone
+    with a monotone barrier from 1e-6."""
+    import ocp.solver as so
+
+    seen = []
+    monkeypatch.setattr(so.ca, "nlpsol", lambda name, plugin, nlp, o: seen.append((plugin, o)))
+
+    class Nlp:
+        nlp = None
+
+    opts = so.SolverOptions(progress=False)
+    for warm, monotone in ((False, False), (True, False), (True, True)):
+        so._make_solver(Nlp(), opts, "ipopt", warm, monotone)
+    rules = [(o["ipopt.mu_strategy"], o.get("ipopt.mu_init")) for _, o in seen]
+    assert rules == [("adaptive", None), ("adaptive", so.WARM_ADAPTIVE_MU_INIT), ("monotone", so.WARM_MU_INIT)]
+    assert so.WARM_MU_INIT < so.WARM_ADAPTIVE_MU_INIT
+    assert [so._monotone(opts, s, True) for s in (1e-2, 1e-4, 1e-5)] == [True, True, False]
+    assert not so._monotone(opts, 1e-2, False)
+
+
 def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     """The homotopy without the hold ends at ``hold_sigma_start``; the hold's
     starts from its solution, with IPOPT at that sigma, and runs to
