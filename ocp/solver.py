@@ -229,6 +229,13 @@ def _monotone(opts: SolverOptions, sigma: float, warm: bool) -> bool:
     return warm and sigma >= opts.monotone_down_to_sigma * (1 - 1e-9)
 
 
+def _barrier(opts: SolverOptions, kind: str, sigma: float, warm: bool) -> str:
+    """IPOPT's barrier rule for a stage (``monotone`` or ``adaptive``); empty for FATROP, which has its own."""
+    if kind != "ipopt":
+        return ""
+    return "monotone" if _monotone(opts, sigma, warm) else "adaptive"
+
+
 def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False) -> ca.Function:
     """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
     ``monotone`` for a warm IPOPT stage with a monotone barrier parameter."""
@@ -335,7 +342,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
 
     def solver_for(kind: str, warm: bool, monotone: bool = False) -> ca.Function:
         nonlocal build
-        key = (kind, warm, monotone and kind == "ipopt")
+        key = (kind, warm, monotone)
         if key not in solvers:
             t = time.perf_counter()
             solvers[key] = _make_solver(nlp, opts, *key)
@@ -365,9 +372,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
                 args["lam_g0"] = lam_g
                 args["lam_x0"] = lam_x
             warm = lam_g is not None
-            monotone = _monotone(opts, sigma, warm)
-            barrier = "" if kind == "fatrop" else "monotone" if monotone else "adaptive"
-            solver = solver_for(kind, warm, monotone)
+            barrier = _barrier(opts, kind, sigma, warm)
+            solver = solver_for(kind, warm, barrier == "monotone")
             ts = time.perf_counter()
             res = solver(**args)
             dt = time.perf_counter() - ts
