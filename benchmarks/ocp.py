@@ -1,8 +1,11 @@
 """OCP performance: NLP size, iterations and time per homotopy stage, per case.
 
-Run: ``python benchmarks/ocp.py [--case m22g] [--solver hybrid|ipopt|fatrop] [--json]``.
+Run: ``python benchmarks/ocp.py [--case m22g] [--solver hybrid|ipopt|fatrop] [--guess FILE] [--json]``.
 The high-fidelity preparation (bringing the rotor into rub, the initial
-guess) is timed apart from the solve.
+guess) is timed apart from the solve. ``--guess`` solves as ``relev recover
+--guess`` does: the initial guess is the simulation of a trajectory solved
+before, and one IPOPT homotopy runs from ``hold_sigma_start`` with every
+terminal condition (how the committed 24 g and 13.5 g results were made).
 
 ``--compare-linear`` times IPOPT's first iterations from the initial guess
 under MUMPS orderings and scalings instead (median of ``--repeats`` runs, with
@@ -23,20 +26,25 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+# Before numpy: OpenBLAS reads its thread count when numpy loads it. With
+# numpy first, the benchmark ran threaded BLAS, its high-fidelity rub came out
+# another state (the 24 g start 0.88 off in the scaled modal coordinates) and
+# its NLP was not the one `relev recover` solves.
 import relev  # noqa: F401  (single-threaded BLAS, as under the CLI)
 
 # isort: split
 
+import numpy as np
+
 from model.rig import load_rig
 from model.rotor import build_rotor
 from model.simulation.assembly import build_sim_model
+from model.trajectory import InputTrajectory
 from ocp.case import load_case
 from ocp.problem import RecoveryNlp, build_nlp
-from ocp.recover import initial_guess
+from ocp.recover import check_origin, initial_guess
 from ocp.setup import prepare
 from ocp.solver import SolverOptions, options_for, solve
 
@@ -100,6 +108,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--case", default="m22g")
     ap.add_argument("--solver", default="hybrid", choices=("hybrid", "ipopt", "fatrop"))
+    ap.add_argument("--guess", type=Path, help="warm start from a trajectory solved before (as recover --guess)")
     ap.add_argument("--json", action="store_true")
     ap.add_argument("--compare-linear", action="store_true", help="time MUMPS orderings on the first iterations")
     ap.add_argument("--compare-expand", action="store_true", help="time IPOPT on MX against SX-expanded functions")
@@ -110,8 +119,11 @@ def main() -> None:
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
     case = load_case(args.case, rig)
+    guess = InputTrajectory.read(args.guess, rig) if args.guess else None
+    if guess is not None:
+        check_origin(case, guess)
     t0 = time.perf_counter()
-    su = prepare(case, rig, rotor, sm)
+    su = prepare(case, rig, rotor, sm, guess_inputs=None if guess is None else guess.to_table())
     t_prep = time.perf_counter() - t0
     t0 = time.perf_counter()
     nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
@@ -122,12 +134,21 @@ def main() -> None:
         compare(nlp, z0, settings, options_for(case), args.iterations, args.repeats, args.json)
         return
     opts = dataclasses.replace(options_for(case, progress=not args.json), solver=args.solver)
-    sol = solve(nlp, z0, opts)
+    sol = solve(nlp, z0, opts, warm_start=guess is not None)
+    # a warm start runs IPOPT only (ocp.solver.solve)
+    solver_name = "ipopt" if guess is not None else args.solver
+    how = f"{solver_name} (warm start)" if guess is not None else solver_name
     total = t_build + sol.build_time_s + sol.solve_time_s
+    iterations = sum(s.iterations for s in sol.stages)
+    s_per_it = sol.solve_time_s / max(iterations, 1)
+    # what is left of an iteration without the function evaluations: the
+    # KKT factorisation and solves, which no option here shortened much
+    linear_s_per_it = sum(s.time_s - s.evaluation_time_s for s in sol.stages) / max(iterations, 1)
     sizes = sorted(set(nlp.structure["nx"]))
     out = {
         "case": case.name,
-        "solver": args.solver,
+        "solver": solver_name,
+        "guess": str(args.guess) if guess is not None else None,
         "n_variables": sol.n_variables,
         "n_constraints": sol.n_constraints,
         "n_states_per_node": sizes,
@@ -137,6 +158,10 @@ def main() -> None:
         "solver_build_s": sol.build_time_s,
         "solve_s": sol.solve_time_s,
         "homotopy_total_s": total,
+        "iterations_total": iterations,
+        "s_per_iteration": s_per_it,
+        "linear_algebra_s_per_iteration": linear_s_per_it,
+        "iterations_the_goal_allows": GOAL_S / s_per_it,
         "goal_s": GOAL_S,
         "ratio_to_goal": total / GOAL_S,
         "stages": [s.__dict__ for s in sol.stages],
@@ -146,7 +171,7 @@ def main() -> None:
         print(json.dumps(out, indent=2))
         return
     print(
-        f"{case.name} with {args.solver}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
+        f"{case.name} with {how}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
         f"{'/'.join(map(str, sizes))} states per node, {case.n_intervals} intervals"
     )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
@@ -158,6 +183,10 @@ def main() -> None:
             f"{per_it:11.3f}  {100 * s.evaluation_share:10.0f} %"
         )
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
+    print(
+        f"{iterations} iterations at {s_per_it:.2f} s each, {linear_s_per_it:.2f} s of it outside the function "
+        f"evaluations; at that rate the goal allows {GOAL_S / s_per_it:.0f} iterations"
+    )
 
 
 if __name__ == "__main__":

@@ -21,6 +21,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import relev  # noqa: F401  (first: single-threaded BLAS, as under the CLI)
+
+# isort: split
+
 from analysis.scenario import load_scenario
 from analysis.scenario_run import run_scenario
 from model.rig import load_rig
