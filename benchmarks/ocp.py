@@ -5,7 +5,8 @@ The high-fidelity preparation (bringing the rotor into rub, the initial
 guess) is timed apart from the solve. ``--guess`` solves as ``relev recover
 --guess`` does: the initial guess is the simulation of a trajectory solved
 before, and one IPOPT homotopy runs from ``hold_sigma_start`` with every
-terminal condition (how the committed 24 g and 13.5 g results were made).
+terminal condition (how the committed 24 g, 24 g TDB-only and 13.5 g results
+were made).
 
 ``--compare-linear`` times IPOPT's first iterations from the initial guess
 under MUMPS orderings and scalings instead (median of ``--repeats`` runs, with
