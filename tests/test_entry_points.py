@@ -28,4 +28,4 @@ def test_benchmarks_import_relev_before_any_numerical_library(path):
     # dynamics, solves another start than `relev recover`
     names = _top_level_imports(path)
     first_numerical = next((k for k, n in enumerate(names) if n in NUMERICAL), len(names))
-    assert "relev" in names[:first_numerical], f"{path.name} imports {names[first_numerical]} before relev"
+    assert "relev" in names[:first_numerical], f"{path.name}: relev does not come first in {names[: first_numerical + 1]}"
