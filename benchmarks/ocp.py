@@ -145,6 +145,7 @@ def main() -> None:
     # what is left of an iteration without the function evaluations: the
     # KKT factorisation and solves, which no option here shortened much
     linear_s_per_it = sum(s.time_s - s.evaluation_time_s for s in sol.stages) / max(iterations, 1)
+    allowed = GOAL_S / s_per_it if s_per_it > 0 else float("inf")
     sizes = sorted(set(nlp.structure["nx"]))
     out = {
         "case": case.name,
@@ -162,7 +163,7 @@ def main() -> None:
         "iterations_total": iterations,
         "s_per_iteration": s_per_it,
         "linear_algebra_s_per_iteration": linear_s_per_it,
-        "iterations_the_goal_allows": GOAL_S / s_per_it,
+        "iterations_the_goal_allows": allowed,
         "goal_s": GOAL_S,
         "ratio_to_goal": total / GOAL_S,
         "stages": [s.__dict__ for s in sol.stages],
@@ -186,7 +187,7 @@ def main() -> None:
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
     print(
         f"{iterations} iterations at {s_per_it:.2f} s each, {linear_s_per_it:.2f} s of it outside the function "
-        f"evaluations; at that rate the goal allows {GOAL_S / s_per_it:.0f} iterations"
+        f"evaluations; at that rate the goal allows {allowed:.0f} iterations"
     )
 
 
