@@ -18,7 +18,7 @@ give; hence the lead stage.
 
 Examples
 --------
->>> from model.rig import load_rig
+>>> from relev.model.rig import load_rig
 >>> g = design_controller(load_rig())
 >>> round(g.proportional_a_m, -1) > 0
 True
@@ -30,10 +30,9 @@ import dataclasses
 
 import control as ct
 import numpy as np
-
-from model.amb import linearisation
-from model.controller import actuator_rate_rad_s
-from model.rig import ControllerGains, Rig
+from relev.model.amb import linearisation
+from relev.model.controller import actuator_rate_rad_s
+from relev.model.rig import ControllerGains, Rig
 
 
 def _fixed_chain(g: ControllerGains, wa: float) -> ct.TransferFunction:

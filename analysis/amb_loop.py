@@ -10,8 +10,8 @@ space, every mode, over the speed range.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> res = analyse_amb_loop(rig, build_rotor(rig), margin_speeds=(0.0,),
 ...                        stability_speeds=(0.0,), n_freq=400)
@@ -27,13 +27,12 @@ from typing import Any
 
 import control as ct
 import numpy as np
-
-from model.amb import linearisation
-from model.controller import bearing_impedance, controller_frequency_response
-from model.linear_system import amb_plant, controlled_system, frequency_response
-from model.output import save_figure
-from model.rig import Rig
-from model.rotor import Rotor
+from relev.model.amb import linearisation
+from relev.model.controller import bearing_impedance, controller_frequency_response
+from relev.model.linear_system import amb_plant, controlled_system, frequency_response
+from relev.model.output import save_figure
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
 
 ISO_14839_3_LIMITS = ((3.0, "A"), (4.0, "B"), (5.0, "C"))
 

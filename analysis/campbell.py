@@ -1,6 +1,6 @@
 """Campbell diagram and critical speeds.
 
-Modes are computed from the eigenvalues of a :class:`model.linear_system.LinearSystem`
+Modes are computed from the eigenvalues of a :class:`relev.model.linear_system.LinearSystem`
 over a speed grid and tracked from speed to speed by the modal assurance
 criterion of their rotor displacement shapes. Each tracked mode gets a whirl
 direction (from the sense of rotation of its node orbits) and a kind:
@@ -10,9 +10,9 @@ modes with the 1x line, refined by secant iteration on ``Im(lambda)(Omega) = Ome
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
->>> from model.linear_system import equivalent_bearing_system
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
+>>> from relev.model.linear_system import equivalent_bearing_system
 >>> rig = load_rig()
 >>> sys = equivalent_bearing_system(build_rotor(rig), rig)
 >>> res = campbell(sys, build_rotor(rig).nodes_m, speeds_rad_s=[0.0, 1000.0], w_max_rad_s=1000.0)
@@ -27,11 +27,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from relev.model.linear_system import LinearSystem
+from relev.model.output import save_figure
+from relev.model.rotor import DOF_PER_NODE, U, V
 from scipy.optimize import linear_sum_assignment
-
-from model.linear_system import LinearSystem
-from model.output import save_figure
-from model.rotor import DOF_PER_NODE, U, V
 
 RIGID_RESIDUAL = 0.2
 

@@ -34,16 +34,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from model.linear_system import orbit_semi_major, synchronous_response
-from model.output import save_figure
-from model.progress import Progress
-from model.rig import Rig, load_rig
-from model.rotor import build_rotor
-from model.simulation.assembly import build_sim_model
-from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
-from model.simulation.runner import SimOptions, simulate
-from model.unbalance import Unbalance
+from relev.model.linear_system import orbit_semi_major, synchronous_response
+from relev.model.output import save_figure
+from relev.model.progress import Progress
+from relev.model.rig import Rig, load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.unbalance import Unbalance
 
 OUTCOME_CODES = {"no-free-orbit": "C", "free": ".", "rub": "R", "amb-contact": "A", "failed": "X"}
 NO_FREE_ORBIT_FRACTION = 0.97

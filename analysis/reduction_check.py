@@ -10,8 +10,8 @@ Three checks, each on the same analysis code run on both models:
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> rep = reduction_report(build_rotor(rig), rig, speeds_rad_s=[0.0], response_speeds=[500.0, 900.0])
 >>> rep["frequency_error_max"] < 0.005
@@ -23,19 +23,18 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
-from analysis.unbalance_response import figure2_cases, unbalance_response
-from model.linear_system import LinearSystem, controlled_system, equivalent_bearing_system
-from model.reduction import ReducedRotor, reduce_rotor
-from model.rig import Rig
-from model.rotor import RotorModel
+from relev.analysis.unbalance_response import figure2_cases, unbalance_response
+from relev.model.linear_system import LinearSystem, controlled_system, equivalent_bearing_system
+from relev.model.reduction import ReducedRotor, reduce_rotor
+from relev.model.rig import Rig
+from relev.model.rotor import RotorModel
 
 OSCILLATORY_ZETA = 0.9
 
 
 def engaged_contact_stiffness_n_m(rig: Rig, force_n: float = 1600.0) -> float:
     """Series stiffness of the Hertz contact (tangent at ``force_n``) and TDB support."""
-    from model.contact import HertzLaw
+    from relev.model.contact import HertzLaw
 
     k_h = HertzLaw.for_rig(rig).tangent_stiffness(force_n)
     k_s = rig.tdb.support_stiffness_n_m

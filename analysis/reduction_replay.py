@@ -1,6 +1,6 @@
 """The reduced rotor against the full one in a nonlinear run with contact.
 
-:mod:`analysis.reduction_check` compares frequencies and unbalance responses,
+:mod:`relev.analysis.reduction_check` compares frequencies and unbalance responses,
 which a few modes and static corrections get right. A TDB impact is another
 matter: the contact lasts tens of microseconds, and its force depends on
 how the shaft near the TDB responds at those time scales. This module runs
@@ -11,10 +11,10 @@ that the cutoff a recovery OCP needs can be read from it.
 
 Examples
 --------
->>> from model.simulation.assembly import load_models
->>> from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
->>> from model.simulation.runner import SimOptions, simulate
->>> from model.unbalance import Unbalance
+>>> from relev.model.simulation.assembly import load_models
+>>> from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+>>> from relev.model.simulation.runner import SimOptions, simulate
+>>> from relev.model.unbalance import Unbalance
 >>> rig, rotor, sm = load_models()
 >>> ub = Unbalance.on_disks(rig, {"disk2": 2e-3})
 >>> start = simulate(sm, SimSetup(0.01, SpeedProfile.constant(900.0), ub, True), SimOptions(progress=False))
@@ -31,17 +31,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from model.output import save_figure
-from model.progress import log
-from model.reduction import bearing_stations, reduce_rotor
-from model.rig import Rig
-from model.rotor import RotorModel
-from model.simulation.assembly import SimModel, build_sim_model
-from model.simulation.inputs import SimSetup
-from model.simulation.reduced import reduced_state
-from model.simulation.result import SimResult
-from model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.output import save_figure
+from relev.model.progress import log
+from relev.model.reduction import bearing_stations, reduce_rotor
+from relev.model.rig import Rig
+from relev.model.rotor import RotorModel
+from relev.model.simulation.assembly import SimModel, build_sim_model
+from relev.model.simulation.inputs import SimSetup
+from relev.model.simulation.reduced import reduced_state
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, SimState, simulate
 
 
 @dataclass(frozen=True)

@@ -44,13 +44,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from analysis.strategies import synchronous_compensation, tdb_follow
-from model.config import ConfigError, Table, read_toml
-from model.rig import Rig
-from model.rotor import Rotor
-from model.simulation.inputs import Disturbance, FollowSchedule, InputSource, SimSetup, SpeedProfile
-from model.unbalance import Unbalance
+from relev.analysis.strategies import synchronous_compensation, tdb_follow
+from relev.model.config import ConfigError, Table, read_toml
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
+from relev.model.simulation.inputs import Disturbance, FollowSchedule, InputSource, SimSetup, SpeedProfile
+from relev.model.unbalance import Unbalance
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 OUTCOMES = ("contact-free", "rub", "bouncing-then-rub")

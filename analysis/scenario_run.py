@@ -2,7 +2,7 @@
 
 Examples
 --------
->>> from analysis.scenario import load_scenario
+>>> from relev.analysis.scenario import load_scenario
 >>> sc = load_scenario("fig5")
 >>> sorted(paper_layout_panels(sc))[:2]
 ['a', 'b']
@@ -15,15 +15,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from analysis.scenario import Scenario, agrees, classify, rub_windows
-from model.output import package_version, save_figure
-from model.rig import Rig
-from model.rotor import Rotor
-from model.simulation.assembly import build_sim_model
-from model.simulation.inputs import InputSource
-from model.simulation.result import SimResult
-from model.simulation.runner import SimOptions, simulate
+from relev.analysis.scenario import Scenario, agrees, classify, rub_windows
+from relev.model.output import package_version, save_figure
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.inputs import InputSource
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, simulate
 
 
 @dataclass

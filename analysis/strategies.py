@@ -3,7 +3,7 @@
 * **TDB follow-the-rotor**: each activated TDB's piston demand is the rotor
   displacement at that TDB, limited to the 0.1 mm radial stroke — the TDB
   moves along the rotor displacement direction at all times. The law runs in
-  the simulator kernel (:class:`model.simulation.inputs.FollowSchedule`).
+  the simulator kernel (:class:`relev.model.simulation.inputs.FollowSchedule`).
 * **Synchronous AMB compensation**: additive synchronous currents on the AMB
   axes whose linear effect at the TDB stations cancels that of the unbalance
   of chosen disks. The currents come from influence coefficients of the
@@ -12,9 +12,9 @@
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
->>> from model.unbalance import Unbalance
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
+>>> from relev.model.unbalance import Unbalance
 >>> rig = load_rig(); rotor = build_rotor(rig)
 >>> ub = Unbalance.on_disks(rig, {"disk2": 10e-3, "disk3": 10e-3})
 >>> sc = synchronous_compensation(rotor, rig, ub, 900.0, 1.8, 2.2)
@@ -25,12 +25,11 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-
-from model.linear_system import controlled_system
-from model.rig import Rig
-from model.rotor import Rotor
-from model.simulation.inputs import FollowSchedule, SynchronousCurrent
-from model.unbalance import Unbalance
+from relev.model.linear_system import controlled_system
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
+from relev.model.simulation.inputs import FollowSchedule, SynchronousCurrent
+from relev.model.unbalance import Unbalance
 
 
 def tdb_follow(tdb: str, start_s: float, stop_s: float = float("inf"), gain: float = 1.0) -> FollowSchedule:

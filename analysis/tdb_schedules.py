@@ -15,7 +15,7 @@ within the TDB's radial stroke:
   hand-back of the clearance).
 
 A schedule *recovers* when the run, continued ``settle_s`` after its inputs
-end, is contact-free at its end (:attr:`model.simulation.result.SimResult.contact_free_at_end`).
+end, is contact-free at its end (:attr:`relev.model.simulation.result.SimResult.contact_free_at_end`).
 :func:`stroke_scan` repeats the follow family with the stroke changed, to
 find the stroke a rub needs.
 
@@ -37,16 +37,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from model.output import save_figure
-from model.progress import Progress
-from model.rig import Rig
-from model.simulation.assembly import SimModel, build_sim_model
-from model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
-from model.simulation.result import SimResult
-from model.simulation.runner import SimOptions, SimState, simulate
-from model.trajectory import InputTrajectory
-from model.unbalance import Unbalance
+from relev.model.output import save_figure
+from relev.model.progress import Progress
+from relev.model.rig import Rig
+from relev.model.simulation.assembly import SimModel, build_sim_model
+from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.trajectory import InputTrajectory
+from relev.model.unbalance import Unbalance
 
 SCHEDULE_KINDS = ("follow", "stroke")
 PHASE_SAMPLES_REVOLUTIONS = 10
@@ -61,7 +60,7 @@ class ScheduleStart:
     """What a schedule needs of where it starts: the running speed, the start
     time, the rotor's phase at each TDB (:func:`rub_phases`), the stroke, and
     the simulator model's piston axes (unit vectors in (x, y) as rows,
-    :attr:`model.simulation.assembly.SimModel.axis_tdb`) and TDB order."""
+    :attr:`relev.model.simulation.assembly.SimModel.axis_tdb`) and TDB order."""
 
     speed_rad_s: float
     t0_s: float

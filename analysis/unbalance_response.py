@@ -1,15 +1,15 @@
 """Steady unbalance response at the TDBs over speed (the paper's Figure 2).
 
 For each speed, the synchronous response of the rotor on its AMBs is solved
-in the frequency domain (:func:`model.linear_system.synchronous_response`)
+in the frequency domain (:func:`relev.model.linear_system.synchronous_response`)
 and the orbit's largest radius is taken at each TDB station. The paper uses
 the linearised equivalent coefficients (``bearing="equivalent"``); the
 designed loop (``bearing="controller"``) is offered for comparison.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> cases = figure2_cases(rig)
 >>> [c.name for c in cases]
@@ -26,12 +26,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from model.linear_system import orbit_semi_major, synchronous_response
-from model.output import save_figure
-from model.rig import Rig
-from model.rotor import Rotor
-from model.unbalance import Unbalance
+from relev.model.linear_system import orbit_semi_major, synchronous_response
+from relev.model.output import save_figure
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
+from relev.model.unbalance import Unbalance
 
 FIGURE2_MASS_KG = 13.5e-3
 

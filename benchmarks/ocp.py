@@ -23,31 +23,19 @@ import argparse
 import dataclasses
 import json
 import statistics
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-# Before numpy: OpenBLAS reads its thread count when numpy loads it. With
-# numpy first, the benchmark ran threaded BLAS, its high-fidelity rub came out
-# another state (the 24 g start 0.88 off in the scaled modal coordinates) and
-# its NLP was not the one `relev recover` solves.
-import relev  # noqa: F401  (single-threaded BLAS, as under the CLI)
-
-# isort: split
-
 import numpy as np
-
-from model.rig import load_rig
-from model.rotor import build_rotor
-from model.simulation.assembly import build_sim_model
-from model.trajectory import InputTrajectory
-from ocp.case import load_case
-from ocp.problem import RecoveryNlp, build_nlp
-from ocp.recover import check_origin, initial_guess
-from ocp.setup import prepare
-from ocp.solver import SolverOptions, options_for, solve
+from relev.model.rig import load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.trajectory import InputTrajectory
+from relev.ocp.case import load_case
+from relev.ocp.problem import RecoveryNlp, build_nlp
+from relev.ocp.recover import check_origin, initial_guess
+from relev.ocp.setup import prepare
+from relev.ocp.solver import SolverOptions, options_for, solve
 
 GOAL_S = 60.0
 # (label, SolverOptions changes); the first is the ratios' base

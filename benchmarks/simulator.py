@@ -15,21 +15,13 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import relev  # noqa: F401  (first: single-threaded BLAS, as under the CLI)
-
-# isort: split
-
-from analysis.scenario import load_scenario
-from analysis.scenario_run import run_scenario
-from model.rig import load_rig
-from model.rotor import build_rotor
-from model.simulation.runner import SimOptions
+from relev.analysis.scenario import load_scenario
+from relev.analysis.scenario_run import run_scenario
+from relev.model.rig import load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.runner import SimOptions
 
 TARGET_S_PER_S = 0.5
 PROTOTYPE_S_PER_S = 0.34

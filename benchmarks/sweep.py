@@ -16,21 +16,14 @@ import argparse
 import dataclasses
 import json
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import relev  # noqa: F401  (single-threaded BLAS, as under the CLI)
-
-# isort: split
-
-from analysis.sweep.engine import close_client, open_client, run_sweep
-from analysis.sweep.point import evaluate
-from analysis.sweep.spec import load_spec
-from model.rig import load_rig
+from relev.analysis.sweep.engine import close_client, open_client, run_sweep
+from relev.analysis.sweep.point import evaluate
+from relev.analysis.sweep.spec import load_spec
+from relev.model.rig import load_rig
 
 GOAL_SPEEDUP = 1.8
 

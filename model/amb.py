@@ -13,7 +13,7 @@ to be negative, which a unipolar amplifier cannot deliver.
 
 Examples
 --------
->>> from model.rig import load_rig
+>>> from relev.model.rig import load_rig
 >>> amb = load_rig().amb
 >>> ki, kx = linearisation(amb)
 >>> round(ki, 1), round(kx / 1e5, 2)
@@ -25,8 +25,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-
-from model.rig import AmbParams
+from relev.model.rig import AmbParams
 
 
 def axis_vectors(amb: AmbParams) -> np.ndarray:

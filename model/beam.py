@@ -10,7 +10,7 @@ bending planes with a sign flip for the y-z plane.
 Examples
 --------
 >>> import numpy as np
->>> from model.beam import BeamSection, element_matrices
+>>> from relev.model.beam import BeamSection, element_matrices
 >>> sec = BeamSection(outer_diameter_m=0.05, inner_diameter_m=0.0,
 ...                   youngs_modulus_pa=211e9, shear_modulus_pa=81.2e9,
 ...                   density_kg_m3=7810.0)

@@ -13,7 +13,7 @@ Examples
 >>> Table({"x": 1.0}, "rig.toml", "tdb").finish()
 Traceback (most recent call last):
 ...
-model.config.ConfigError: rig.toml: tdb.x: unknown key
+relev.model.config.ConfigError: rig.toml: tdb.x: unknown key
 """
 
 from __future__ import annotations

@@ -6,11 +6,11 @@ command ``u``; the amplifier/actuator is a first-order lag at the rig's break
 frequency.
 
 Five controller states per axis and one (the current) for the actuator. The gains are data read from the rig
-(``[controller]``), designed by :mod:`analysis.amb_design`.
+(``[controller]``), designed by :mod:`relev.analysis.amb_design`.
 
 Examples
 --------
->>> from model.rig import load_rig
+>>> from relev.model.rig import load_rig
 >>> ctl = controller_ss(load_rig().controller)
 >>> [m.shape for m in ctl]
 [(5, 5), (5, 1), (1, 5), (1, 1)]
@@ -19,8 +19,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-
-from model.rig import AmbParams, ControllerGains
+from relev.model.rig import AmbParams, ControllerGains
 
 INTEGRAL_STATE = 3
 """Index of the PID's integral (m s) among an axis's controller states."""

@@ -14,8 +14,8 @@ on either.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> sys = controlled_system(build_rotor(rig), rig)
 >>> sys.n_states == 2 * sys.n_dof + 6 * 4
@@ -27,11 +27,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from model.amb import axis_vectors, linearisation
-from model.controller import actuator_rate_rad_s, bearing_impedance, controller_ss
-from model.rig import Rig
-from model.rotor import Rotor
+from relev.model.amb import axis_vectors, linearisation
+from relev.model.controller import actuator_rate_rad_s, bearing_impedance, controller_ss
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ angular-momentum balance ``Id theta'' + Omega Ip psi' = M_theta`` and
 
 Examples
 --------
->>> from model.lumped import annulus_inertia
+>>> from relev.model.lumped import annulus_inertia
 >>> m, ip, id_ = annulus_inertia(0.04, 0.015, 0.0316, 7900.0)
 >>> round(m, 3)
 1.078

@@ -7,12 +7,12 @@ static modes carry the local flexibility at the stations that truncated modes
 would lose, which matters most when a TDB contact stiffens a station.
 
 The reduced model has the same interface as the full one
-(:class:`model.rotor.Rotor`), so every analysis runs on both.
+(:class:`relev.model.rotor.Rotor`), so every analysis runs on both.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> red = reduce_rotor(build_rotor(rig), rig)
 >>> red.n_dof < 40
@@ -25,9 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-
-from model.rig import Rig
-from model.rotor import RotorModel
+from relev.model.rig import Rig
+from relev.model.rotor import RotorModel
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ paper does not give are listed, with their reason, in the file's
 
 Examples
 --------
->>> from model.rig import load_rig
+>>> from relev.model.rig import load_rig
 >>> rig = load_rig()
 >>> rig.name, round(rig.shaft_length_m, 3), len(rig.disks)
 ('bath', 0.8, 3)
@@ -23,8 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from model.config import ConfigError, Table, read_toml
-from model.lumped import annulus_inertia
+from relev.model.config import ConfigError, Table, read_toml
+from relev.model.lumped import annulus_inertia
 
 DEFAULT_RIG = Path(__file__).parent / "rigs" / "bath.toml"
 
@@ -90,7 +90,7 @@ class ControllerGains:
 
     ``current = -(kp + ki/s + kd s/(1 + s/wd)) (1 + s/wz)/(1 + s/wp) Fs(s) y``
     per axis, with ``Fs`` a second-order Butterworth low-pass. The gains are designed by
-    :mod:`analysis.amb_design` and stored in the rig file as data.
+    :mod:`relev.analysis.amb_design` and stored in the rig file as data.
     """
 
     proportional_a_m: float

@@ -2,7 +2,7 @@
 
 The rotor equation is
 ``M q'' + (C + Omega G) q' + (K - Omega C J) q = f`` with four coordinates per
-node ``[u, v, theta, psi]`` (see :mod:`model.beam`). ``K`` is the free-free
+node ``[u, v, theta, psi]`` (see :mod:`relev.model.beam`). ``K`` is the free-free
 shaft stiffness. ``C = beta K`` is Kelvin-Voigt material damping, which acts
 in the rotating frame; seen from the stationary frame it brings the
 circulatory term ``-Omega C J q`` (``J`` turns each node's deflection by 90
@@ -12,8 +12,8 @@ whether the AMB is linearised or nonlinear.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rotor = build_rotor(load_rig())
 >>> rotor.n_dof == 4 * len(rotor.nodes_m)
 True
@@ -29,10 +29,9 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-
-from model.beam import BeamSection, element_matrices
-from model.lumped import rigid_body_matrices
-from model.rig import Rig
+from relev.model.beam import BeamSection, element_matrices
+from relev.model.lumped import rigid_body_matrices
+from relev.model.rig import Rig
 
 DOF_PER_NODE = 4
 U, V, THETA, PSI = range(4)

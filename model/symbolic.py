@@ -1,14 +1,14 @@
 """CasADi symbolic forms of the reduced rotor and of the bearing laws.
 
 These are the building blocks the optimal-control problems use: the same
-matrices as :class:`model.reduction.ReducedRotor` (plain arrays), wrapped as
+matrices as :class:`relev.model.reduction.ReducedRotor` (plain arrays), wrapped as
 SX functions that can be expanded and differentiated.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
->>> from model.reduction import reduce_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
+>>> from relev.model.reduction import reduce_rotor
 >>> rig = load_rig()
 >>> fns = reduced_functions(reduce_rotor(build_rotor(rig), rig), rig)
 >>> sorted(fns)
@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
-
-from model.contact import C0, HertzLaw
-from model.rig import Rig
+from relev.model.contact import C0, HertzLaw
+from relev.model.rig import Rig
 
 
 def amb_force_sx(rig: Rig) -> ca.Function:

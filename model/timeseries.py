@@ -36,8 +36,7 @@ from typing import Any
 
 import numpy as np
 import scipy.io
-
-from model.output import atomic_write, to_json
+from relev.model.output import atomic_write, to_json
 
 
 def matlab_name(name: str) -> str:

@@ -1,6 +1,6 @@
 """The input-trajectory file format: AMB and TDB commands to replay.
 
-A trajectory is a :class:`model.timeseries.TimeSeries` (CSV, MAT or NPZ) with
+A trajectory is a :class:`relev.model.timeseries.TimeSeries` (CSV, MAT or NPZ) with
 
 ============================== ====== =====================================
 channel                        unit   meaning
@@ -26,7 +26,7 @@ axis capacity, and each TDB's radial demand within the piston stroke.
 Examples
 --------
 >>> import numpy as np, tempfile, pathlib
->>> from model.rig import load_rig
+>>> from relev.model.rig import load_rig
 >>> rig = load_rig()
 >>> t = np.linspace(0.0, 0.1, 11)
 >>> tr = InputTrajectory(t, np.zeros((11, 4)), np.zeros((11, 4)), {"case": "demo"})
@@ -43,12 +43,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from model.amb import linearisation
-from model.output import package_version
-from model.rig import Rig
-from model.simulation.inputs import TimeTable
-from model.timeseries import TimeSeries, TimeSeriesError
+from relev.model.amb import linearisation
+from relev.model.output import package_version
+from relev.model.rig import Rig
+from relev.model.simulation.inputs import TimeTable
+from relev.model.timeseries import TimeSeries, TimeSeriesError
 
 FORMAT = "relev-inputs/1"
 

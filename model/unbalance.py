@@ -8,8 +8,8 @@ An unbalance mass ``m`` at radius ``e`` and phase ``phi`` on a disk gives, with
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> ub = Unbalance.on_disks(rig, {"disk1": 13.5e-3})
 >>> f = ub.phasor(build_rotor(rig), 100.0)
@@ -22,9 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from model.rig import Rig
-from model.rotor import Rotor
+from relev.model.rig import Rig
+from relev.model.rotor import Rotor
 
 
 @dataclass(frozen=True)

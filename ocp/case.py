@@ -39,9 +39,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-
-from model.config import ConfigError, Table, read_toml
-from model.rig import Rig
+from relev.model.config import ConfigError, Table, read_toml
+from relev.model.rig import Rig
 
 CASE_DIR = Path(__file__).parent / "cases"
 INPUT_SETS = ("amb", "tdb", "both")
@@ -91,7 +90,7 @@ class Case:
     replay_extra_s: float
     guess_follow_revolutions: int
     solver: str = "hybrid"
-    """``hybrid`` (FATROP first stage, IPOPT after), ``ipopt`` or ``fatrop``; see :mod:`ocp.solver`."""
+    """``hybrid`` (FATROP first stage, IPOPT after), ``ipopt`` or ``fatrop``; see :mod:`relev.ocp.solver`."""
     contact_revolutions: int = 0
     """With ``n > 0`` the first ``n`` revolutions form the *contact window*: the
     only place where the OCP may use contact, on ``contact_intervals_per_revolution``
@@ -118,7 +117,7 @@ class Case:
     """With ``n > 0`` the rotor at the TDBs and AMBs is held within
     ``orbit_hold_tolerance_m`` of the contact-free orbit at every node of the
     final ``n`` revolutions, in a second homotopy from the solution without
-    the hold (:func:`ocp.solver.solve`). The terminal rows alone fix the last
+    the hold (:func:`relev.ocp.solver.solve`). The terminal rows alone fix the last
     node's positions, not the motion through them, and the transient after
     the inputs end can then reach a TDB (24 g: 0.41 mm at TDB-B for a 0.33 mm
     orbit)."""

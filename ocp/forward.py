@@ -16,9 +16,9 @@ and at 24 and 48 the step equations fail or give tens of kN (see
 
 Examples
 --------
->>> from model.simulation.assembly import load_models
->>> from ocp.case import load_case
->>> from ocp.setup import prepare
+>>> from relev.model.simulation.assembly import load_models
+>>> from relev.ocp.case import load_case
+>>> from relev.ocp.setup import prepare
 >>> case = load_case("m22g")
 >>> rig, rotor, sm = load_models()
 >>> su = prepare(case, rig, rotor, sm)
@@ -34,13 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize as so
-
-from model.contact import invert
-from ocp.model import OcpModel
-from ocp.problem import W_FLOORS
+from relev.model.contact import invert
+from relev.ocp.model import OcpModel
+from relev.ocp.problem import W_FLOORS
 
 RESIDUAL_TOL = 1e-6
-"""Largest step residual accepted, in units of :data:`ocp.problem.W_FLOORS`."""
+"""Largest step residual accepted, in units of :data:`relev.ocp.problem.W_FLOORS`."""
 
 
 @dataclass

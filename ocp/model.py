@@ -3,7 +3,7 @@
 Everything linear at constant speed is one LTI system ``x' = A x + B w``:
 
 * the reduced rotor (modes below the cutoff plus static corrections at the
-  AMB and TDB stations, :mod:`model.reduction`) with gyroscopic,
+  AMB and TDB stations, :mod:`relev.model.reduction`) with gyroscopic,
   internal-damping and circulatory terms at the case speed;
 * the AMBs linearised at the centre (``ki i + kx x``), the designed
   controller on every axis and the current lag, whose input (the total current
@@ -29,8 +29,8 @@ integration error in the linear dynamics.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> om = build_ocp_model(rig, build_rotor(rig), 1170.0, {"disk1": 0.02})
 >>> om.n_x == 2 * om.n_rotor + 8 + 24 + 4 + 2
@@ -44,15 +44,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 import scipy.linalg as sla
-
-from model.amb import axis_vectors, linearisation
-from model.contact import HertzLaw
-from model.controller import INTEGRAL_STATE, actuator_rate_rad_s, controller_ss
-from model.linear_system import amb_axis_maps
-from model.reduction import ReducedRotor, bearing_stations, reduce_rotor
-from model.rig import Rig
-from model.rotor import GRAVITY_M_S2, RotorModel, gravity_load
-from model.unbalance import Unbalance
+from relev.model.amb import axis_vectors, linearisation
+from relev.model.contact import HertzLaw
+from relev.model.controller import INTEGRAL_STATE, actuator_rate_rad_s, controller_ss
+from relev.model.linear_system import amb_axis_maps
+from relev.model.reduction import ReducedRotor, bearing_stations, reduce_rotor
+from relev.model.rig import Rig
+from relev.model.rotor import GRAVITY_M_S2, RotorModel, gravity_load
+from relev.model.unbalance import Unbalance
 
 # layout of the input vector w; the last channel is the constant 1 that carries the weights
 W_CURRENT, W_DEMAND, W_CONTACT, W_AMB_NL, W_GRAVITY = 0, 4, 8, 12, 16

@@ -30,7 +30,7 @@ and, over the final revolution, the rotor inside the clearance with a margin;
 at the last node (and, if the case says so, at every node of its final
 revolutions) the rotor at the TDBs and AMBs near the contact-free orbit.
 
-The grid may be uneven (:attr:`ocp.case.Case.steps_s`). With a contact
+The grid may be uneven (:attr:`relev.ocp.case.Case.steps_s`). With a contact
 window, contact is resolved on its fine intervals and forbidden after it:
 there the contact force is zero and the rotor stays ``free_clearance_margin_m``
 inside the clearance at the nodes and at ``inter_samples`` instants inside
@@ -43,7 +43,7 @@ two nodes.
 
 With ``max_approach_speed_m_s`` set, every node after the first also bounds
 the rotor's radial speed towards each ring by that speed plus the room left
-over the braking time (:attr:`ocp.case.Case.max_approach_speed_m_s`): an
+over the braking time (:attr:`relev.ocp.case.Case.max_approach_speed_m_s`): an
 impact is shorter than an interval, and its force is out of the model's
 reach, so the plan keeps impacts slow.
 
@@ -65,10 +65,9 @@ from functools import cached_property
 
 import casadi as ca
 import numpy as np
-
-from model.controller import actuator_rate_rad_s
-from ocp.case import Case
-from ocp.model import N_W, OcpModel
+from relev.model.controller import actuator_rate_rad_s
+from relev.ocp.case import Case
+from relev.ocp.model import N_W, OcpModel
 
 FORCE_SCALE_N = 1e3
 DISP_SCALE_M = 1e-4
@@ -151,7 +150,7 @@ class Layout:
 
 @dataclass
 class RecoveryNlp:
-    """An NLP ready for :func:`ocp.solver.solve`: expressions, bounds, scaling, structure."""
+    """An NLP ready for :func:`relev.ocp.solver.solve`: expressions, bounds, scaling, structure."""
 
     case: Case
     model: OcpModel
@@ -182,10 +181,10 @@ class RecoveryNlp:
     """Per constraint row, the node it belongs to."""
     orbit_hold: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """The variables (outputs at the held nodes) that the orbit hold bounds
-    (:attr:`ocp.case.Case.orbit_hold_revolutions`)."""
+    (:attr:`relev.ocp.case.Case.orbit_hold_revolutions`)."""
     integral_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """The rows holding the last node's integral currents near the orbit's
-    (:attr:`ocp.case.Case.terminal_integral_current_tolerance_a`); they belong
+    (:attr:`relev.ocp.case.Case.terminal_integral_current_tolerance_a`); they belong
     to the hold's homotopy."""
 
     @property
@@ -202,7 +201,7 @@ class RecoveryNlp:
 
     def without_integral_current(self) -> RecoveryNlp:
         """The same NLP without the integral-current rows, the hold kept: the
-        orbit hold's step on the way to every condition (:func:`ocp.solver.solve`)."""
+        orbit hold's step on the way to every condition (:func:`relev.ocp.solver.solve`)."""
         return self._without_integral_rows(lift_hold=False)
 
     def _without_integral_rows(self, lift_hold: bool) -> RecoveryNlp:
@@ -311,7 +310,7 @@ def build_nlp(
     """Assemble the NLP of ``case``; ``x_guess`` (``n_x`` x ``N + 1``) sets the scaling.
 
     ``x_orbit`` is the contact-free orbit at the phases of the nodes it holds
-    (:attr:`ocp.case.Case.orbit_nodes`, ``n_x x m``, the final node last).
+    (:attr:`relev.ocp.case.Case.orbit_nodes`, ``n_x x m``, the final node last).
 
     With ``simulate_only`` the controls are fixed (at ``fixed_u``, physical
     ``8 x (N + 1)``, or zero) and the objective is zero: a forward simulation

@@ -22,23 +22,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from analysis.strategies import PAPER_STRATEGIES, paper_strategy
-from model.output import package_version, save_figure, write_json
-from model.progress import log
-from model.rig import Rig
-from model.rotor import RotorModel
-from model.simulation.assembly import SimModel, build_sim_model
-from model.simulation.inputs import SimSetup, SpeedProfile
-from model.simulation.reduced import reduced_state
-from model.simulation.result import SimResult
-from model.simulation.runner import SimOptions, SimState, simulate
-from model.trajectory import InputTrajectory, TrajectoryError
-from ocp.case import Case
-from ocp.model import OcpModel
-from ocp.problem import RecoveryNlp, build_nlp
-from ocp.setup import OcpSetup, prepare, unbalance_of
-from ocp.solver import OcpSolution, SolverOptions, options_for, solve
+from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from relev.model.output import package_version, save_figure, write_json
+from relev.model.progress import log
+from relev.model.rig import Rig
+from relev.model.rotor import RotorModel
+from relev.model.simulation.assembly import SimModel, build_sim_model
+from relev.model.simulation.inputs import SimSetup, SpeedProfile
+from relev.model.simulation.reduced import reduced_state
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.trajectory import InputTrajectory, TrajectoryError
+from relev.ocp.case import Case
+from relev.ocp.model import OcpModel
+from relev.ocp.problem import RecoveryNlp, build_nlp
+from relev.ocp.setup import OcpSetup, prepare, unbalance_of
+from relev.ocp.solver import OcpSolution, SolverOptions, options_for, solve
 
 CONTACT_ON_N = 1.0
 
@@ -213,7 +212,7 @@ class Recovery:
 def integral_current_offset(state: SimState, orbit: SimState, om: OcpModel) -> np.ndarray:
     """Per AMB axis, the integral action's current (A) in ``state`` less that
     on the contact-free orbit ``orbit``: the wind-up a rub leaves
-    (:attr:`ocp.model.OcpModel.integral_current` of the controller states)."""
+    (:attr:`relev.ocp.model.OcpModel.integral_current` of the controller states)."""
     dz = np.zeros(om.n_x)
     dz[om.i_ctrl] = (np.asarray(state.ctrl_z) - np.asarray(orbit.ctrl_z)).ravel()
     return om.integral_current @ dz
@@ -253,7 +252,7 @@ def solve_case(
 ) -> Recovery:
     """Bring the case into rub and solve its OCP. With ``guess`` (a
     trajectory solved before, for this case's start) the initial guess is
-    its simulation and the homotopy is warm-started (:func:`ocp.solver.solve`)."""
+    its simulation and the homotopy is warm-started (:func:`relev.ocp.solver.solve`)."""
     if guess is not None:
         check_origin(case, guess)
     if progress:
@@ -379,7 +378,7 @@ def replay_on_ocp_rotor(rec: Recovery, tr: InputTrajectory) -> SimResult:
 def paper_strategies(
     rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0
 ) -> tuple[dict[str, SimResult], dict[str, SimResult]]:
-    """The paper's strategies (:data:`analysis.strategies.PAPER_STRATEGIES`)
+    """The paper's strategies (:data:`relev.analysis.strategies.PAPER_STRATEGIES`)
     from the same rub state, the rubbing TDB (or the case's handover TDB)
     moving first.
 

@@ -56,23 +56,22 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from analysis.strategies import PAPER_STRATEGIES, paper_strategy
-from model.config import ConfigError
-from model.output import save_figure, write_json
-from model.progress import Progress
-from model.rig import Rig, load_rig
-from model.rotor import RotorModel
-from model.simulation.assembly import SimModel, load_models
-from model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
-from model.simulation.result import FINAL_WINDOW_S, SimResult
-from model.simulation.runner import SimOptions, simulate
-from model.trajectory import InputTrajectory
-from model.unbalance import Unbalance
-from ocp.case import Case, load_case
-from ocp.recover import solve_setup, trajectory_of
-from ocp.setup import case_disturbance, plan_from
-from ocp.solver import SolverOptions, options_for
+from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from relev.model.config import ConfigError
+from relev.model.output import save_figure, write_json
+from relev.model.progress import Progress
+from relev.model.rig import Rig, load_rig
+from relev.model.rotor import RotorModel
+from relev.model.simulation.assembly import SimModel, load_models
+from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.result import FINAL_WINDOW_S, SimResult
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.trajectory import InputTrajectory
+from relev.model.unbalance import Unbalance
+from relev.ocp.case import Case, load_case
+from relev.ocp.recover import solve_setup, trajectory_of
+from relev.ocp.setup import case_disturbance, plan_from
+from relev.ocp.solver import SolverOptions, options_for
 
 MASS_RANGE = (0.8, 1.2)
 PHASE_RANGE_DEG = 30.0

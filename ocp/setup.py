@@ -9,13 +9,13 @@
   the final revolution (a heuristic recovery); with AMB inputs only, the
   zero-input continuation;
 * the contact-free orbit state at the phases of the nodes the terminal
-  condition holds (:attr:`ocp.case.Case.orbit_nodes`: the final node, or all
+  condition holds (:attr:`relev.ocp.case.Case.orbit_nodes`: the final node, or all
   of the final revolutions), from a run that never touches the TDBs;
 * all of it projected onto the OCP's reduced coordinates.
 
 Examples
 --------
->>> from ocp.case import load_case
+>>> from relev.ocp.case import load_case
 >>> c = load_case("m22g")
 >>> round(c.ocp_start_s, 3)
 1.0
@@ -26,16 +26,15 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from model.rig import Rig
-from model.rotor import RotorModel
-from model.simulation.assembly import SimModel
-from model.simulation.inputs import Disturbance, FollowSchedule, SimSetup, SpeedProfile, TimeTable
-from model.simulation.result import SimResult
-from model.simulation.runner import SimOptions, SimState, simulate
-from model.unbalance import Unbalance
-from ocp.case import Case
-from ocp.model import OcpModel, build_ocp_model, state_from_simulation
+from relev.model.rig import Rig
+from relev.model.rotor import RotorModel
+from relev.model.simulation.assembly import SimModel
+from relev.model.simulation.inputs import Disturbance, FollowSchedule, SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.unbalance import Unbalance
+from relev.ocp.case import Case
+from relev.ocp.model import OcpModel, build_ocp_model, state_from_simulation
 
 ORBIT_SETTLE_S = 0.3
 
@@ -54,7 +53,7 @@ class OcpSetup:
     lam_guess_n: np.ndarray
     u_guess: np.ndarray
     x_orbit: np.ndarray
-    """The contact-free orbit at the phases of :attr:`ocp.case.Case.orbit_nodes` (``n_x x m``)."""
+    """The contact-free orbit at the phases of :attr:`relev.ocp.case.Case.orbit_nodes` (``n_x x m``)."""
     orbit_state: SimState
     """The contact-free orbit's state at the phase of the final node."""
     handover: SimResult | None = None
@@ -161,7 +160,7 @@ def plan_from(
 
     ``sm`` and ``rig`` are the planner's model of the plant: the case's
     nominal unbalance and friction, whatever produced ``rub``. That is what
-    a re-plan from a measured state (:mod:`ocp.robustness`) relies on.
+    a re-plan from a measured state (:mod:`relev.ocp.robustness`) relies on.
 
     ``guess_inputs`` (for instance a trajectory solved before) replaces the
     follow-the-rotor heuristic of the initial guess: the guess is then the

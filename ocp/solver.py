@@ -6,9 +6,9 @@ The relaxation bound ``sigma`` goes from ``sigma_start`` down to
 the solver is built (and its SX expanded) once; each stage starts from the
 previous primal and dual solution.
 
-With an orbit hold (:attr:`ocp.case.Case.orbit_hold_revolutions`, or the
+With an orbit hold (:attr:`relev.ocp.case.Case.orbit_hold_revolutions`, or the
 integral-current rows of
-:attr:`ocp.case.Case.terminal_integral_current_tolerance_a`) the homotopy
+:attr:`relev.ocp.case.Case.terminal_integral_current_tolerance_a`) the homotopy
 runs twice: without the hold from the initial guess down to
 :attr:`SolverOptions.hold_sigma_start`, then with it from that solution.
 With both, the hold alone gets one stage at that sigma in between.
@@ -23,9 +23,8 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
-
-from model.progress import log
-from ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
+from relev.model.progress import log
+from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 
 WARM_MU_INIT = 1e-6
 """FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
@@ -132,13 +131,13 @@ class Stage:
     orbit_hold: bool = False
     """A stage after the first homotopy, with the orbit hold in place."""
     integral_current: bool = False
-    """A stage with the integral-current rows in place (:attr:`ocp.problem.RecoveryNlp.integral_rows`)."""
+    """A stage with the integral-current rows in place (:attr:`relev.ocp.problem.RecoveryNlp.integral_rows`)."""
     evaluation_time_s: float = 0.0
     """Of ``time_s``, the time spent evaluating the NLP's functions and
     derivatives (the rest is mostly the solver's linear algebra)."""
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
     """For a failed stage, the constraint groups violated where it stopped,
-    worst first (:meth:`ocp.problem.RecoveryNlp.violations`)."""
+    worst first (:meth:`relev.ocp.problem.RecoveryNlp.violations`)."""
     barrier: str = ""
     """How IPOPT moved its barrier parameter in the stage: ``monotone`` or ``adaptive`` (FATROP: its own)."""
 

@@ -5,15 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-import relev  # noqa: F401  (first: single-threaded BLAS, as under the CLI)
-
-# isort: split
-
-from model.config import ConfigError
-from model.rig import load_rig
-from model.rotor import build_rotor
-from model.simulation.assembly import build_sim_model
+from relev.model.config import ConfigError
+from relev.model.rig import load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.assembly import build_sim_model
 
 
 @pytest.fixture(scope="session")

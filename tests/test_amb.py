@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from analysis.amb_design import controller_tf, design_controller
-from analysis.amb_loop import analyse_amb_loop, iso_zone
-from model.amb import axis_force, axis_vectors, capacity_n, linearisation
-from model.controller import bearing_impedance, controller_frequency_response
+from relev.analysis.amb_design import controller_tf, design_controller
+from relev.analysis.amb_loop import analyse_amb_loop, iso_zone
+from relev.model.amb import axis_force, axis_vectors, capacity_n, linearisation
+from relev.model.controller import bearing_impedance, controller_frequency_response
 
 
 def test_linearisation_matches_reference_values(rig):

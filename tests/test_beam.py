@@ -7,9 +7,8 @@ import pytest
 import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from model.beam import BeamSection, element_matrices
-from model.lumped import annulus_inertia, rigid_body_matrices
+from relev.model.beam import BeamSection, element_matrices
+from relev.model.lumped import annulus_inertia, rigid_body_matrices
 
 # Friswell, Penny, Garvey, Lees (2010), Examples 5.9.1 and 5.9.2 (REFERENCE.md section 4).
 # 650.41 rad/s is the first torsional mode (it does not move with speed or with
@@ -129,7 +128,7 @@ def test_element_matrix_properties(sec, length, bore):
 @settings(max_examples=20, deadline=None)
 @given(h=st.floats(0.005, 0.05))
 def test_assembled_rig_mass_and_inertia_are_conserved_by_the_mesh(rig, h):
-    from model.rotor import build_rotor
+    from relev.model.rotor import build_rotor
 
     rotor = build_rotor(rig, max_element_length_m=h)
     assert np.isclose(rotor.translational_mass_kg(), rig.assembly_mass_kg(), rtol=1e-10)

@@ -56,9 +56,8 @@ def test_a_guess_for_another_start_is_refused(tmp_path):
     message naming the file and the key, before any simulation, and nothing
     written."""
     import numpy as np
-
-    from model.rig import load_rig
-    from model.trajectory import InputTrajectory
+    from relev.model.rig import load_rig
+    from relev.model.trajectory import InputTrajectory
 
     rig = load_rig()
     t = np.linspace(0.0, 0.01, 5)

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from analysis.campbell import campbell
-from analysis.unbalance_response import bands_above, figure2_cases, unbalance_response
-from model.linear_system import controlled_system, equivalent_bearing_system, orbit_semi_major
+from relev.analysis.campbell import campbell
+from relev.analysis.unbalance_response import bands_above, figure2_cases, unbalance_response
+from relev.model.linear_system import controlled_system, equivalent_bearing_system, orbit_semi_major
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +37,7 @@ def test_designed_loop_gives_the_same_criticals(rig, rotor, crit):
 
 
 def test_mesh_convergence_of_the_criticals(rig):
-    from model.rotor import build_rotor
+    from relev.model.rotor import build_rotor
 
     coarse = build_rotor(rig, 0.02)
     fine = build_rotor(rig, 0.01)

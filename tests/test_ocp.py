@@ -7,11 +7,10 @@ import sys
 
 import numpy as np
 import pytest
-
-from model.linear_system import controlled_system
-from ocp.case import CASE_DIR, available_cases, load_case
-from ocp.model import N_W, W_CURRENT, build_ocp_model
-from ocp.recover import NotConverged, Recovery, paper_strategies, solve_case, trajectory_of
+from relev.model.linear_system import controlled_system
+from relev.ocp.case import CASE_DIR, available_cases, load_case
+from relev.ocp.model import N_W, W_CURRENT, build_ocp_model
+from relev.ocp.recover import NotConverged, Recovery, paper_strategies, solve_case, trajectory_of
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +62,7 @@ def test_modal_form_reproduces_the_transition(om):
 
 @pytest.fixture(scope="module")
 def rub_setup(rig, rotor, sim_model):
-    from ocp.setup import prepare
+    from relev.ocp.setup import prepare
 
     return prepare(load_case(CASE_DIR / "m22g.toml", rig), rig, rotor, sim_model)
 
@@ -74,7 +73,7 @@ def test_contact_needs_the_fine_grid(rub_setup):
     rub the full simulator keeps (force over three revolutions), converged in
     the step; at the outer 12 per revolution it makes impacts several times
     the rub's peak, and at 48 tens of kN."""
-    from ocp.forward import run_model
+    from relev.ocp.forward import run_model
 
     su = rub_setup
     case = su.case
@@ -101,11 +100,11 @@ def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_mode
     axes: the OCP's reduced model (with the rotor's weight, which the AMB
     integrators carry) and the full FE simulator agree at the AMBs to 1 um
     over 20 ms, for an orbit of about 90 um."""
-    from model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
-    from model.simulation.runner import SimOptions, simulate
-    from ocp.forward import run_model
-    from ocp.model import state_from_simulation
-    from ocp.setup import unbalance_of
+    from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
+    from relev.model.simulation.runner import SimOptions, simulate
+    from relev.ocp.forward import run_model
+    from relev.ocp.model import state_from_simulation
+    from relev.ocp.setup import unbalance_of
 
     su = rub_setup
     case, om, orb = su.case, su.model, su.orbit_state
@@ -133,10 +132,9 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
     distance from each TDB centre at those instants, propagated from the node
     by the dense first-order hold, and the carried states have no defect."""
     import casadi as ca
-
-    from ocp.model import first_order_hold
-    from ocp.problem import DISP_SCALE_M, build_nlp
-    from ocp.recover import initial_guess
+    from relev.ocp.model import first_order_hold
+    from relev.ocp.problem import DISP_SCALE_M, build_nlp
+    from relev.ocp.recover import initial_guess
 
     su = rub_setup
     case, om = su.case, su.model
@@ -172,7 +170,7 @@ def test_rows_without_a_bound_are_left_out(rub_setup):
     """Every path row of the NLP has a bound; the ones without (the clearance
     checks inside the contact window, the first node's AMB limits) are not in
     it, and the structure the stage-wise solver gets adds up to the NLP."""
-    from ocp.problem import build_nlp
+    from relev.ocp.problem import build_nlp
 
     su = rub_setup
     nlp = build_nlp(su.case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
@@ -196,9 +194,8 @@ def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, r
     import dataclasses
 
     import casadi as ca
-
-    from ocp.problem import APPROACH_SCALE_M_S, build_nlp
-    from ocp.recover import initial_guess
+    from relev.ocp.problem import APPROACH_SCALE_M_S, build_nlp
+    from relev.ocp.recover import initial_guess
 
     su = rub_setup
     case = dataclasses.replace(su.case, max_approach_speed_m_s=0.1)
@@ -238,8 +235,8 @@ def test_capacity_holds_the_start_load_through_the_amplifier_lag(rub_setup, rig)
     the capacity rows allow the start's load, axis by axis, at the nodes within
     three lag time constants, and the capacity itself after them. Node 0, the
     given state, is not bounded at all."""
-    from model.controller import actuator_rate_rad_s
-    from ocp.problem import build_nlp
+    from relev.model.controller import actuator_rate_rad_s
+    from relev.ocp.problem import build_nlp
 
     su = rub_setup
     case, om = su.case, su.model
@@ -274,10 +271,10 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
     those bounds and the same terminal rows."""
     import dataclasses
 
-    from model.simulation.runner import SimOptions
-    from ocp.forward import run_model
-    from ocp.problem import ORBIT_OUTPUTS, build_nlp
-    from ocp.setup import plan_from
+    from relev.model.simulation.runner import SimOptions
+    from relev.ocp.forward import run_model
+    from relev.ocp.problem import ORBIT_OUTPUTS, build_nlp
+    from relev.ocp.setup import plan_from
 
     case = dataclasses.replace(rub_setup.case, orbit_hold_revolutions=1)
     su = plan_from(case, rig, rotor, sim_model, rub_setup.rub_run)
@@ -317,7 +314,7 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
 def test_homotopy_sigmas_run_from_start_to_end():
     """nosnoc's schedule by default; a homotopy that starts where it ends (the
     hold's one-stage step) is one stage, not two."""
-    from ocp.solver import SolverOptions
+    from relev.ocp.solver import SolverOptions
 
     assert SolverOptions().sigmas() == pytest.approx([10.0**-k for k in range(9)])
     assert SolverOptions(sigma_start=1e-2).sigmas() == pytest.approx([10.0**-k for k in range(2, 9)])
@@ -328,7 +325,7 @@ def test_warm_ipopt_gets_the_barrier_rule_it_is_labelled_with(monkeypatch):
     """The options that reach IPOPT: a cold stage adaptive from IPOPT's own
     start, a warm one adaptive from 1e-4, and a warm one marked monotone
     with a monotone barrier from 1e-6."""
-    import ocp.solver as so
+    import relev.ocp.solver as so
 
     seen = []
     monkeypatch.setattr(so.ca, "nlpsol", lambda name, plugin, nlp, o: seen.append((plugin, o)))
@@ -354,7 +351,7 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
     between, and each homotopy starts where the one before ended. A
     homotopy that fails is returned with the stages before it (so never
     exported), without the ones after."""
-    import ocp.solver as so
+    import relev.ocp.solver as so
 
     calls = []
 
@@ -416,11 +413,11 @@ def test_integral_wind_up_moves_the_orbit_for_longer_than_a_horizon(rig, sim_mod
     whole horizon of the 24 g case) it is still more than half as far off:
     the integral is the loop's slowest state. The drift is linear in the
     wind-up, so a bound on the current bounds it."""
-    from model.controller import INTEGRAL_STATE
-    from model.simulation.inputs import SimSetup, SpeedProfile
-    from model.simulation.runner import SimOptions, simulate
-    from ocp.recover import integral_current_offset
-    from ocp.setup import unbalance_of
+    from relev.model.controller import INTEGRAL_STATE
+    from relev.model.simulation.inputs import SimSetup, SpeedProfile
+    from relev.model.simulation.runner import SimOptions, simulate
+    from relev.ocp.recover import integral_current_offset
+    from relev.ocp.setup import unbalance_of
 
     case, orbit = rub_setup.case, rub_setup.orbit_state
     setup = SimSetup(0.06, SpeedProfile.constant(case.speed_rad_s), unbalance_of(case, rig), True)
@@ -448,8 +445,8 @@ def test_integral_current_rows_bound_the_last_node_in_the_hold_homotopy(rub_setu
     homotopy. The hold's step drops the rows alone."""
     import dataclasses
 
-    from ocp.problem import build_nlp
-    from ocp.recover import initial_guess
+    from relev.ocp.problem import build_nlp
+    from relev.ocp.recover import initial_guess
 
     su = dataclasses.replace(rub_setup, case=dataclasses.replace(rub_setup.case, terminal_integral_current_tolerance_a=0.05))
     om = su.model
@@ -482,8 +479,8 @@ def test_violations_name_the_constraint_and_the_node(rub_setup):
     """A current command pushed off its value at one node breaks that node's
     nonlinear-input equation and the next node's carried copy of it, and
     nothing else: the report names those two groups at those nodes' times."""
-    from ocp.problem import build_nlp
-    from ocp.recover import initial_guess
+    from relev.ocp.problem import build_nlp
+    from relev.ocp.recover import initial_guess
 
     su = rub_setup
     nlp = build_nlp(su.case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
@@ -509,7 +506,7 @@ def test_handover_step_is_the_papers_first_step(rig, rotor, sim_model):
     from the rub state before the step (TDB-B waits 0.3 s) runs the same until
     the OCP start, where TDB-B starts; with the synchronous currents (from
     0.1 s) it does not."""
-    from ocp.setup import prepare
+    from relev.ocp.setup import prepare
 
     case = load_case(CASE_DIR / "m24g.toml", rig)
     su = prepare(case, rig, rotor, sim_model)
@@ -560,7 +557,7 @@ def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(small):
     """After the first stage (FATROP, its own rule) each IPOPT stage starts
     from the one before; it keeps the barrier parameter monotone while sigma
     is at least ``monotone_down_to_sigma`` and lets IPOPT adapt it below."""
-    from ocp.solver import SolverOptions
+    from relev.ocp.solver import SolverOptions
 
     stages = small.solution.stages
     edge = SolverOptions().monotone_down_to_sigma
@@ -575,7 +572,7 @@ def test_prediction_is_converged_in_the_step(small):
     times finer than the contact window's: the same forces, and no contact
     (nor the rotor nearer a TDB than the margin, to 2 um) after the window,
     between the nodes as at them."""
-    from ocp.forward import run_model
+    from relev.ocp.forward import run_model
 
     sol, om, c = small.solution, small.setup.model, small.case
     t = np.linspace(0.0, c.horizon_s, c.horizon_revolutions * 4 * c.contact_intervals_per_revolution + 1)
@@ -605,7 +602,7 @@ def test_replay_agrees_with_the_prediction(small, replayed):
 def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
     tr = trajectory_of(small)
     tr.write(tmp_path / "opt", rig)
-    from model.trajectory import InputTrajectory
+    from relev.model.trajectory import InputTrajectory
 
     back = InputTrajectory.read(tmp_path / "opt.npz", rig)
     assert back.metadata["solver_status"] == small.solution.status
@@ -628,7 +625,7 @@ def test_recovery_figure_is_written_with_a_long_description(small, tmp_path):
 def test_unconverged_solve_is_never_exported(small):
     import dataclasses
 
-    from ocp.solver import Stage
+    from relev.ocp.solver import Stage
 
     bad = dataclasses.replace(small.solution, stages=[Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0, 5.0, 1e-6)])
     rec = Recovery(small.case, small.setup, small.nlp, bad)
@@ -703,8 +700,8 @@ def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
 @pytest.fixture(scope="module")
 def replayed(small, rig, sim_model, tmp_path_factory):
     """The exported trajectory read back from its file and replayed."""
-    from model.trajectory import InputTrajectory
-    from ocp.recover import replay
+    from relev.model.trajectory import InputTrajectory
+    from relev.ocp.recover import replay
 
     path = trajectory_of(small).write(tmp_path_factory.mktemp("traj") / "opt", rig, formats=("npz",))[0]
     tr = InputTrajectory.read(path, rig)
@@ -718,7 +715,7 @@ def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
     committed 22 g plan: 73 nm and 2.4 nm). On the 22 g plan, a rub released
     without impacts, its peak is within 10 % of the FE replay's (committed:
     1,066 against 1,034 N); the summary reports it with the rotor's size."""
-    from ocp.recover import replay_on_ocp_rotor
+    from relev.ocp.recover import replay_on_ocp_rotor
 
     _, tr, full = replayed
     own = replay_on_ocp_rotor(small, tr)
@@ -738,7 +735,7 @@ def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
 
 
 def test_replay_applies_the_files_inputs(replayed, rig):
-    from model.trajectory import amb_axes
+    from relev.model.trajectory import amb_axes
 
     _, tr, run = replayed
     t = run.time_s - tr.metadata["time_origin_s"]
@@ -755,7 +752,7 @@ def test_replay_applies_the_files_inputs(replayed, rig):
 
 def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
     """A sample with no perturbation is the replay of the exported trajectory."""
-    from ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
+    from relev.ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
 
     path, _, nominal = replayed
     identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient)
@@ -777,7 +774,7 @@ def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
 def test_plan_from_the_rub_run_is_the_prepared_setup(small, rig, rotor, sim_model):
     """Re-planning starts from a measured state through the same code path
     the main job takes: from the main job's own rub run it gives its setup."""
-    from ocp.setup import plan_from
+    from relev.ocp.setup import plan_from
 
     su = small.setup
     again = plan_from(small.case, rig, rotor, sim_model, su.rub_run)
@@ -789,7 +786,7 @@ def test_plan_from_the_rub_run_is_the_prepared_setup(small, rig, rotor, sim_mode
 def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(replayed, rig, monkeypatch):
     import dataclasses
 
-    import ocp.robustness as rb
+    import relev.ocp.robustness as rb
 
     path, _, _ = replayed
     capped = rb.replan_options
@@ -810,7 +807,7 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
     import dataclasses
     import json
 
-    from ocp.robustness import Job, robustness
+    from relev.ocp.robustness import Job, robustness
 
     traj = tmp_path / "inputs.npz"
     traj.write_bytes(b"first")
@@ -852,8 +849,8 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
 def test_robustness_refuses_a_case_with_a_handover_step(tmp_path):
     """Its samples take the rub state as the trajectory's start, which a
     handover case's trajectory is not: one message naming the file and key."""
-    from model.config import ConfigError
-    from ocp.robustness import Job, robustness
+    from relev.model.config import ConfigError
+    from relev.ocp.robustness import Job, robustness
 
     job = Job(str(CASE_DIR / "m24g.toml"), None, str(tmp_path / "inputs.npz"), 1e-5)
     with pytest.raises(ConfigError, match=r"rub\.handover_follow_tdb: robustness does not model"):

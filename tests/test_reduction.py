@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from analysis.reduction_check import reduction_report
-from model.reduction import reduce_rotor
-from model.symbolic import reduced_functions
+from relev.analysis.reduction_check import reduction_report
+from relev.model.reduction import reduce_rotor
+from relev.model.symbolic import reduced_functions
 
 
 @pytest.fixture(scope="module")
@@ -58,11 +57,11 @@ def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim
     rotor's as the cutoff rises to the contact's own time scale (an impact
     lasts 40-60 us): at 1e5 rad/s within 0.5 %. At the OCP's 3000 rad/s they
     are off by more than 5 %, so the check can tell the models apart."""
-    from analysis.reduction_replay import replay_on_reductions
-    from analysis.tdb_schedules import ScheduleStart, TdbSchedule, rub_phases
-    from model.simulation.inputs import SimSetup, SpeedProfile
-    from ocp.case import CASE_DIR, load_case
-    from ocp.setup import bring_into_rub, unbalance_of
+    from relev.analysis.reduction_replay import replay_on_reductions
+    from relev.analysis.tdb_schedules import ScheduleStart, TdbSchedule, rub_phases
+    from relev.model.simulation.inputs import SimSetup, SpeedProfile
+    from relev.ocp.case import CASE_DIR, load_case
+    from relev.ocp.setup import bring_into_rub, unbalance_of
 
     case = load_case(CASE_DIR / "m22g_tdb.toml", rig)
     state = bring_into_rub(case, rig, sim_model)[0].final_state

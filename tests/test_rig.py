@@ -8,9 +8,8 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from model.config import ConfigError
-from model.rig import DEFAULT_RIG, load_rig
+from relev.model.config import ConfigError
+from relev.model.rig import DEFAULT_RIG, load_rig
 
 BATH = DEFAULT_RIG.read_text()
 

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from model.linear_system import orbit_semi_major, synchronous_response
-from model.reduction import reduce_rotor
-from model.simulation.assembly import build_sim_model
-from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
-from model.simulation.runner import SimOptions, simulate
-from model.unbalance import Unbalance
+from relev.model.linear_system import orbit_semi_major, synchronous_response
+from relev.model.reduction import reduce_rotor
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.unbalance import Unbalance
 
 QUIET = dict(progress=False)
 RUB_SPEED = 1170.0
@@ -118,7 +117,7 @@ def test_divergence_stops_the_run_and_keeps_a_partial_result(rig, sim_model):
 
 
 def test_non_finite_state_is_detected(rig, sim_model):
-    from model.simulation.inputs import TimeTable
+    from relev.model.simulation.inputs import TimeTable
 
     t = np.array([0.0, 0.05, 0.1])
     bad = TimeTable(t, amb=np.array([[0.0] * 4, [np.nan] * 4, [0.0] * 4]))

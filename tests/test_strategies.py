@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from analysis.strategies import influence_coefficients, synchronous_compensation, tdb_follow
-from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
-from model.simulation.runner import SimOptions, simulate
-from model.unbalance import Unbalance
+from relev.analysis.strategies import influence_coefficients, synchronous_compensation, tdb_follow
+from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.unbalance import Unbalance
 
 QUIET = SimOptions(progress=False, energy_audit=False)
 

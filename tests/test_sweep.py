@@ -11,10 +11,9 @@ import time
 from pathlib import Path
 
 import pytest
-
-from analysis.sweep.point import evaluate
-from analysis.sweep.spec import SWEEP_DIR, load_spec
-from analysis.sweep.table import read_table, write_table
+from relev.analysis.sweep.point import evaluate
+from relev.analysis.sweep.spec import SWEEP_DIR, load_spec
+from relev.analysis.sweep.table import read_table, write_table
 
 TINY = SWEEP_DIR / "tiny.toml"
 

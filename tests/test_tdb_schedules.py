@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from analysis.tdb_schedules import ScheduleStart, TdbSchedule, run_schedules, schedule_family, stroke_scan
-from model.simulation.inputs import SimSetup, SpeedProfile
-from model.simulation.runner import SimOptions, simulate
-from model.unbalance import Unbalance
-from ocp.case import load_case
-from ocp.setup import bring_into_rub, unbalance_of
+from relev.analysis.tdb_schedules import ScheduleStart, TdbSchedule, run_schedules, schedule_family, stroke_scan
+from relev.model.simulation.inputs import SimSetup, SpeedProfile
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.unbalance import Unbalance
+from relev.ocp.case import load_case
+from relev.ocp.setup import bring_into_rub, unbalance_of
 
 SPEED = 1170.0
 REV = 2 * np.pi / SPEED
@@ -93,7 +92,7 @@ def test_at_24_g_following_needs_more_than_the_rigs_stroke(rig, sim_model):
 
 
 def test_the_fastest_recovery_is_the_earliest_release_then_the_shortest_inputs():
-    from analysis.tdb_schedules import ScheduleOutcome, ScheduleStudy
+    from relev.analysis.tdb_schedules import ScheduleOutcome, ScheduleStudy
 
     def outcome(hold, ramp, free, last, peak, kind="stroke"):
         return ScheduleOutcome(TdbSchedule(kind, ("A", "B"), hold, ramp), 1e-4, free, last, peak, 0.0, "complete")
@@ -114,8 +113,8 @@ def test_the_fastest_recovery_is_the_earliest_release_then_the_shortest_inputs()
 def test_an_exported_stroke_schedule_replays_as_the_schedule_itself(rig, sim_model, tmp_path):
     """The trajectory file of a stroke schedule, read back, drives the
     simulator exactly as the schedule's own inputs do from the same start."""
-    from analysis.tdb_schedules import ScheduleOutcome, ScheduleStudy
-    from model.trajectory import InputTrajectory
+    from relev.analysis.tdb_schedules import ScheduleOutcome, ScheduleStudy
+    from relev.model.trajectory import InputTrajectory
 
     ub = Unbalance.on_disks(rig, {"disk1": 5e-3})
     free = simulate(sim_model, SimSetup(3 * REV, SpeedProfile.constant(SPEED), ub, True), SimOptions(progress=False))

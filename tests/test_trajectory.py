@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from model.simulation.inputs import SimSetup, SpeedProfile
-from model.simulation.runner import SimOptions, simulate
-from model.timeseries import TimeSeries
-from model.trajectory import InputTrajectory, TrajectoryError, amb_axes
-from model.unbalance import Unbalance
+from relev.model.simulation.inputs import SimSetup, SpeedProfile
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.timeseries import TimeSeries
+from relev.model.trajectory import InputTrajectory, TrajectoryError, amb_axes
+from relev.model.unbalance import Unbalance
 
 
 def sample(rig, n=201, t1=0.2):
@@ -76,7 +75,7 @@ def test_bad_trajectory_is_refused(tmp_path, rig, mutate, fragment):
 
 
 def test_force_channels_are_accepted_and_converted(tmp_path, rig):
-    from model.amb import linearisation
+    from relev.model.amb import linearisation
 
     ki, _ = linearisation(rig.amb)
 
@@ -121,7 +120,7 @@ def test_timeseries_carries_units_and_metadata(tmp_path):
 
 
 def test_atomic_write_leaves_a_readable_file_and_no_temporary(tmp_path):
-    from model.output import atomic_write
+    from relev.model.output import atomic_write
 
     def fail(f):
         f.write(b"half")

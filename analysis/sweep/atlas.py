@@ -20,9 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from analysis.coexistence import cell_edges
-from model.output import save_figure
+from relev.analysis.coexistence import cell_edges
+from relev.model.output import save_figure
 
 OUTCOMES = ("no-free-orbit", "no-rub", "recovered", "not-recovered", "amb-contact", "n/a", "error")
 COLORS = {

@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from analysis.sweep.point import OptimalRef, evaluate
-from analysis.sweep.spec import SweepSpec
-from analysis.sweep.table import read_meta, read_table, write_meta, write_table
-from model.progress import Progress
-from model.rig import Rig
+from relev.analysis.sweep.point import OptimalRef, evaluate
+from relev.analysis.sweep.spec import SweepSpec
+from relev.analysis.sweep.table import read_meta, read_table, write_meta, write_table
+from relev.model.progress import Progress
+from relev.model.rig import Rig
 
 CONNECT_TIMEOUT_S = 10.0
 

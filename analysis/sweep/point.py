@@ -33,17 +33,16 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from analysis.coexistence import NO_FREE_ORBIT_FRACTION, linear_tdb_orbit
-from analysis.strategies import PAPER_STRATEGIES, paper_strategy
-from analysis.sweep.spec import RunOptions, SweepPoint
-from model.rig import Rig
-from model.simulation.assembly import load_models
-from model.simulation.inputs import Disturbance, SimSetup, SpeedProfile, TimeTable
-from model.simulation.result import FINAL_WINDOW_S, SimResult
-from model.simulation.runner import SimOptions, simulate
-from model.trajectory import InputTrajectory
-from model.unbalance import Unbalance
+from relev.analysis.coexistence import NO_FREE_ORBIT_FRACTION, linear_tdb_orbit
+from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from relev.analysis.sweep.spec import RunOptions, SweepPoint
+from relev.model.rig import Rig
+from relev.model.simulation.assembly import load_models
+from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.result import FINAL_WINDOW_S, SimResult
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.trajectory import InputTrajectory
+from relev.model.unbalance import Unbalance
 
 SPEED_MATCH_RAD_S = 0.5
 MASS_MATCH_KG = 1e-5

@@ -53,9 +53,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from model.config import ConfigError, Table, read_toml
-from model.rig import Rig
+from relev.model.config import ConfigError, Table, read_toml
+from relev.model.rig import Rig
 
 STRATEGIES = ("none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal")
 BUILTIN_PHASES = {"in_phase": 0.0}

@@ -26,7 +26,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from model.output import atomic_write, write_json
+from relev.model.output import atomic_write, write_json
 
 INT_COLUMNS = ("point_index",)
 TEXT_COLUMNS = (

@@ -7,8 +7,8 @@ the contact force, which the kernel solves.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
 >>> rig = load_rig()
 >>> sm = build_sim_model(rig, build_rotor(rig))
 >>> sm.n, sm.n_axes, sm.n_tdb, sm.bandwidth(840.0, 1e-5)
@@ -21,12 +21,11 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-
-from model.amb import axis_vectors
-from model.controller import actuator_rate_rad_s, controller_ss
-from model.linear_system import amb_axis_maps
-from model.rig import Rig
-from model.rotor import GRAVITY_M_S2, Rotor, RotorModel, build_rotor, gravity_load
+from relev.model.amb import axis_vectors
+from relev.model.controller import actuator_rate_rad_s, controller_ss
+from relev.model.linear_system import amb_axis_maps
+from relev.model.rig import Rig
+from relev.model.rotor import GRAVITY_M_S2, Rotor, RotorModel, build_rotor, gravity_load
 
 
 @dataclass
@@ -183,7 +182,7 @@ def discrete_controller(sm: SimModel, step_s: float) -> tuple[np.ndarray, np.nda
 def load_models(rig_path: str | None = None) -> tuple[Rig, RotorModel, SimModel]:
     """Rig, FE rotor and simulation model from a rig file, kept per process
     (sweep and robustness workers evaluate many points on one rig)."""
-    from model.rig import load_rig
+    from relev.model.rig import load_rig
 
     rig = load_rig(rig_path)
     rotor = build_rotor(rig)

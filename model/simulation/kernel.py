@@ -22,8 +22,7 @@ import math
 
 import numba as nb
 import numpy as np
-
-from model.contact import compliance_slope, energy, invert
+from relev.model.contact import compliance_slope, energy, invert
 
 # layout of the parameter vector ``par``
 P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)

@@ -1,18 +1,18 @@
 """The simulator on a modally reduced rotor, from a state of the full one.
 
 ``build_sim_model(rig, reduced)`` runs the simulator's own AMB, contact, TDB
-and piston models on a :class:`model.reduction.ReducedRotor`. Started from a
+and piston models on a :class:`relev.model.reduction.ReducedRotor`. Started from a
 full-model state projected onto the reduced basis, it isolates what the
 rotor reduction alone changes in a run: the recovery job replays each
 optimal trajectory on the OCP's rotor this way as well as on the full one.
 
 Examples
 --------
->>> from model.reduction import reduce_rotor
->>> from model.simulation.assembly import build_sim_model, load_models
->>> from model.simulation.inputs import SimSetup, SpeedProfile
->>> from model.simulation.runner import SimOptions, simulate
->>> from model.unbalance import Unbalance
+>>> from relev.model.reduction import reduce_rotor
+>>> from relev.model.simulation.assembly import build_sim_model, load_models
+>>> from relev.model.simulation.inputs import SimSetup, SpeedProfile
+>>> from relev.model.simulation.runner import SimOptions, simulate
+>>> from relev.model.unbalance import Unbalance
 >>> rig, rotor, sm = load_models()
 >>> ub = Unbalance.on_disks(rig, {"disk2": 2e-3})
 >>> run = simulate(sm, SimSetup(0.01, SpeedProfile.constant(900.0), ub, True), SimOptions(progress=False))
@@ -25,9 +25,8 @@ True
 from __future__ import annotations
 
 import numpy as np
-
-from model.reduction import ReducedRotor
-from model.simulation.runner import SimState
+from relev.model.reduction import ReducedRotor
+from relev.model.simulation.runner import SimState
 
 
 def reduced_state(state: SimState, reduced: ReducedRotor) -> SimState:

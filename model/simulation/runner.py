@@ -10,11 +10,11 @@ run keeps everything computed so far and is marked partial.
 
 Examples
 --------
->>> from model.rig import load_rig
->>> from model.rotor import build_rotor
->>> from model.unbalance import Unbalance
->>> from model.simulation.assembly import build_sim_model
->>> from model.simulation.inputs import SimSetup, SpeedProfile
+>>> from relev.model.rig import load_rig
+>>> from relev.model.rotor import build_rotor
+>>> from relev.model.unbalance import Unbalance
+>>> from relev.model.simulation.assembly import build_sim_model
+>>> from relev.model.simulation.inputs import SimSetup, SpeedProfile
 >>> rig = load_rig()
 >>> sm = build_sim_model(rig, build_rotor(rig))
 >>> setup = SimSetup(0.002, SpeedProfile.constant(900.0), Unbalance.on_disks(rig, {"disk2": 1e-3}))
@@ -29,15 +29,14 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-
-from model.amb import axis_force
-from model.contact import HertzLaw
-from model.linear_system import controlled_system
-from model.progress import Progress
-from model.simulation import kernel as K
-from model.simulation.assembly import SimModel, discrete_controller
-from model.simulation.inputs import SimSetup
-from model.simulation.result import SimResult, build_channels
+from relev.model.amb import axis_force
+from relev.model.contact import HertzLaw
+from relev.model.linear_system import controlled_system
+from relev.model.progress import Progress
+from relev.model.simulation import kernel as K
+from relev.model.simulation.assembly import SimModel, discrete_controller
+from relev.model.simulation.inputs import SimSetup
+from relev.model.simulation.result import SimResult, build_channels
 
 
 @dataclass(frozen=True)

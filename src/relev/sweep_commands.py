@@ -6,16 +6,16 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from analysis.sweep.atlas import Atlas
-from analysis.sweep.engine import SchedulerUnreachable, TableMismatch, close_client, dask_map, open_client, run_sweep
-from analysis.sweep.spec import load_spec
-from analysis.sweep.table import read_table
-from model.output import write_json
-from model.progress import log
-from model.rig import load_rig
-from ocp.case import case_path, load_case
-from ocp.robustness import Job, robustness
+from relev.analysis.sweep.atlas import Atlas
+from relev.analysis.sweep.engine import SchedulerUnreachable, TableMismatch, close_client, dask_map, open_client, run_sweep
+from relev.analysis.sweep.spec import load_spec
+from relev.analysis.sweep.table import read_table
 from relev.cli import BadInput, CommandFailed, emit, out_dir
+from relev.model.output import write_json
+from relev.model.progress import log
+from relev.model.rig import load_rig
+from relev.ocp.case import case_path, load_case
+from relev.ocp.robustness import Job, robustness
 from relev.sim_commands import scenario_marks
 
 
@@ -27,7 +27,7 @@ def _client(args: argparse.Namespace) -> Any:
 
 
 def _marks(rig_path: str | None) -> list[tuple[float, float, str]]:
-    from ocp.case import CASE_DIR
+    from relev.ocp.case import CASE_DIR
 
     rig = load_rig(rig_path)
     marks = scenario_marks(rig_path)

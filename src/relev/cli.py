@@ -14,10 +14,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from model.config import ConfigError
-from model.output import to_json
-from model.timeseries import TimeSeriesError
-from model.trajectory import TrajectoryError
+from relev.model.config import ConfigError
+from relev.model.output import to_json
+from relev.model.timeseries import TimeSeriesError
+from relev.model.trajectory import TrajectoryError
 
 EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1

@@ -7,15 +7,15 @@ import argparse
 import dataclasses
 from typing import Any
 
-from model.output import write_json
-from model.rig import load_rig
-from model.rotor import build_rotor
-from model.simulation.assembly import build_sim_model
-from model.trajectory import InputTrajectory
-from ocp.case import load_case
-from ocp.recover import NothingToRecover, check_origin, recover, replay_setup
-from ocp.setup import ocp_start_state, unbalance_of
 from relev.cli import BadInput, CommandFailed, emit, out_dir
+from relev.model.output import write_json
+from relev.model.rig import load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.trajectory import InputTrajectory
+from relev.ocp.case import load_case
+from relev.ocp.recover import NothingToRecover, check_origin, recover, replay_setup
+from relev.ocp.setup import ocp_start_state, unbalance_of
 
 REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 12000.0, 30000.0, 60000.0, 100000.0]
 """The cutoffs of ``relev reduction-replay``: the OCP's default 3000 rad/s up to
@@ -84,8 +84,8 @@ def recovery_text(s: dict[str, Any]) -> str:
 def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
     """A trajectory of the case replayed from its OCP start on the full
     rotor and on the rotor reduced at each cutoff
-    (:mod:`analysis.reduction_replay`)."""
-    from analysis.reduction_replay import replay_on_reductions
+    (:mod:`relev.analysis.reduction_replay`)."""
+    from relev.analysis.reduction_replay import replay_on_reductions
 
     rig = load_rig(args.rig)
     case = load_case(args.case, rig)
@@ -129,9 +129,9 @@ def reduction_replay_text(s: dict[str, Any]) -> str:
 
 
 def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
-    """TDB-only schedules (:mod:`analysis.tdb_schedules`) from the state where
+    """TDB-only schedules (:mod:`relev.analysis.tdb_schedules`) from the state where
     the case's OCP starts, and the follow schedules at other TDB strokes."""
-    from analysis.tdb_schedules import run_schedules, schedule_family, stroke_scan
+    from relev.analysis.tdb_schedules import run_schedules, schedule_family, stroke_scan
 
     rig = load_rig(args.rig)
     case = load_case(args.case, rig)

@@ -9,18 +9,18 @@ from typing import Any
 
 import numpy as np
 
-from analysis.coexistence import coexistence_map
-from analysis.scenario import load_scenario
-from analysis.scenario_run import run_scenario
-from model.output import write_json
-from model.progress import log
-from model.reduction import reduce_rotor
-from model.rig import load_rig
-from model.rotor import build_rotor
-from model.simulation.inputs import Disturbance
-from model.simulation.runner import SimOptions
-from model.trajectory import InputTrajectory
+from relev.analysis.coexistence import coexistence_map
+from relev.analysis.scenario import load_scenario
+from relev.analysis.scenario_run import run_scenario
 from relev.cli import BadInput, CommandFailed, emit, out_dir
+from relev.model.output import write_json
+from relev.model.progress import log
+from relev.model.reduction import reduce_rotor
+from relev.model.rig import load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.inputs import Disturbance
+from relev.model.simulation.runner import SimOptions
+from relev.model.trajectory import InputTrajectory
 
 
 def sim_options(args: argparse.Namespace, label: str) -> SimOptions:
@@ -136,9 +136,9 @@ RESULT_GUESSED_CASES = {"m24g_tdb_long": "schedules/m24g_tdb/fastest_stroke_reco
 
 
 def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
-    from model.simulation.assembly import build_sim_model
-    from ocp.case import load_case
-    from ocp.recover import NothingToRecover, recover
+    from relev.model.simulation.assembly import build_sim_model
+    from relev.ocp.case import load_case
+    from relev.ocp.recover import NothingToRecover, recover
 
     missing = [root / rel for rel in RESULT_GUESSED_CASES.values() if not (root / rel).exists()]
     if missing:

@@ -6,8 +6,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from analysis.sweep.atlas import OUTCOMES as ATLAS_OUTCOMES
-from model.output import write_text
+from relev.analysis.sweep.atlas import OUTCOMES as ATLAS_OUTCOMES
+from relev.model.output import write_text
 
 
 def _table_head(title: str, header: str, intro: list[str] | None = None) -> list[str]:

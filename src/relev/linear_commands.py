@@ -7,17 +7,17 @@ from typing import Any
 
 import numpy as np
 
-from analysis.amb_design import design_controller, gains_toml
-from analysis.amb_loop import analyse_amb_loop
-from analysis.campbell import campbell, plot_campbell
-from analysis.reduction_check import reduction_report
-from analysis.unbalance_response import figure2_cases, unbalance_response
-from model.linear_system import controlled_system, equivalent_bearing_system
-from model.output import write_json
-from model.progress import log
-from model.rig import Rig, load_rig
-from model.rotor import build_rotor
+from relev.analysis.amb_design import design_controller, gains_toml
+from relev.analysis.amb_loop import analyse_amb_loop
+from relev.analysis.campbell import campbell, plot_campbell
+from relev.analysis.reduction_check import reduction_report
+from relev.analysis.unbalance_response import figure2_cases, unbalance_response
 from relev.cli import emit, out_dir
+from relev.model.linear_system import controlled_system, equivalent_bearing_system
+from relev.model.output import write_json
+from relev.model.progress import log
+from relev.model.rig import Rig, load_rig
+from relev.model.rotor import build_rotor
 
 
 def _rig(args: argparse.Namespace) -> Rig:
