@@ -30,6 +30,7 @@ import dataclasses
 
 import control as ct
 import numpy as np
+
 from relev.model.amb import linearisation
 from relev.model.controller import actuator_rate_rad_s
 from relev.model.rig import ControllerGains, Rig

@@ -27,6 +27,7 @@ from typing import Any
 
 import control as ct
 import numpy as np
+
 from relev.model.amb import linearisation
 from relev.model.controller import bearing_impedance, controller_frequency_response
 from relev.model.linear_system import amb_plant, controlled_system, frequency_response

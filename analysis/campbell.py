@@ -27,10 +27,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
+
 from relev.model.linear_system import LinearSystem
 from relev.model.output import save_figure
 from relev.model.rotor import DOF_PER_NODE, U, V
-from scipy.optimize import linear_sum_assignment
 
 RIGID_RESIDUAL = 0.2
 

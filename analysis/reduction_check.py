@@ -23,6 +23,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.unbalance_response import figure2_cases, unbalance_response
 from relev.model.linear_system import LinearSystem, controlled_system, equivalent_bearing_system
 from relev.model.reduction import ReducedRotor, reduce_rotor

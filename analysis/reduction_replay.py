@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.model.output import save_figure
 from relev.model.progress import log
 from relev.model.reduction import bearing_stations, reduce_rotor

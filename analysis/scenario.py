@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.strategies import synchronous_compensation, tdb_follow
 from relev.model.config import ConfigError, Table, read_toml
 from relev.model.rig import Rig

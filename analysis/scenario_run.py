@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.scenario import Scenario, agrees, classify, rub_windows
 from relev.model.output import package_version, save_figure
 from relev.model.rig import Rig

@@ -25,6 +25,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
+
 from relev.model.linear_system import controlled_system
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor

@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.model.output import save_figure
 from relev.model.progress import Progress
 from relev.model.rig import Rig

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.model.linear_system import orbit_semi_major, synchronous_response
 from relev.model.output import save_figure
 from relev.model.rig import Rig

@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model

@@ -19,6 +19,7 @@ Examples
 from __future__ import annotations
 
 import numpy as np
+
 from relev.model.rig import AmbParams, ControllerGains
 
 INTEGRAL_STATE = 3

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from relev.model.amb import axis_vectors, linearisation
 from relev.model.controller import actuator_rate_rad_s, bearing_impedance, controller_ss
 from relev.model.rig import Rig

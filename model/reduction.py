@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
+
 from relev.model.rig import Rig
 from relev.model.rotor import RotorModel
 

@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+
 from relev.model.beam import BeamSection, element_matrices
 from relev.model.lumped import rigid_body_matrices
 from relev.model.rig import Rig

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+
 from relev.model.contact import C0, HertzLaw
 from relev.model.rig import Rig
 

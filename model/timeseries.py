@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 import scipy.io
+
 from relev.model.output import atomic_write, to_json
 
 

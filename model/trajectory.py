@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.model.amb import linearisation
 from relev.model.output import package_version
 from relev.model.rig import Rig

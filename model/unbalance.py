@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
 

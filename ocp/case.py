@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+
 from relev.model.config import ConfigError, Table, read_toml
 from relev.model.rig import Rig
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.optimize as so
+
 from relev.model.contact import invert
 from relev.ocp.model import OcpModel
 from relev.ocp.problem import W_FLOORS

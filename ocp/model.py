@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 import scipy.linalg as sla
+
 from relev.model.amb import axis_vectors, linearisation
 from relev.model.contact import HertzLaw
 from relev.model.controller import INTEGRAL_STATE, actuator_rate_rad_s, controller_ss

@@ -65,6 +65,7 @@ from functools import cached_property
 
 import casadi as ca
 import numpy as np
+
 from relev.model.controller import actuator_rate_rad_s
 from relev.ocp.case import Case
 from relev.ocp.model import N_W, OcpModel

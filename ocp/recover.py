@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
 from relev.model.output import package_version, save_figure, write_json
 from relev.model.progress import log

@@ -56,6 +56,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
 from relev.model.config import ConfigError
 from relev.model.output import save_figure, write_json

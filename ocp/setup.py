@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
+
 from relev.model.rig import Rig
 from relev.model.rotor import RotorModel
 from relev.model.simulation.assembly import SimModel

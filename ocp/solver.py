@@ -23,6 +23,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+
 from relev.model.progress import log
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 

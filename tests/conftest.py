@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from relev.model.config import ConfigError
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from relev.analysis.amb_design import controller_tf, design_controller
 from relev.analysis.amb_loop import analyse_amb_loop, iso_zone
 from relev.model.amb import axis_force, axis_vectors, capacity_n, linearisation

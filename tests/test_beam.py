@@ -7,6 +7,7 @@ import pytest
 import scipy.linalg as sla
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from relev.model.beam import BeamSection, element_matrices
 from relev.model.lumped import annulus_inertia, rigid_body_matrices
 

@@ -56,6 +56,7 @@ def test_a_guess_for_another_start_is_refused(tmp_path):
     message naming the file and the key, before any simulation, and nothing
     written."""
     import numpy as np
+
     from relev.model.rig import load_rig
     from relev.model.trajectory import InputTrajectory
 

@@ -7,6 +7,7 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
 from relev.model.contact import HertzLaw
 
 STANDARD = HertzLaw.standard(200e9, 0.3, 0.030, 0.025)

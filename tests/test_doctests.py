@@ -7,11 +7,11 @@ import importlib
 import pkgutil
 
 import pytest
+
+import relev
 import relev.analysis
 import relev.model
 import relev.ocp
-
-import relev
 
 PACKAGES = (relev, relev.model, relev.ocp, relev.analysis)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from relev.analysis.campbell import campbell
 from relev.analysis.unbalance_response import bands_above, figure2_cases, unbalance_response
 from relev.model.linear_system import controlled_system, equivalent_bearing_system, orbit_semi_major

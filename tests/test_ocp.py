@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+
 from relev.model.linear_system import controlled_system
 from relev.ocp.case import CASE_DIR, available_cases, load_case
 from relev.ocp.model import N_W, W_CURRENT, build_ocp_model
@@ -132,6 +133,7 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
     distance from each TDB centre at those instants, propagated from the node
     by the dense first-order hold, and the carried states have no defect."""
     import casadi as ca
+
     from relev.ocp.model import first_order_hold
     from relev.ocp.problem import DISP_SCALE_M, build_nlp
     from relev.ocp.recover import initial_guess
@@ -194,6 +196,7 @@ def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, r
     import dataclasses
 
     import casadi as ca
+
     from relev.ocp.problem import APPROACH_SCALE_M_S, build_nlp
     from relev.ocp.recover import initial_guess
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from relev.analysis.reduction_check import reduction_report
 from relev.model.reduction import reduce_rotor
 from relev.model.symbolic import reduced_functions

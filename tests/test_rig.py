@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from relev.model.config import ConfigError
 from relev.model.rig import DEFAULT_RIG, load_rig
 

@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+
 from relev.analysis.scenario import SCENARIO_DIR, load_scenario
 
 NAMES = ["fig3", "fig4", "fig5", "fig6", "fig7"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from relev.model.linear_system import orbit_semi_major, synchronous_response
 from relev.model.reduction import reduce_rotor
 from relev.model.simulation.assembly import build_sim_model

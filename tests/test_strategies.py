@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from relev.analysis.strategies import influence_coefficients, synchronous_compensation, tdb_follow
 from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from relev.analysis.sweep.point import evaluate
 from relev.analysis.sweep.spec import SWEEP_DIR, load_spec
 from relev.analysis.sweep.table import read_table, write_table

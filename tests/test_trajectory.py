@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.timeseries import TimeSeries

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.coexistence import cell_edges
 from relev.model.output import save_figure
 

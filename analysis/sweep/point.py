@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
 from relev.analysis.coexistence import NO_FREE_ORBIT_FRACTION, linear_tdb_orbit
 from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
 from relev.analysis.sweep.spec import RunOptions, SweepPoint

@@ -53,6 +53,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.model.config import ConfigError, Table, read_toml
 from relev.model.rig import Rig
 

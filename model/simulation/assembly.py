@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+
 from relev.model.amb import axis_vectors
 from relev.model.controller import actuator_rate_rad_s, controller_ss
 from relev.model.linear_system import amb_axis_maps

@@ -22,6 +22,7 @@ import math
 
 import numba as nb
 import numpy as np
+
 from relev.model.contact import compliance_slope, energy, invert
 
 # layout of the parameter vector ``par``

@@ -25,6 +25,7 @@ True
 from __future__ import annotations
 
 import numpy as np
+
 from relev.model.reduction import ReducedRotor
 from relev.model.simulation.runner import SimState
 

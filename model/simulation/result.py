@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from relev.model.timeseries import TimeSeries
 
 FINAL_WINDOW_S = 0.2

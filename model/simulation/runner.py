@@ -29,6 +29,7 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
+
 from relev.model.amb import axis_force
 from relev.model.contact import HertzLaw
 from relev.model.linear_system import controlled_system
