@@ -8,7 +8,8 @@ the disturbance, and is watched for ``observe_s`` after it. Outcomes:
     the linear orbit at a TDB already exceeds the clearance: there is no
     contact-free orbit to start from;
 ``free``
-    contact (if any) has ended by the last ``FINAL_WINDOW_S`` of the run;
+    contact (if any) has ended by the last
+    :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S` of the run;
 ``rub``
     contact continues to the end: co-existing contact-free and rub orbits.
     A rub is called *full* when one TDB is in contact during more than
@@ -41,8 +42,10 @@ from relev.model.progress import Progress
 from relev.model.rig import Rig, load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model
-from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
-from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.inputs import Disturbance, SpeedProfile
+from relev.model.simulation.result import FINAL_WINDOW
+from relev.model.simulation.rub import bring_into_rub
+from relev.model.simulation.runner import SimOptions
 from relev.model.unbalance import Unbalance
 
 OUTCOME_CODES = {"no-free-orbit": "C", "free": ".", "rub": "R", "amb-contact": "A", "failed": "X"}
@@ -89,14 +92,14 @@ def run_point(
     if lin > NO_FREE_ORBIT_FRACTION * rig.tdb.clearance_m:
         return MapPoint(speed, mass_kg, "no-free-orbit", float("nan"), float("nan"), lin)
     sm = build_sim_model(rig, rotor)
-    duration = disturbance.start_s + disturbance.duration_s + observe_s
-    res = simulate(sm, SimSetup(duration, SpeedProfile.constant(speed), ub, True, [disturbance]), options)
-    if res.partial:
-        kind = "amb-contact" if "AMB" in res.message else "failed"
+    rub = bring_into_rub(sm, ub, SpeedProfile.constant(speed), disturbance, observe_s, options)
+    res = rub.run
+    if rub.stopped:
+        kind = "amb-contact" if rub.stopped == "amb-contact" else "failed"
         return MapPoint(speed, mass_kg, kind, float("nan"), float("nan"), lin, res.message)
     s = res.summary()
-    final = [v["windows"]["final_0.2s"] for v in s["tdb"].values()]
-    outcome = "free" if s["contact_free_at_end"] else "rub"
+    final = [v["windows"][FINAL_WINDOW] for v in s["tdb"].values()]
+    outcome = "rub" if rub.in_rub else "free"
     return MapPoint(
         speed,
         mass_kg,

@@ -47,9 +47,11 @@ import numpy as np
 
 from relev.analysis.strategies import synchronous_compensation, tdb_follow
 from relev.model.config import ConfigError, Table, read_toml
+from relev.model.excitation import UnbalanceSpec, read_disturbance, read_unbalance
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
 from relev.model.simulation.inputs import Disturbance, FollowSchedule, InputSource, SimSetup, SpeedProfile
+from relev.model.simulation.result import FINAL_WINDOW
 from relev.model.unbalance import Unbalance
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -76,8 +78,7 @@ class Scenario:
     paper_outcome: str
     paper_figure: str
     speed: SpeedProfile
-    unbalance_kg: dict[str, float]
-    unbalance_phase_deg: dict[str, float]
+    unbalance_spec: UnbalanceSpec
     disturbances: list[Disturbance]
     follow: list[FollowSchedule]
     synchronous: list[SyncSpec]
@@ -86,7 +87,7 @@ class Scenario:
     notes: str = ""
 
     def unbalance(self, rig: Rig) -> Unbalance:
-        return Unbalance.on_disks(rig, self.unbalance_kg, self.unbalance_phase_deg)
+        return self.unbalance_spec.unbalance(rig)
 
     def setup(self, rotor: Rotor, rig: Rig, extra_inputs: list[InputSource] | None = None) -> SimSetup:
         """The simulation set-up, with the synchronous compensation computed
@@ -151,27 +152,8 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
         speed = SpeedProfile(tuple(times), tuple(speeds))
     sp.finish()
 
-    ub = root.table("unbalance")
-    disks = ub.strings("disks")
-    masses = ub.numbers("masses_kg", length=len(disks)) if ub.has("masses_kg") else [ub.positive("mass_kg")] * len(disks)
-    if any(m < 0 for m in masses):
-        raise ub.error("masses_kg", "unbalance masses must not be negative")
-    phases = ub.numbers("phases_deg", [0.0] * len(disks), length=len(disks))
-    ub.finish()
-
-    dists = []
-    for d in root.tables("disturbance", optional=True):
-        dists.append(
-            Disturbance(
-                d.string("station"),
-                d.positive("force_n"),
-                d.nonnegative("start_s"),
-                d.positive("duration_s"),
-                d.number("direction_deg", 0.0),
-                d.boolean("rotating", False),
-            )
-        )
-        d.finish()
+    unbalance = read_unbalance(root.table("unbalance"))
+    dists = [read_disturbance(d) for d in root.tables("disturbance", optional=True)]
 
     follow, sync = [], []
     for st in root.tables("strategy", optional=True):
@@ -211,8 +193,7 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
         outcome,
         figure,
         speed,
-        dict(zip(disks, masses)),
-        dict(zip(disks, phases)),
+        unbalance,
         dists,
         follow,
         sync,
@@ -229,9 +210,7 @@ def check_against_rig(sc: Scenario, rig: Rig, path: Path | str) -> None:
     disks = {d.name for d in rig.disks}
     stations = set(rig.station_positions())
     tdbs = {t.name for t in rig.tdb.stations}
-    for d in sc.unbalance_kg:
-        if d not in disks:
-            raise ConfigError(path, "unbalance.disks", f"no disk {d!r} on rig {rig.name!r} (has {sorted(disks)})")
+    sc.unbalance_spec.check(rig, path)
     for i, d in enumerate(sc.disturbances):
         if d.station not in stations:
             raise ConfigError(path, f"disturbance[{i}].station", f"no station {d.station!r} (has {sorted(stations)})")
@@ -268,7 +247,8 @@ def rub_windows(channels: dict[str, Any], tdb: str, window_s: float = RUB_WINDOW
 def classify(summary: dict[str, Any], channels: dict[str, Any], run_up: bool) -> str:
     """What the run shows, in the paper's vocabulary.
 
-    Constant speed: ``contact-free`` (no contact in the final 0.2 s), ``full rub``
+    Constant speed: ``contact-free`` (no contact in the final
+    :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S`), ``full rub``
     (a TDB in contact > 90 % of the final window) or ``intermittent rub``. A
     run-up: ``bouncing-then-rub`` if contact starts and later turns into full
     rub, ``bouncing`` if it never does, ``contact-free`` without contact.
@@ -284,8 +264,26 @@ def classify(summary: dict[str, Any], channels: dict[str, Any], run_up: bool) ->
         return "bouncing-then-rub" if full else "bouncing"
     if summary["contact_free_at_end"]:
         return "contact-free"
-    fr = max(v["windows"]["final_0.2s"]["contact_fraction"] for v in tdbs.values())
+    fr = max(v["windows"][FINAL_WINDOW]["contact_fraction"] for v in tdbs.values())
     return "full rub" if fr > FULL_RUB_FRACTION else "intermittent rub"
+
+
+def outcome_label(summary: dict[str, Any], channels: dict[str, Any], run_up: bool) -> str:
+    """:func:`classify` with where it happens: ``full rub at TDB-A``,
+    ``contact-free``, ``stopped: <reason>``; the label ensemble members are
+    compared by."""
+    if summary["status"] != "complete":
+        return "stopped: " + str(summary.get("message", "")).split(" at t =")[0]
+    kind = classify(summary, channels, run_up)
+    if kind in ("contact-free", "bouncing"):
+        return kind
+    if run_up:
+        # where the full rub of the run-up was, whether or not it outlasts the run
+        where = [f"TDB-{name}" for name in summary["tdb"] if rub_windows(channels, name)]
+    else:
+        final = {name: v["windows"][FINAL_WINDOW]["contact_fraction"] for name, v in summary["tdb"].items()}
+        where = [f"TDB-{name}" for name, frac in final.items() if frac > 0.0]
+    return f"{kind} at {' and '.join(where)}" if where else kind
 
 
 def agrees(paper: str, observed: str) -> bool:

@@ -10,20 +10,22 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from relev.analysis.scenario import Scenario, agrees, classify, rub_windows
+from relev.analysis.ensemble import EnsembleOptions, EnsembleResult, perturbed, run_members
+from relev.analysis.scenario import Scenario, agrees, classify, load_scenario, outcome_label, rub_windows
 from relev.model.output import package_version, save_figure
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
-from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.assembly import build_sim_model, load_models
 from relev.model.simulation.inputs import InputSource
 from relev.model.simulation.result import SimResult
-from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.runner import SimOptions, SimState, initial_state, simulate
+from relev.model.trajectory import InputTrajectory
 
 
 @dataclass
@@ -32,9 +34,18 @@ class ScenarioRun:
     result: SimResult
     rig: Rig
 
+    @property
+    def run_up(self) -> bool:
+        return len(set(self.scenario.speed.speeds_rad_s)) > 1
+
+    @property
+    def outcome(self) -> str:
+        """What the run shows and where (:func:`relev.analysis.scenario.outcome_label`)."""
+        return outcome_label(self.result.summary(self.scenario.windows), self.result.channels, self.run_up)
+
     def summary(self) -> dict[str, Any]:
         s = self.result.summary(self.scenario.windows)
-        run_up = len(set(self.scenario.speed.speeds_rad_s)) > 1
+        run_up = self.run_up
         observed = classify(s, self.result.channels, run_up)
         paper = self.scenario.paper_outcome
         ch = self.result.channels
@@ -57,6 +68,7 @@ class ScenarioRun:
             "paper_outcome": paper,
             "observed_outcome": observed,
             "agrees_with_paper": agrees(paper, observed),
+            "outcome": outcome_label(s, ch, run_up),
             "paper_values": self.scenario.paper_values,
             **extra,
             **s,
@@ -122,14 +134,48 @@ def run_scenario(
     options: SimOptions | None = None,
     extra_inputs: list[InputSource] | None = None,
     metadata: dict[str, Any] | None = None,
+    state: SimState | None = None,
 ) -> ScenarioRun:
+    """The scenario from its contact-free orbit (or from ``state``)."""
     sm = build_sim_model(rig, rotor)
     meta = {"rig_hash": rig.hash, "scenario": sc.name, "relev_version": package_version(), "model": "full FE"}
     if rotor.n_dof != getattr(rotor, "full", rotor).n_dof:
         meta["model"] = f"reduced ({rotor.n_dof} coordinates)"
     meta.update(metadata or {})
-    res = simulate(sm, sc.setup(rotor, rig, extra_inputs), options, metadata=meta)
+    res = simulate(sm, sc.setup(rotor, rig, extra_inputs), options, state=state, metadata=meta)
     return ScenarioRun(sc, res, rig)
+
+
+@dataclass(frozen=True)
+class ScenarioMember:
+    """One perturbed run of a scenario, from plain arguments (it runs in a worker process)."""
+
+    scenario_path: str
+    rig_path: str | None
+    options: SimOptions
+    ensemble: EnsembleOptions
+    inputs_path: str | None = None
+
+    def __call__(self, member: int) -> str:
+        rig, rotor, sm = load_models(self.rig_path)
+        sc = load_scenario(self.scenario_path, rig)
+        extra = [InputTrajectory.read(self.inputs_path, rig).to_table()] if self.inputs_path else []
+        setup = sc.setup(rotor, rig, extra)
+        state = perturbed(initial_state(sm, setup), member, self.ensemble)
+        res = simulate(sm, setup, replace(self.options, progress=False), state=state)
+        return ScenarioRun(sc, res, rig).outcome
+
+
+def scenario_ensemble(
+    nominal: ScenarioRun,
+    rig_path: str | None,
+    options: SimOptions,
+    ensemble: EnsembleOptions,
+    inputs_path: str | None = None,
+) -> EnsembleResult:
+    """The other members of ``nominal``'s ensemble (``nominal`` is member 0)."""
+    member = ScenarioMember(nominal.scenario.path, rig_path, options, ensemble, inputs_path)
+    return run_members(member, nominal.outcome, ensemble, nominal.scenario.name, options.progress)
 
 
 def downsample(channels: dict[str, np.ndarray], every: int) -> dict[str, np.ndarray]:

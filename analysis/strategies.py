@@ -29,7 +29,10 @@ import numpy as np
 from relev.model.linear_system import controlled_system
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
-from relev.model.simulation.inputs import FollowSchedule, SynchronousCurrent
+from relev.model.simulation.assembly import SimModel
+from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, SynchronousCurrent
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, SimState, simulate
 from relev.model.unbalance import Unbalance
 
 
@@ -124,3 +127,31 @@ def paper_strategy(
     a, b = SYNC_WINDOW_S
     sub = unbalance.subset(sync_disks)
     return follow, [synchronous_compensation(rotor, rig, sub, speed_rad_s, start_s + a, start_s + b)]
+
+
+def run_paper_strategies(
+    sm: SimModel,
+    rotor: Rotor,
+    unbalance: Unbalance,
+    speed_rad_s: float,
+    state: SimState,
+    start_s: float,
+    duration_s: float,
+    first_tdb: str,
+    options: SimOptions | None = None,
+    names: tuple[str, ...] = PAPER_STRATEGIES,
+) -> dict[str, SimResult]:
+    """Each of ``names`` (:data:`PAPER_STRATEGIES`) from ``state``, started at
+    ``start_s`` (at or after the state's time) and run for ``duration_s``.
+
+    The shared step of every study that compares with the paper: the rub
+    state of a scenario, a sweep point, a robustness sample or an OCP case.
+    """
+    opt = options or SimOptions(progress=False)
+    speed = SpeedProfile.constant(speed_rad_s)
+    span = start_s - float(state.t_s) + duration_s
+    out = {}
+    for name in names:
+        follow, inputs = paper_strategy(name, rotor, sm.rig, unbalance, speed_rad_s, start_s, first_tdb)
+        out[name] = simulate(sm, SimSetup(span, speed, unbalance, True, follow=follow, inputs=inputs), opt, state)
+    return out

@@ -43,14 +43,13 @@ from relev.model.progress import Progress
 from relev.model.rig import Rig
 from relev.model.simulation.assembly import SimModel, build_sim_model
 from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
-from relev.model.simulation.result import SimResult
+from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
 from relev.model.simulation.runner import SimOptions, SimState, simulate
 from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 
 SCHEDULE_KINDS = ("follow", "stroke")
 PHASE_SAMPLES_REVOLUTIONS = 10
-FINAL_WINDOW_S = 0.1
 TABLE_POINTS_PER_REVOLUTION = 96
 """Samples per revolution of a stroke schedule's demand table (linearly
 interpolated by the simulator: 0.05 % radius error on the circle)."""
@@ -178,7 +177,8 @@ class ScheduleOutcome:
     """Last contact after the start (s after it; None if there was none)."""
     peak_contact_force_N: float
     final_mean_contact_force_N: float
-    """Mean of the summed TDB contact forces over the last :data:`FINAL_WINDOW_S` of the run."""
+    """Mean of the summed TDB contact forces over the last
+    :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S` of the run."""
     status: str
 
     def row(self) -> dict[str, Any]:
@@ -196,7 +196,7 @@ class ScheduleOutcome:
 
 def outcome_of(run: SimResult, schedule: TdbSchedule, stroke_m: float, t0_s: float) -> ScheduleOutcome:
     t = run.time_s
-    final = t >= t[-1] - FINAL_WINDOW_S
+    final = t >= t[-1] - RECOVERED_WINDOW_S
     force = sum(run.channels[f"tdb_{n}_contact_force_N"] for n in run.tdb_names)
     last = [s.get("last_contact_s") for s in run.contact_stats.values()]
     last = [x - t0_s for x in last if x is not None and x >= t0_s]
@@ -331,7 +331,7 @@ def run_schedules(
     unbalance: Unbalance,
     speed_rad_s: float,
     schedules: list[TdbSchedule],
-    settle_s: float = 0.5,
+    settle_s: float = RECOVERED_WINDOW_S,
     progress: bool = True,
     label: str = "TDB schedules",
     phases_rad: dict[str, float] | None = None,
@@ -367,7 +367,7 @@ def stroke_scan(
     speed_rad_s: float,
     strokes_m: list[float],
     schedules: list[TdbSchedule],
-    settle_s: float = 0.5,
+    settle_s: float = RECOVERED_WINDOW_S,
     progress: bool = True,
     base: ScheduleStudy | None = None,
 ) -> ScheduleStudy:

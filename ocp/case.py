@@ -8,14 +8,20 @@ limits, weights and the homotopy. Example::
     name = "m22g"
     description = "..."
     speed_rad_s = 1170.0
-    unbalance_mass_kg = 22.0e-3
-    disks = ["disk1", "disk2", "disk3"]
 
-    [rub]                      # how the rotor is brought into rub
-    disturbance_station = "disk2"
-    disturbance_force_n = 600.0
-    disturbance_start_s = 0.2
-    disturbance_duration_s = 0.1
+    [unbalance]                # the shared shape of relev.model.excitation
+    disks = ["disk1", "disk2", "disk3"]
+    mass_kg = 22.0e-3
+    phases_deg = [-10.0, 0.0, 10.0]
+
+    [disturbance]              # what brings the rotor into rub
+    station = "disk2"
+    force_n = 600.0
+    start_s = 0.2
+    duration_s = 0.1
+    direction_deg = 90.0
+
+    [rub]
     settle_s = 0.8             # after the disturbance, before the OCP starts
 
     [ocp]
@@ -41,7 +47,9 @@ from pathlib import Path
 import numpy as np
 
 from relev.model.config import ConfigError, Table, read_toml
+from relev.model.excitation import UnbalanceSpec, read_disturbance, read_unbalance
 from relev.model.rig import Rig
+from relev.model.simulation.inputs import Disturbance
 
 CASE_DIR = Path(__file__).parent / "cases"
 INPUT_SETS = ("amb", "tdb", "both")
@@ -54,15 +62,10 @@ class Case:
     description: str
     path: str
     speed_rad_s: float
-    unbalance_mass_kg: float
-    disks: tuple[str, ...]
+    unbalance: UnbalanceSpec
     paper_label: str
     # bringing the rotor into rub
-    disturbance_station: str
-    disturbance_force_n: float
-    disturbance_start_s: float
-    disturbance_duration_s: float
-    disturbance_direction_deg: float
+    disturbance: Disturbance
     settle_s: float
     # the OCP
     horizon_revolutions: int
@@ -106,14 +109,6 @@ class Case:
     at the nodes and between them, so that a plan does not rely on grazing a
     TDB the plant may hit (in the 22 g optimum it is not active: the proximity
     penalty keeps the rotor 39 um or more from the TDBs there)."""
-    handover_follow_tdb: str = ""
-    """With a name, the paper's first step precedes the OCP: after settling,
-    this TDB follows the rotor for ``handover_follow_s`` (the paper's Figure 6
-    at 10 g: TDB-A from 1.7 s, which releases it and leaves TDB-B in full rub)
-    and the OCP takes over the case's inputs from the state that leaves. The
-    paper's strategies run from the rub state before the step, which their
-    staggered variants share."""
-    handover_follow_s: float = 0.0
     orbit_hold_revolutions: int = 0
     """With ``n > 0`` the rotor at the TDBs and AMBs is held within
     ``orbit_hold_tolerance_m`` of the contact-free orbit at every node of the
@@ -151,7 +146,7 @@ class Case:
     @property
     def rub_end_s(self) -> float:
         """Simulation time the rub state is taken: disturbance end plus settling."""
-        return self.disturbance_start_s + self.disturbance_duration_s + self.settle_s
+        return self.disturbance.start_s + self.disturbance.duration_s + self.settle_s
 
     @property
     def fine_intervals(self) -> int:
@@ -197,8 +192,8 @@ class Case:
 
     @property
     def ocp_start_s(self) -> float:
-        """Simulation time of the OCP's first node: the rub state's, after the handover step if any."""
-        return self.rub_end_s + self.handover_follow_s
+        """Simulation time of the OCP's first node: the rub state's."""
+        return self.rub_end_s
 
     def with_inputs(self, inputs: str) -> Case:
         if inputs not in INPUT_SETS:
@@ -227,23 +222,12 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
     name = c.string("name")
     description = c.string("description", "")
     speed = c.positive("speed_rad_s")
-    mass = c.positive("unbalance_mass_kg")
-    disks = tuple(c.strings("disks"))
     label = c.string("paper_label", "")
     c.finish()
+    unbalance = read_unbalance(root.table("unbalance"), rig)
+    disturbance = read_disturbance(root.table("disturbance"), rig)
     r = root.table("rub")
-    rub = (
-        r.string("disturbance_station"),
-        r.positive("disturbance_force_n"),
-        r.nonnegative("disturbance_start_s"),
-        r.positive("disturbance_duration_s"),
-        r.number("disturbance_direction_deg", 90.0),
-        r.nonnegative("settle_s"),
-    )
-    handover = {
-        "handover_follow_tdb": r.string("handover_follow_tdb", ""),
-        "handover_follow_s": r.nonnegative("handover_follow_s", 0.0),
-    }
+    settle = r.nonnegative("settle_s")
     r.finish()
     o = root.table("ocp")
     case = Case(
@@ -251,10 +235,10 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         description,
         str(p),
         speed,
-        mass,
-        disks,
+        unbalance,
         label,
-        *rub,
+        disturbance,
+        settle,
         horizon_revolutions=o.integer("horizon_revolutions", minimum=2),
         intervals_per_revolution=o.integer("intervals_per_revolution", minimum=4),
         inputs=o.string("inputs", "both", choices=INPUT_SETS),
@@ -294,7 +278,6 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         terminal_integral_current_tolerance_a=(
             o.positive("terminal_integral_current_tolerance_a") if o.has("terminal_integral_current_tolerance_a") else None
         ),
-        **handover,
     )
     o.finish()
     root.finish()
@@ -304,9 +287,6 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         raise ConfigError(p, "ocp.contact_revolutions", "must leave the final revolution outside the contact window")
     if case.orbit_hold_revolutions > case.horizon_revolutions - max(case.contact_revolutions, 1):
         raise ConfigError(p, "ocp.orbit_hold_revolutions", "must leave the contact window and the first revolution out")
-    if bool(case.handover_follow_tdb) != (case.handover_follow_s > 0):
-        key = "rub.handover_follow_s" if case.handover_follow_tdb else "rub.handover_follow_tdb"
-        raise ConfigError(p, key, "a handover step needs both the TDB and a duration above zero")
     if case.max_demand_m > 1.0:
         raise ConfigError(p, "ocp.max_demand_m", "is in metres; 1e-4 is the paper's 0.1 mm stroke")
     if rig is not None:
@@ -314,13 +294,4 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
             raise ConfigError(p, "ocp.max_current_a", f"exceeds the bias current {rig.amb.bias_current_a:g} A")
         if case.max_demand_m > rig.tdb.stroke_radial_m:
             raise ConfigError(p, "ocp.max_demand_m", f"exceeds the TDB stroke {rig.tdb.stroke_radial_m:g} m")
-        known = {d.name for d in rig.disks}
-        for d in case.disks:
-            if d not in known:
-                raise ConfigError(p, "case.disks", f"no disk {d!r} on rig {rig.name!r}")
-        tdbs = [t.name for t in rig.tdb.stations]
-        if case.handover_follow_tdb and case.handover_follow_tdb not in tdbs:
-            raise ConfigError(p, "rub.handover_follow_tdb", f"no TDB {case.handover_follow_tdb!r}; the rig has {', '.join(tdbs)}")
-        if case.disturbance_station not in rig.station_positions():
-            raise ConfigError(p, "rub.disturbance_station", f"no station {case.disturbance_station!r}")
     return case

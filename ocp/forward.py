@@ -23,7 +23,7 @@ Examples
 >>> rig, rotor, sm = load_models()
 >>> su = prepare(case, rig, rotor, sm)
 >>> run = run_model(su.model, su.x_init, case.revolution_s / 96 * np.arange(97))
->>> bool(run.converged.all()), 900.0 < float(run.lam_n[1].mean()) < 1400.0  # the 1.1 kN rub at TDB-B
+>>> bool(run.converged.all()), 900.0 < float(run.lam_n.sum(axis=0).mean()) < 1400.0  # the 1.1 kN one-sided rub
 (True, True)
 """
 

@@ -52,6 +52,7 @@ from relev.model.linear_system import amb_axis_maps
 from relev.model.reduction import ReducedRotor, bearing_stations, reduce_rotor
 from relev.model.rig import Rig
 from relev.model.rotor import GRAVITY_M_S2, RotorModel, gravity_load
+from relev.model.trajectory import amb_axes
 from relev.model.unbalance import Unbalance
 
 # layout of the input vector w; the last channel is the constant 1 that carries the weights
@@ -119,6 +120,11 @@ class OcpModel:
     def tdb_names(self) -> list[str]:
         """The rig's TDBs, in the order of the contact forces."""
         return [s.name for s in self.rig.tdb.stations]
+
+    @property
+    def axis_names(self) -> list[str]:
+        """The AMB control axes (``A+45``, ...), in the order of the currents."""
+        return amb_axes(self.rig)
 
     @property
     def integral_current(self) -> np.ndarray:

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from relev.analysis.strategies import run_paper_strategies
 from relev.model.output import package_version, save_figure, write_json
 from relev.model.progress import log
 from relev.model.rig import Rig
@@ -32,12 +32,13 @@ from relev.model.simulation.assembly import SimModel, build_sim_model
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.reduced import reduced_state
 from relev.model.simulation.result import SimResult
+from relev.model.simulation.rub import Outcome
 from relev.model.simulation.runner import SimOptions, SimState, simulate
 from relev.model.trajectory import InputTrajectory, TrajectoryError
 from relev.ocp.case import Case
 from relev.ocp.model import OcpModel
 from relev.ocp.problem import RecoveryNlp, build_nlp
-from relev.ocp.setup import OcpSetup, prepare, unbalance_of
+from relev.ocp.setup import OcpSetup, prepare
 from relev.ocp.solver import OcpSolution, SolverOptions, options_for, solve
 
 CONTACT_ON_N = 1.0
@@ -62,8 +63,6 @@ class Recovery:
     replay_ocp_rotor: SimResult | None = None
     """The same replay with the OCP's reduced rotor in the simulator (:func:`replay_on_ocp_rotor`)."""
     strategies: dict[str, SimResult] = field(default_factory=dict)
-    strategies_before: dict[str, SimResult] = field(default_factory=dict)
-    """With a handover step: each strategy's run up to the OCP start."""
     files: list[str] = field(default_factory=list)
     attempts: list[OcpSolution] = field(default_factory=list)
     """Every solve of the NLP, the last being ``solution``."""
@@ -94,11 +93,12 @@ class Recovery:
             "inputs": c.inputs,
             "rig_hash": self.setup.model.rig.hash,
             "speed_rad_s": c.speed_rad_s,
-            "unbalance_per_disk_kg": c.unbalance_mass_kg,
+            "unbalance_per_disk_kg": c.unbalance.mass_per_disk_kg,
+            "unbalance_phases_deg": c.unbalance.phases,
             "ocp_start_s": self.t0,
             "horizon_s": c.horizon_s,
             "revolution_s": c.revolution_s,
-            "rub_at_start": _contact_by_tdb(self.setup.rub_state, om.tdb_names),
+            "rub_at_start_contact_force_N": _contact_by_tdb(self.setup.rub_state, om.tdb_names),
             "zero_input_reference": _outcome(self.setup.zero_input_run, self.t0),
             "initial_guess": self.guess_file or self._heuristic_guess(),
             "ocp": {
@@ -116,11 +116,13 @@ class Recovery:
                     "tolerance_m": c.orbit_hold_tolerance_m if c.orbit_hold_revolutions else None,
                 },
                 "terminal_integral_current_tolerance_a": c.terminal_integral_current_tolerance_a,
-                "predicted_integral_current_offset_at_end_a": (
-                    om.integral_current @ (self.solution.x[:, -1] - self.setup.x_orbit_final)
-                ).tolist(),
+                "predicted_integral_current_offset_at_end_a": _by_axis(
+                    om, om.integral_current @ (self.solution.x[:, -1] - self.setup.x_orbit_final)
+                ),
                 "predicted_contact_end_s": self.predicted_contact_end_s(),
-                "predicted_peak_contact_force_per_tdb_N": self.solution.lam_n.max(axis=1).tolist(),
+                "predicted_peak_contact_force_per_tdb_N": dict(
+                    zip(om.tdb_names, (float(v) for v in self.solution.lam_n.max(axis=1)))
+                ),
             },
             "files": self.files,
         }
@@ -134,9 +136,9 @@ class Recovery:
             rep["peak_vs_predicted"] = rep["peak_contact_force_N"] / pred_peak if pred_peak > 0 else None
             at_end = [s for s in self.replay.snapshots if abs(s.t_s - self.t0 - c.horizon_s) < c.step_s]
             if at_end:
-                rep["integral_current_offset_at_horizon_end_a"] = integral_current_offset(
-                    at_end[0], self.setup.orbit_state, om
-                ).tolist()
+                rep["integral_current_offset_at_horizon_end_a"] = _by_axis(
+                    om, integral_current_offset(at_end[0], self.setup.orbit_state, om)
+                )
             end = rep["time_to_contact_free_s"]
             rep["contact_end_difference_revolutions"] = (
                 abs(end - pred_end) / c.revolution_s if (end is not None and pred_end is not None) else None
@@ -156,17 +158,6 @@ class Recovery:
                 "cutoff_rad_s": red.cutoff_rad_s,
             }
         out["strategies"] = {name: _outcome(r, self.t0) for name, r in self.strategies.items()}
-        for name, r in self.strategies_before.items():
-            out["strategies"][name]["peak_contact_force_before_ocp_start_N"] = r.peak_contact_force_N
-        step = self.setup.handover
-        if step is not None:
-            out["handover"] = {
-                "tdb": c.handover_follow_tdb,
-                "follow_s": c.handover_follow_s,
-                "start_s": c.rub_end_s,
-                "rub_at_step_start": _contact_by_tdb(self.setup.handover_start_state, om.tdb_names),
-                "peak_contact_force_N": step.peak_contact_force_N,
-            }
         return out
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
@@ -225,17 +216,12 @@ def _contact_by_tdb(state: SimState, names: list[str]) -> dict[str, float]:
 
 
 def _outcome(run: SimResult, t0: float) -> dict[str, Any]:
-    stats = run.contact_stats
-    last = [v["last_contact_s"] for v in stats.values() if v["last_contact_s"] is not None]
-    free = run.contact_free_at_end
-    return {
-        "status": run.status,
-        "contact_free_at_end": free,
-        "peak_contact_force_N": run.peak_contact_force_N,
-        "peak_contact_force_per_tdb_N": {n: v["peak_contact_force_N"] for n, v in stats.items()},
-        "time_to_contact_free_s": (max(last) - t0 if last else 0.0) if free else None,
-        "simulated_s": run.simulated_time_s,
-    }
+    return Outcome.of(run, t0).to_dict()
+
+
+def _by_axis(om: OcpModel, values: np.ndarray) -> dict[str, float]:
+    """Per-AMB-axis values keyed by the axis name."""
+    return dict(zip(om.axis_names, (float(v) for v in values)))
 
 
 def check_origin(case: Case, tr: InputTrajectory) -> None:
@@ -257,9 +243,7 @@ def solve_case(
     if guess is not None:
         check_origin(case, guess)
     if progress:
-        how = f"{case.disturbance_force_n:g} N on {case.disturbance_station}"
-        if case.handover_follow_tdb:
-            how += f", then TDB-{case.handover_follow_tdb} follows it {case.handover_follow_s:g} s"
+        how = f"{case.disturbance.force_n:g} N on {case.disturbance.station}"
         log(f"recover {case.name}: bringing the rotor into rub ({how})")
     su = prepare(case, rig, rotor, sm, guess_inputs=None if guess is None else guess.to_table())
     if not su.rubbing and su.zero_input_run.contact_free_at_end:
@@ -310,9 +294,7 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
     """The optimal inputs in the trajectory format; refuses an unconverged solve.
 
     The metadata name the case, the solver's status and residuals, the start
-    (``time_origin_s``, and the handover step before it: the TDB that
-    followed the rotor and for how long, ``""`` and 0 without one) and the
-    unbalance."""
+    (``time_origin_s``) and the unbalance."""
     sol = rec.solution
     if not sol.success:
         raise NotConverged(
@@ -332,12 +314,10 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
         "complementarity_residual_m": sol.complementarity_residual_m,
         "time_origin_s": rec.t0,
         "speed_rad_s": rec.case.speed_rad_s,
-        "unbalance_mass_kg": rec.case.unbalance_mass_kg,
-        "unbalance_disks": "+".join(rec.case.disks),
+        "unbalance_mass_kg": rec.case.unbalance.mass_per_disk_kg,
+        "unbalance_disks": rec.case.unbalance.label,
+        "unbalance_phases_deg": list(rec.case.unbalance.phases_deg),
         "rub_tdb": rec.setup.first_tdb,
-        # the file starts where the case's handover step (if any) ends, not at the rub
-        "handover_follow_tdb": rec.case.handover_follow_tdb,
-        "handover_follow_s": rec.case.handover_follow_s,
         "relev_version": package_version(),
         "inputs": rec.case.inputs,
     }
@@ -360,7 +340,7 @@ def replay_setup(case: Case, rig: Rig, tr: InputTrajectory) -> SimSetup:
     """The replay of ``tr`` from the case's OCP start: the horizon plus
     ``replay_extra_s``, the inputs at zero after the file's end."""
     speed = SpeedProfile.constant(case.speed_rad_s)
-    return SimSetup(case.horizon_s + case.replay_extra_s, speed, unbalance_of(case, rig), True, inputs=[tr.to_table()])
+    return SimSetup(case.horizon_s + case.replay_extra_s, speed, case.unbalance.unbalance(rig), True, inputs=[tr.to_table()])
 
 
 def replay_on_ocp_rotor(rec: Recovery, tr: InputTrajectory) -> SimResult:
@@ -376,33 +356,13 @@ def replay_on_ocp_rotor(rec: Recovery, tr: InputTrajectory) -> SimResult:
     return replay(rec, build_sim_model(rec.setup.model.rig, red), tr, state=reduced_state(rec.setup.rub_state, red))
 
 
-def paper_strategies(
-    rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0
-) -> tuple[dict[str, SimResult], dict[str, SimResult]]:
+def paper_strategies(rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0) -> dict[str, SimResult]:
     """The paper's strategies (:data:`relev.analysis.strategies.PAPER_STRATEGIES`)
-    from the same rub state, the rubbing TDB (or the case's handover TDB)
-    moving first.
-
-    Returns the runs from the OCP start, like the replay, and (with a
-    handover step, empty without) the parts before it: with a step the
-    strategies start where the step starts, and each run is split at the OCP
-    start, so that its peak after the start comes from the per-step record.
-    """
+    from the OCP's rub state, the most loaded TDB moving first."""
     case, su = rec.case, rec.setup
-    start = su.strategy_state
-    ub = unbalance_of(case, rig)
-    speed = SpeedProfile.constant(case.speed_rad_s)
-    opt = SimOptions(progress=False)
-    out, before_start = {}, {}
-    for name in PAPER_STRATEGIES:
-        follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, float(start.t_s), su.first_tdb)
-        state = start
-        if su.handover is not None:
-            before = simulate(sm, SimSetup(rec.t0 - float(start.t_s), speed, ub, True, follow=follow, inputs=inputs), opt, start)
-            before_start[name] = before
-            state = before.final_state
-        out[name] = simulate(sm, SimSetup(duration_s, speed, ub, True, follow=follow, inputs=inputs), opt, state)
-    return out, before_start
+    ub = case.unbalance.unbalance(rig)
+    state = su.rub_state
+    return run_paper_strategies(sm, rotor, ub, case.speed_rad_s, state, float(state.t_s), duration_s, su.first_tdb)
 
 
 def recover(
@@ -430,7 +390,7 @@ def recover(
         log(f"recover {case.name}: OCP did not converge ({rec.solution.status}); no trajectory exported")
     if progress:
         log(f"recover {case.name}: running the paper's strategies from the same rub state")
-    rec.strategies, rec.strategies_before = paper_strategies(rec, rig, rotor, sm)
+    rec.strategies = paper_strategies(rec, rig, rotor, sm)
     rec.files += [str(p) for p in rec.plot(out / "recovery", pdf)]
     summary = rec.summary()
     write_json(out / "summary.json", summary)

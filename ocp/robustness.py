@@ -30,8 +30,8 @@ and then played three ways:
 The paper's strategies run from the same state with the same request time.
 A sample whose rotor is contact-free before any strategy starts is counted
 apart (``no-rub``) and left out of the rates. Success is no contact over the
-final :data:`SUCCESS_WINDOW_S` of the run (for an optimal trajectory: the
-0.5 s after its inputs end).
+final :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S` of the run
+(for an optimal trajectory: the 0.5 s after its inputs end).
 
 Sample ``k`` is drawn from ``numpy.random.default_rng([seed, k])``, so a
 sample does not depend on how many are drawn or where they run.
@@ -57,27 +57,26 @@ from typing import Any
 
 import numpy as np
 
-from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
-from relev.model.config import ConfigError
+from relev.analysis.strategies import PAPER_STRATEGIES, run_paper_strategies
 from relev.model.output import save_figure, write_json
 from relev.model.progress import Progress
 from relev.model.rig import Rig, load_rig
 from relev.model.rotor import RotorModel
 from relev.model.simulation.assembly import SimModel, load_models
 from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
-from relev.model.simulation.result import FINAL_WINDOW_S, SimResult
+from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
+from relev.model.simulation.rub import bring_into_rub
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import Case, load_case
 from relev.ocp.recover import solve_setup, trajectory_of
-from relev.ocp.setup import case_disturbance, plan_from
+from relev.ocp.setup import plan_from
 from relev.ocp.solver import SolverOptions, options_for
 
 MASS_RANGE = (0.8, 1.2)
 PHASE_RANGE_DEG = 30.0
 MU_RANGE = (0.1, 0.2)
-SUCCESS_WINDOW_S = 0.5
 REPLAN_STAGE_WALL_S = (100.0, 200.0)
 REPLAN_MAX_ITER = 500
 PAPER_RUN_S = 1.0
@@ -129,11 +128,6 @@ class Job:
     replan_samples: int = 0
 
 
-def _success(res: SimResult) -> bool:
-    t1 = float(res.time_s[-1])
-    return (not res.partial) and res.contact_free_between(t1 - SUCCESS_WINDOW_S, t1)
-
-
 def keyphasor_start_s(t_request_s: float, t_reference_s: float, revolution_s: float) -> float:
     """The first instant at or after ``t_request_s`` in phase with ``t_reference_s``.
 
@@ -152,7 +146,7 @@ def _replay(
 
 
 def _record(row: dict[str, Any], name: str, run: SimResult) -> None:
-    row[f"{name}_success"] = _success(run)
+    row[f"{name}_success"] = run.contact_free_at_end
     row[f"{name}_peak_N"] = run.peak_contact_force_N
 
 
@@ -164,23 +158,25 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     rig_mu = dataclasses.replace(rig, tdb=dataclasses.replace(rig.tdb, friction_coefficient=p.friction_coefficient))
     sm = dataclasses.replace(sm_nominal, rig=rig_mu)
     case = load_case(job.case_path, rig)
+    nominal = case.unbalance
     ub = Unbalance.on_disks(
         rig,
-        {d: case.unbalance_mass_kg * f for d, f in zip(case.disks, p.mass_factors)},
-        dict(zip(case.disks, p.phase_offsets_deg)),
+        {d: m * f for d, m, f in zip(nominal.disks, nominal.masses_kg, p.mass_factors)},
+        {d: ph + dph for d, ph, dph in zip(nominal.disks, nominal.phases_deg, p.phase_offsets_deg)},
     )
     speed = SpeedProfile.constant(case.speed_rad_s)
     opt = SimOptions(step_s=job.step_s, energy_audit=False, progress=False)
     t0 = case.ocp_start_s
     row: dict[str, Any] = {**dataclasses.asdict(p), "rub": False, "message": ""}
-    rub = simulate(sm, SimSetup(t0, speed, ub, True, [case_disturbance(case)]), opt)
-    if rub.partial:
+    into = bring_into_rub(sm, ub, speed, case.disturbance, case.settle_s, opt)
+    rub = into.run
+    if into.stopped:
         row["message"] = rub.message
         return row
-    if rub.contact_free_between(t0 - FINAL_WINDOW_S, t0):
+    if not into.in_rub:
         return row
     row["rub"] = True
-    first = rub.most_loaded_tdb(t0 - FINAL_WINDOW_S, t0)
+    first = into.loaded_tdb
     row["rub_tdb"] = first
     tr = InputTrajectory.read(job.trajectory_path, rig)
     table = tr.to_table()
@@ -188,16 +184,15 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     start = t0 + p.start_shift_s
     span = float(table.times_s[-1])
     shifted = dataclasses.replace(table, offset_s=t_ref + p.start_shift_s)
-    _record(row, "optimal", _replay(sm, speed, ub, shifted, start + span + SUCCESS_WINDOW_S, opt, rub.final_state))
+    _record(row, "optimal", _replay(sm, speed, ub, shifted, start + span + RECOVERED_WINDOW_S, opt, rub.final_state))
     t_key = keyphasor_start_s(start, t_ref, case.revolution_s)
     keyed = dataclasses.replace(table, offset_s=t_key)
-    _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + SUCCESS_WINDOW_S, opt, rub.final_state))
+    _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
     if p.index < job.replan_samples:
         row.update(_replanned(case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
-    for name in PAPER_STRATEGIES:
-        follow, inputs = paper_strategy(name, rotor, rig, ub, case.speed_rad_s, start, first)
-        setup = SimSetup(p.start_shift_s + PAPER_RUN_S, speed, ub, True, follow=follow, inputs=inputs)
-        _record(row, name, simulate(sm, setup, opt, rub.final_state))
+    paper = run_paper_strategies(sm, rotor, ub, case.speed_rad_s, rub.final_state, start, PAPER_RUN_S, first, opt)
+    for name, run in paper.items():
+        _record(row, name, run)
     return row
 
 
@@ -261,9 +256,9 @@ def _replanned(
     if not sol.success:
         return out
     table = trajectory_of(rec).to_table()
-    run = _replay(sm_plant, speed, ub, table, t_key + case.horizon_s + SUCCESS_WINDOW_S, opt, measured.final_state)
+    run = _replay(sm_plant, speed, ub, table, t_key + case.horizon_s + RECOVERED_WINDOW_S, opt, measured.final_state)
     peak = max(run.peak_contact_force_N, measured.peak_contact_force_N if measured is not rub else 0.0)
-    return {**out, "optimal_replanned_success": _success(run), "optimal_replanned_peak_N": peak}
+    return {**out, "optimal_replanned_success": run.contact_free_at_end, "optimal_replanned_peak_N": peak}
 
 
 @dataclass
@@ -321,7 +316,7 @@ class Robustness:
                 "start_shift": "U(0, one revolution)",
                 "friction_coefficient": MU_RANGE,
             },
-            "success_window_s": SUCCESS_WINDOW_S,
+            "success_window_s": RECOVERED_WINDOW_S,
             "strategies": self.rates(),
             "replanned": self.replan_summary(),
         }
@@ -367,10 +362,7 @@ def robustness(
     """
     rig = load_rig(job.rig_path)
     case = load_case(job.case_path, rig)
-    if case.handover_follow_tdb:
-        # the samples bring the rotor into rub and request the trajectory at the rub's end
-        raise ConfigError(case.path, "rub.handover_follow_tdb", "robustness does not model a handover step")
-    draws = [Perturbation.draw(seed, k, len(case.disks), case.revolution_s) for k in range(samples)]
+    draws = [Perturbation.draw(seed, k, len(case.unbalance.disks), case.revolution_s) for k in range(samples)]
     rows: list[dict[str, Any] | None] = [None] * samples
     # the number of re-planned samples is not in the key: a stored row serves
     # if it has the arms the job asks of it (and loses those it does not)

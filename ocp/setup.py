@@ -1,9 +1,8 @@
 """Everything an OCP needs from the high-fidelity simulator.
 
 * the persistent-rub state at the OCP's start, reached as the paper does (the
-  contact-free orbit, then a disturbance; then, if the case has a handover
-  step, one TDB following the rotor as in the paper's first step), and its
-  zero-input continuation over the horizon (the reference the OCP must beat);
+  contact-free orbit, then a disturbance), and its zero-input continuation
+  over the horizon (the reference the OCP must beat);
 * an initial guess sampled at the shooting nodes: with TDB inputs, both TDBs
   follow the rotor for ``guess_follow_revolutions`` and are released before
   the final revolution (a heuristic recovery); with AMB inputs only, the
@@ -23,17 +22,17 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from relev.model.rig import Rig
 from relev.model.rotor import RotorModel
 from relev.model.simulation.assembly import SimModel
-from relev.model.simulation.inputs import Disturbance, FollowSchedule, SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
 from relev.model.simulation.result import SimResult
+from relev.model.simulation.rub import RubState, bring_into_rub
 from relev.model.simulation.runner import SimOptions, SimState, simulate
-from relev.model.unbalance import Unbalance
 from relev.ocp.case import Case
 from relev.ocp.model import OcpModel, build_ocp_model, state_from_simulation
 
@@ -57,11 +56,6 @@ class OcpSetup:
     """The contact-free orbit at the phases of :attr:`relev.ocp.case.Case.orbit_nodes` (``n_x x m``)."""
     orbit_state: SimState
     """The contact-free orbit's state at the phase of the final node."""
-    handover: SimResult | None = None
-    """The case's handover step (its TDB following the rotor), if it has one:
-    it starts from ``handover_start_state`` and ends in ``rub_state``, where
-    the OCP starts."""
-    handover_start_state: SimState | None = None
 
     @property
     def x_orbit_final(self) -> np.ndarray:
@@ -69,39 +63,17 @@ class OcpSetup:
         return self.x_orbit[:, -1]
 
     @property
-    def strategy_state(self) -> SimState:
-        """Where the paper's strategies start: the rub state before any handover step."""
-        return self.rub_state if self.handover_start_state is None else self.handover_start_state
-
-    @property
     def rubbing(self) -> list[str]:
         return [n for n, v in zip(self.model.tdb_names, self.rub_state.lam) if v > 0]
 
     @property
     def first_tdb(self) -> str:
-        """The TDB to move first: the case's handover TDB, else the one in
-        contact at the start, else the one that takes the most contact force
-        when nothing is done."""
-        if self.case.handover_follow_tdb:
-            return self.case.handover_follow_tdb
+        """The TDB to move first: the most loaded one in contact at the start,
+        else the one that takes the most contact force when nothing is done."""
         if self.rubbing:
-            return self.rubbing[0]
+            return max(self.rubbing, key=lambda n: float(self.rub_state.lam[self.model.tdb_names.index(n)]))
         t = self.zero_input_run.time_s
         return self.zero_input_run.most_loaded_tdb(float(t[0]), float(t[-1]))
-
-
-def unbalance_of(case: Case, rig: Rig) -> Unbalance:
-    return Unbalance.on_disks(rig, {d: case.unbalance_mass_kg for d in case.disks})
-
-
-def case_disturbance(case: Case) -> Disturbance:
-    return Disturbance(
-        case.disturbance_station,
-        case.disturbance_force_n,
-        case.disturbance_start_s,
-        case.disturbance_duration_s,
-        case.disturbance_direction_deg,
-    )
 
 
 def prepare(
@@ -112,40 +84,20 @@ def prepare(
     options: SimOptions | None = None,
     guess_inputs: TimeTable | None = None,
 ) -> OcpSetup:
-    """Bring the rotor into rub as the case says, take the case's handover
-    step if it has one, then :func:`plan_from` that state (with
-    ``guess_inputs`` for the initial guess, if given)."""
+    """Bring the rotor into rub as the case says, then :func:`plan_from` that
+    state (with ``guess_inputs`` for the initial guess, if given)."""
     opt = options or SimOptions(progress=False)
-    rub, step = bring_into_rub(case, rig, sm, opt)
-    if step is None:
-        return plan_from(case, rig, rotor, sm, rub, opt, guess_inputs)
-    return replace(plan_from(case, rig, rotor, sm, step, opt, guess_inputs), handover=step, handover_start_state=rub.final_state)
+    return plan_from(case, rig, rotor, sm, case_rub(case, rig, sm, opt).run, opt, guess_inputs)
 
 
-def bring_into_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | None = None) -> tuple[SimResult, SimResult | None]:
-    """The case's disturbance from the contact-free orbit, then its handover
-    step if it has one: ``(rub, handover)``. The OCP starts from the final
-    state of the handover, or of the rub without one."""
-    opt = options or SimOptions(progress=False)
-    ub = unbalance_of(case, rig)
+def case_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | None = None) -> RubState:
+    """The case's disturbance from the contact-free orbit and its settling
+    (:func:`relev.model.simulation.rub.bring_into_rub`): where the OCP starts."""
     speed = SpeedProfile.constant(case.speed_rad_s)
-    rub = simulate(sm, SimSetup(case.rub_end_s, speed, ub, True, [case_disturbance(case)]), opt)
-    if rub.partial:
-        raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.message}")
-    if not case.handover_follow_tdb:
-        return rub, None
-    follow = [FollowSchedule(case.handover_follow_tdb, case.rub_end_s, float("inf"))]
-    step = simulate(sm, SimSetup(case.handover_follow_s, speed, ub, True, follow=follow), opt, state=rub.final_state)
-    if step.partial:
-        raise RuntimeError(f"the handover step of case {case.name} failed: {step.message}")
-    return rub, step
-
-
-def ocp_start_state(case: Case, rig: Rig, sm: SimModel) -> SimState:
-    """The simulator state where the case's OCP starts: the end of its
-    handover step, or of the rub without one (:func:`bring_into_rub`)."""
-    rub, step = bring_into_rub(case, rig, sm)
-    return (step or rub).final_state
+    rub = bring_into_rub(sm, case.unbalance.unbalance(rig), speed, case.disturbance, case.settle_s, options)
+    if rub.stopped:
+        raise RuntimeError(f"bringing case {case.name} into rub failed: {rub.run.message}")
+    return rub
 
 
 def plan_from(
@@ -168,7 +120,7 @@ def plan_from(
     planner's simulation of those inputs from the measured state.
     """
     opt = options or SimOptions(progress=False)
-    ub = unbalance_of(case, rig)
+    ub = case.unbalance.unbalance(rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
     s0 = rub.final_state
     t0 = float(s0.t_s)
@@ -183,7 +135,12 @@ def plan_from(
         sm, SimSetup(case.horizon_s, speed, ub, True, follow=follow, inputs=inputs), opt, state=s0, snapshot_times_s=node_t
     )
     om = build_ocp_model(
-        rig, rotor, case.speed_rad_s, {d: case.unbalance_mass_kg for d in case.disks}, case.reduction_cutoff_rad_s
+        rig,
+        rotor,
+        case.speed_rad_s,
+        case.unbalance.masses,
+        case.reduction_cutoff_rad_s,
+        phases_deg=case.unbalance.phases,
     )
     n_full = rotor.n_dof
     snaps = guess.snapshots

@@ -11,7 +11,7 @@ import pytest
 from relev.model.linear_system import controlled_system
 from relev.ocp.case import CASE_DIR, available_cases, load_case
 from relev.ocp.model import N_W, W_CURRENT, build_ocp_model
-from relev.ocp.recover import NotConverged, Recovery, paper_strategies, solve_case, trajectory_of
+from relev.ocp.recover import NotConverged, Recovery, solve_case, trajectory_of
 
 
 @pytest.fixture(scope="module")
@@ -105,7 +105,6 @@ def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_mode
     from relev.model.simulation.runner import SimOptions, simulate
     from relev.ocp.forward import run_model
     from relev.ocp.model import state_from_simulation
-    from relev.ocp.setup import unbalance_of
 
     su = rub_setup
     case, om, orb = su.case, su.model, su.orbit_state
@@ -115,7 +114,7 @@ def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_mode
     pulse = (tt > 0.001) & (tt < 0.0025)
     cur[pulse, 0], cur[pulse, 3] = 0.5, -0.5
     table = TimeTable(tt, cur, np.zeros((len(tt), 4)), float(orb.t_s))
-    setup = SimSetup(span, SpeedProfile.constant(case.speed_rad_s), unbalance_of(case, rig), True, inputs=[table])
+    setup = SimSetup(span, SpeedProfile.constant(case.speed_rad_s), case.unbalance.unbalance(rig), True, inputs=[table])
     full = simulate(sim_model, setup, SimOptions(progress=False), orb)
     x0 = state_from_simulation(om, orb, rotor.n_dof, case.speed_rad_s * float(orb.t_s))
     model = run_model(om, x0, np.linspace(0.0, span, 2001), lambda t: np.r_[[np.interp(t, tt, c) for c in cur.T], np.zeros(4)])
@@ -420,10 +419,9 @@ def test_integral_wind_up_moves_the_orbit_for_longer_than_a_horizon(rig, sim_mod
     from relev.model.simulation.inputs import SimSetup, SpeedProfile
     from relev.model.simulation.runner import SimOptions, simulate
     from relev.ocp.recover import integral_current_offset
-    from relev.ocp.setup import unbalance_of
 
     case, orbit = rub_setup.case, rub_setup.orbit_state
-    setup = SimSetup(0.06, SpeedProfile.constant(case.speed_rad_s), unbalance_of(case, rig), True)
+    setup = SimSetup(0.06, SpeedProfile.constant(case.speed_rad_s), case.unbalance.unbalance(rig), True)
     opt = SimOptions(progress=False)
     ref = simulate(sim_model, setup, opt, orbit)
     rev = np.floor((ref.time_s - ref.time_s[0]) / case.revolution_s)
@@ -502,35 +500,6 @@ def test_violations_name_the_constraint_and_the_node(rub_setup):
     assert others == pytest.approx({g: v for g, v in before.items() if g not in hit})
 
 
-def test_handover_step_is_the_papers_first_step(rig, rotor, sim_model):
-    """The 24 g case's handover is the paper's Figure 6 first step: TDB-A follows
-    the rotor for 0.3 s from the two-sided rub, releasing TDB-A and leaving
-    TDB-B in full rub, and the OCP starts there. The paper's staggered strategy
-    from the rub state before the step (TDB-B waits 0.3 s) runs the same until
-    the OCP start, where TDB-B starts; with the synchronous currents (from
-    0.1 s) it does not."""
-    from relev.ocp.setup import prepare
-
-    case = load_case(CASE_DIR / "m24g.toml", rig)
-    su = prepare(case, rig, rotor, sim_model)
-    assert su.t0_s == pytest.approx(case.rub_end_s + 0.3) and su.strategy_state.t_s == pytest.approx(case.rub_end_s)
-    assert min(su.strategy_state.lam) > 0  # the two-sided rub the step starts from
-    assert su.rub_state.lam[0] == 0 and su.rub_state.lam[1] > 500.0
-    assert su.handover.contact_free_between(su.t0_s - 0.1, su.t0_s) is False  # TDB-B stays in contact
-    last_a = su.handover.contact_stats["A"]["last_contact_s"]
-    assert last_a < su.t0_s - 0.1
-    rec = Recovery(case, su, None, None)
-    after, before = paper_strategies(rec, rig, rotor, sim_model, duration_s=0.01)
-    assert set(before) == set(after)
-    step = su.handover
-    early = step.time_s < su.t0_s - 1e-9
-    for ch in ("tdb_A_contact_force_N", "tdb_B_contact_force_N", "tdb_A_rotor_radius_m", "tdb_B_rotor_radius_m"):
-        assert np.array_equal(before["tdb_staggered"].channels[ch][early], step.channels[ch][early]), ch
-    r_sync = before["tdb_staggered_amb_sync"].channels["tdb_B_rotor_radius_m"][early]
-    assert np.max(np.abs(r_sync - step.channels["tdb_B_rotor_radius_m"][early])) > 1e-6
-    assert after["tdb_staggered"].time_s[0] >= su.t0_s
-
-
 @pytest.fixture(scope="module")
 def small(rig, rotor, sim_model):
     """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
@@ -564,7 +533,9 @@ def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(small):
 
     stages = small.solution.stages
     edge = SolverOptions().monotone_down_to_sigma
-    assert stages[0].solver == "fatrop" and stages[0].barrier == ""
+    # the first stage is FATROP's or, where FATROP stopped, IPOPT's from the guess (adaptive)
+    assert (stages[0].solver, stages[0].barrier) in (("fatrop", ""), ("ipopt", "adaptive"))
+    assert all(s.solver == "ipopt" for s in stages[1:])
     expected = ["monotone" if s.sigma >= edge * (1 - 1e-9) else "adaptive" for s in stages[1:]]
     assert [s.barrier for s in stages[1:]] == expected
     assert "monotone" in expected and "adaptive" in expected
@@ -610,8 +581,6 @@ def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
     back = InputTrajectory.read(tmp_path / "opt.npz", rig)
     assert back.metadata["solver_status"] == small.solution.status
     assert back.metadata["time_origin_s"] == pytest.approx(small.t0)
-    assert back.metadata["handover_follow_tdb"] == small.case.handover_follow_tdb
-    assert back.metadata["handover_follow_s"] == small.case.handover_follow_s
     assert np.allclose(back.tdb_demand_m, small.solution.u[4:].T)
     assert "predicted_tdb_A_contact_force_N" in back.extra
 
@@ -640,8 +609,14 @@ BAD = [
     ("unknown key", 'inputs = "both"', 'inputs = "both"\nintputs = 3', "ocp.intputs: unknown key"),
     ("bad input set", 'inputs = "both"', 'inputs = "all"', "ocp.inputs: must be one of"),
     ("current above bias", "max_current_a = 2.0", "max_current_a = 9.0", "ocp.max_current_a: exceeds the bias current"),
-    ("bad disk", 'disks = ["disk1", "disk2", "disk3"]', 'disks = ["disk7"]', "case.disks: no disk 'disk7'"),
-    ("negative mass", "unbalance_mass_kg = 22.0e-3", "unbalance_mass_kg = -22.0e-3", "case.unbalance_mass_kg: must be positive"),
+    (
+        "bad disk",
+        'disks = ["disk1", "disk2", "disk3"]',
+        'disks = ["disk7", "disk2", "disk3"]',
+        "unbalance.disks: no disk 'disk7'",
+    ),
+    ("negative mass", "mass_kg = 22.0e-3", "mass_kg = -22.0e-3", "unbalance.mass_kg: must be positive"),
+    ("phases short", "phases_deg = [10.0, 0.0, -10.0]", "phases_deg = [10.0, 0.0]", "unbalance.phases_deg: expected 3 numbers"),
     ("window too long", "contact_revolutions = 1", "contact_revolutions = 6", "ocp.contact_revolutions: must leave the final"),
     (
         "orbit hold into the window",
@@ -649,18 +624,8 @@ BAD = [
         "contact_revolutions = 1\norbit_hold_revolutions = 6",
         "ocp.orbit_hold_revolutions: must leave",
     ),
-    (
-        "handover at no TDB",
-        "settle_s = 0.7",
-        'settle_s = 0.7\nhandover_follow_tdb = "C"\nhandover_follow_s = 0.3',
-        "rub.handover_follow_tdb: no TDB 'C'",
-    ),
-    (
-        "handover without a TDB",
-        "settle_s = 0.7",
-        "settle_s = 0.7\nhandover_follow_s = 0.3",
-        "rub.handover_follow_tdb: a handover",
-    ),
+    ("disturbance at no station", 'station = "disk2"', 'station = "disk9"', "disturbance.station: no station 'disk9'"),
+    ("an old-style key", "settle_s = 0.7", "settle_s = 0.7\nhandover_follow_s = 0.3", "rub.handover_follow_s: unknown key"),
     (
         "integral tolerance not positive",
         "contact_revolutions = 1",
@@ -687,7 +652,7 @@ def test_every_shipped_case_loads_and_the_results_run_names_them(rig):
     # each guess is written by the schedules part, which runs first
     assert all(rel.split("/")[:2] in (["schedules", n] for n in SCHEDULE_CASES) for rel in RESULT_GUESSED_CASES.values())
     assert [cases[n].inputs for n in RESULT_CASES] == ["both", "both", "tdb", "tdb", "both"]
-    assert cases["m24g_tdb"].inputs == "tdb" and cases["m24g_tdb"].handover_follow_tdb == "A"
+    assert cases["m24g_tdb"].inputs == "tdb"
 
 
 def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):
@@ -729,8 +694,11 @@ def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
         a = full.channels[f"tdb_{name}_rotor_radius_m"][0]
         b = own.channels[f"tdb_{name}_rotor_radius_m"][0]
         assert abs(a - b) < 1e-6, name
-    assert abs(own.channels["tdb_B_bearing_x_m"][0] - full.channels["tdb_B_bearing_x_m"][0]) < 1e-8
-    assert st.lam[1] > 0
+    rubbing = [name for name, lam in zip(small.setup.model.tdb_names, st.lam) if lam > 0]
+    assert rubbing  # the projected state is a rub
+    for name in rubbing:
+        ch = f"tdb_{name}_bearing_x_m"
+        assert abs(own.channels[ch][0] - full.channels[ch][0]) < 1e-8, name
     assert own.peak_contact_force_N == pytest.approx(full.peak_contact_force_N, rel=0.1)
     rec = Recovery(small.case, small.setup, small.nlp, small.solution, replay_ocp_rotor=own)
     s = rec.summary()["replay_ocp_rotor"]
@@ -847,14 +815,3 @@ def test_robustness_resumes_from_its_checkpoint_without_recomputing(tmp_path):
     traj.write_bytes(b"solved again")  # same file name, other trajectory: nothing reused
     robustness(job, 6, 1, mapper, progress=False, checkpoint=ck)
     assert seen == list(range(6))
-
-
-def test_robustness_refuses_a_case_with_a_handover_step(tmp_path):
-    """Its samples take the rub state as the trajectory's start, which a
-    handover case's trajectory is not: one message naming the file and key."""
-    from relev.model.config import ConfigError
-    from relev.ocp.robustness import Job, robustness
-
-    job = Job(str(CASE_DIR / "m24g.toml"), None, str(tmp_path / "inputs.npz"), 1e-5)
-    with pytest.raises(ConfigError, match=r"rub\.handover_follow_tdb: robustness does not model"):
-        robustness(job, 2, 0, lambda fn, items, j: iter(()), progress=False)

@@ -62,11 +62,11 @@ def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim
     from relev.analysis.tdb_schedules import ScheduleStart, TdbSchedule, rub_phases
     from relev.model.simulation.inputs import SimSetup, SpeedProfile
     from relev.ocp.case import CASE_DIR, load_case
-    from relev.ocp.setup import bring_into_rub, unbalance_of
+    from relev.ocp.setup import case_rub
 
     case = load_case(CASE_DIR / "m22g_tdb.toml", rig)
-    state = bring_into_rub(case, rig, sim_model)[0].final_state
-    ub = unbalance_of(case, rig)
+    state = case_rub(case, rig, sim_model).state
+    ub = case.unbalance.unbalance(rig)
     phases = rub_phases(sim_model, state, ub, case.speed_rad_s)
     start = ScheduleStart(
         case.speed_rad_s, float(state.t_s), phases, rig.tdb.stroke_radial_m, sim_model.axis_tdb, sim_model.tdb_names

@@ -62,11 +62,15 @@ def test_cli_refuses_a_bad_spec_with_exit_2(tmp_path):
     assert r.returncode == 2 and "Traceback" not in r.stderr and "run.step_s" in r.stderr, r.stderr
 
 
-def test_unreachable_scheduler_is_refused_within_30_s(tmp_path):
+def test_unreachable_scheduler_is_refused_after_the_connect_timeout(tmp_path):
     t0 = time.perf_counter()
     r = relev("sweep", "tiny", "--out", str(tmp_path), "--scheduler", "tcp://127.0.0.1:9")
-    assert time.perf_counter() - t0 < 30.0
+    # the refusal comes from the 10 s connect timeout, not from a hang; the
+    # wall bound is only there to catch a hang: 10 times the quiet time
+    # (about 15 s with Python's start-up and imports), so a loaded machine passes
+    assert time.perf_counter() - t0 < 150.0
     assert r.returncode == 2 and "Traceback" not in r.stderr and "no Dask scheduler answered" in r.stderr, r.stderr
+    assert "within 10 s" in r.stderr, r.stderr
 
 
 def test_a_failing_point_is_recorded_not_raised(rig):
@@ -90,7 +94,10 @@ def _kill_part_way(out: Path, n_points: int) -> int:
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
-    deadline = time.time() + 120
+    # waits for the first points, not for a time: the cluster's start-up and
+    # the kernel's compilation take 20-30 s on a quiet machine, several times
+    # that on a loaded one; 600 s only guards against a hang
+    deadline = time.time() + 600
     stored = 0
     while time.time() < deadline and p.poll() is None:
         if table.exists():

@@ -11,7 +11,7 @@ from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import load_case
-from relev.ocp.setup import bring_into_rub, unbalance_of
+from relev.ocp.setup import case_rub
 
 SPEED = 1170.0
 REV = 2 * np.pi / SPEED
@@ -63,12 +63,13 @@ def test_the_family_holds_both_kinds_for_the_first_tdb_and_for_all():
         TdbSchedule("push", ("A",), 3)
 
 
-def test_at_22_g_following_with_both_tdbs_frees_the_rotor_and_with_tdb_b_alone_not(rig, sim_model):
+def test_at_22_g_following_with_both_tdbs_frees_the_rotor_and_with_the_rubbing_one_alone_not(rig, sim_model):
     case = load_case("m22g")
-    rub, handover = bring_into_rub(case, rig, sim_model)
-    assert handover is None and rub.final_state.lam[1] > 0
-    pair = [TdbSchedule("follow", ("B",), 3), TdbSchedule("follow", ("A", "B"), 3)]
-    study = run_schedules(sim_model, rub.final_state, unbalance_of(case, rig), case.speed_rad_s, pair, progress=False)
+    rub = case_rub(case, rig, sim_model)
+    rubbing = rub.rubbing
+    assert len(rubbing) == 1  # a one-sided rub, at whichever TDB
+    pair = [TdbSchedule("follow", tuple(rubbing), 3), TdbSchedule("follow", ("A", "B"), 3)]
+    study = run_schedules(sim_model, rub.state, case.unbalance.unbalance(rig), case.speed_rad_s, pair, progress=False)
     alone, both = study.outcomes
     assert not alone.contact_free_at_end and alone.final_mean_contact_force_N > 500.0
     assert both.contact_free_at_end and both.final_mean_contact_force_N == 0.0
@@ -77,13 +78,20 @@ def test_at_22_g_following_with_both_tdbs_frees_the_rotor_and_with_tdb_b_alone_n
 
 
 def test_at_24_g_following_needs_more_than_the_rigs_stroke(rig, sim_model):
-    """The 24 g handover state: both TDBs following for 30 revolutions leave the
+    """The 24 g rub state: both TDBs following for 30 revolutions leave the
     rub at the rig's 0.1 mm stroke and end it at 0.15 mm."""
     case = load_case("m24g_tdb")
-    _, handover = bring_into_rub(case, rig, sim_model)
+    start = case_rub(case, rig, sim_model).state
     follow = [TdbSchedule("follow", ("A", "B"), 30)]
     scan = stroke_scan(
-        rig, sim_model, handover.final_state, unbalance_of(case, rig), case.speed_rad_s, [1e-4, 1.5e-4], follow, progress=False
+        rig,
+        sim_model,
+        start,
+        case.unbalance.unbalance(rig),
+        case.speed_rad_s,
+        [1e-4, 1.5e-4],
+        follow,
+        progress=False,
     )
     small, large = scan.outcomes
     assert (small.stroke_m, large.stroke_m) == (1e-4, 1.5e-4)

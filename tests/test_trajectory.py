@@ -16,7 +16,7 @@ def sample(rig, n=201, t1=0.2):
     t = np.linspace(0.0, t1, n)
     amb = np.column_stack([0.5 * np.sin(2 * np.pi * 40 * t + k) for k in range(4)])
     tdb = np.column_stack([4e-5 * np.sin(2 * np.pi * 30 * t + k) for k in range(4)])
-    return InputTrajectory(t, amb, tdb, {"case": "test", "solver_status": "n/a", "handover_follow_tdb": ""})
+    return InputTrajectory(t, amb, tdb, {"case": "test", "solver_status": "n/a", "note": ""})
 
 
 @pytest.mark.parametrize("fmt", ["csv", "mat", "npz"])
@@ -28,7 +28,7 @@ def test_round_trip(tmp_path, rig, fmt):
     assert np.allclose(back.amb_current_a, tr.amb_current_a, rtol=1e-9)
     assert np.allclose(back.tdb_demand_m, tr.tdb_demand_m, rtol=1e-9)
     assert back.metadata["case"] == "test" and back.metadata["rig_hash"] == rig.hash
-    assert back.metadata["handover_follow_tdb"] == ""  # MAT keeps an empty string as an empty char array
+    assert back.metadata["note"] == ""  # MAT keeps an empty string as an empty char array
 
 
 def write_raw(tmp_path, rig, mutate):

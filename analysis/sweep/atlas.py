@@ -7,7 +7,7 @@ combination (``Atlas.groups``).
 Examples
 --------
 >>> rows = [{"speed_rad_s": 900.0, "mass_kg": 0.02, "strategy": "none", "outcome": "no-rub",
-...          "disks": "disk1", "phase_pattern": "in_phase", "disturbance_force_n": 600.0,
+...          "disks": "disk1", "phases_deg": "0/0/0", "disturbance_force_n": 600.0,
 ...          "disturbance_duration_s": 0.1, "disturbance_station": "disk2", "disturbance_direction_deg": 90.0}]
 >>> Atlas(rows).counts()
 {'none': {'no-rub': 1}}
@@ -36,7 +36,7 @@ COLORS = {
 }
 GROUP_COLUMNS = (
     "disks",
-    "phase_pattern",
+    "phases_deg",
     "disturbance_force_n",
     "disturbance_duration_s",
     "disturbance_station",

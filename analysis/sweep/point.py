@@ -13,7 +13,7 @@ Outcomes per row:
     contact had ended within ``settle_s`` after the disturbance: nothing to recover;
 ``recovered``
     in persistent rub after the disturbance, and contact-free over the last
-    0.2 s of the strategy's run;
+    :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S` of the strategy's run;
 ``not-recovered``
     still in contact at the end of the strategy's run;
 ``amb-contact``
@@ -35,18 +35,20 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.coexistence import NO_FREE_ORBIT_FRACTION, linear_tdb_orbit
-from relev.analysis.strategies import PAPER_STRATEGIES, paper_strategy
+from relev.analysis.strategies import PAPER_STRATEGIES, run_paper_strategies
 from relev.analysis.sweep.spec import RunOptions, SweepPoint
 from relev.model.rig import Rig
 from relev.model.simulation.assembly import load_models
-from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile, TimeTable
-from relev.model.simulation.result import FINAL_WINDOW_S, SimResult
+from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.rub import Outcome, bring_into_rub
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 
 SPEED_MATCH_RAD_S = 0.5
 MASS_MATCH_KG = 1e-5
+PHASE_MATCH_DEG = 0.01
 
 
 @dataclass(frozen=True)
@@ -57,18 +59,20 @@ class OptimalRef:
     speed_rad_s: float
     mass_kg: float
     disks: str
+    phases_deg: tuple[float, ...]
 
     @classmethod
     def read(cls, path: str, rig: Rig) -> OptimalRef:
         m = InputTrajectory.read(path, rig).metadata
-        return cls(path, float(m["speed_rad_s"]), float(m["unbalance_mass_kg"]), str(m["unbalance_disks"]))
+        phases = tuple(float(x) for x in m.get("unbalance_phases_deg", [0.0] * len(str(m["unbalance_disks"]).split("+"))))
+        return cls(path, float(m["speed_rad_s"]), float(m["unbalance_mass_kg"]), str(m["unbalance_disks"]), phases)
 
     def applies_to(self, p: SweepPoint) -> bool:
         return (
             abs(p.speed_rad_s - self.speed_rad_s) <= SPEED_MATCH_RAD_S
             and abs(p.mass_kg - self.mass_kg) <= MASS_MATCH_KG
             and "+".join(p.disks) == self.disks
-            and all(ph == 0.0 for ph in p.phases_deg)
+            and np.allclose(p.phases_deg, self.phases_deg, atol=PHASE_MATCH_DEG)
         )
 
 
@@ -89,21 +93,19 @@ def _rows(point: SweepPoint, run: RunOptions, common: dict[str, Any], per: dict[
     return [{**base, "strategy": s, **per.get(s, {})} for s in run.strategies]
 
 
-def _stop_kind(res: SimResult) -> str:
-    return "amb-contact" if "AMB" in res.message else "error"
-
-
 def _outcome(res: SimResult, t_start: float) -> dict[str, Any]:
-    if res.partial:
-        return {"outcome": _stop_kind(res), "message": res.message}
+    """A strategy's row: the shared judgment (:class:`relev.model.simulation.rub.Outcome`) and the mean load."""
+    o = Outcome.of(res, t_start)
+    if o.label not in ("recovered", "not-recovered"):
+        return {"outcome": o.label, "message": o.message}
     w = res.window(t_start, float(res.time_s[-1]))
     forces = np.array([res.channels[f"tdb_{n}_contact_force_N"][w] for n in res.tdb_names])
-    ttf = res.time_to_contact_free(t_start)
+    ttf = o.time_to_contact_free_s
     return {
-        "outcome": "recovered" if res.contact_free_at_end else "not-recovered",
-        "peak_contact_force_N": res.peak_contact_force_N,
+        "outcome": o.label,
+        "peak_contact_force_N": o.peak_contact_force_N,
         "mean_contact_force_N": float(forces.sum(axis=0).mean()),
-        "time_to_contact_free_s": (ttf - t_start) if ttf is not None else math.nan,
+        "time_to_contact_free_s": ttf if ttf is not None else math.nan,
     }
 
 
@@ -136,35 +138,27 @@ def _evaluate(point: SweepPoint, run: RunOptions, rig_path: str | None, optimal:
         return _rows(point, run, {"disturbance_outcome": "no-free-orbit", "outcome": "no-free-orbit", "linear_orbit_m": lin}, {})
     opt = SimOptions(step_s=run.step_s, energy_audit=False, progress=False)
     speed = SpeedProfile.constant(point.speed_rad_s)
-    dist = Disturbance(
-        point.disturbance_station,
-        point.disturbance_force_n,
-        point.disturbance_start_s,
-        point.disturbance_duration_s,
-        point.disturbance_direction_deg,
-    )
-    t_rub = point.disturbance_start_s + point.disturbance_duration_s + run.settle_s
-    res = simulate(sm, SimSetup(t_rub, speed, ub, True, [dist]), opt)
-    if res.partial:
-        stop = {"disturbance_outcome": _stop_kind(res), "outcome": _stop_kind(res), "message": res.message}
+    rub = bring_into_rub(sm, ub, speed, point.disturbance, run.settle_s, opt)
+    if rub.stopped:
+        stop = {"disturbance_outcome": rub.stopped, "outcome": rub.stopped, "message": rub.run.message}
         return _rows(point, run, {**stop, "linear_orbit_m": lin}, {})
-    if res.contact_free_between(t_rub - FINAL_WINDOW_S, t_rub):
+    if not rub.in_rub:
         return _rows(point, run, {"disturbance_outcome": "no-rub", "outcome": "no-rub", "linear_orbit_m": lin}, {})
-    first = res.most_loaded_tdb(t_rub - FINAL_WINDOW_S, t_rub)
+    t_rub, first = rub.t_s, rub.loaded_tdb
     common = {"disturbance_outcome": "rub", "rub_tdb": first, "linear_orbit_m": lin}
     per: dict[str, dict[str, Any]] = {}
-    revolution_s = 2 * math.pi / point.speed_rad_s
+    paper = [n for n in run.strategies if n in PAPER_STRATEGIES]
+    runs = run_paper_strategies(sm, rotor, ub, point.speed_rad_s, rub.state, t_rub, run.strategy_s, first, opt, tuple(paper))
     for name in run.strategies:
-        follow, inputs = [], []
-        if name in PAPER_STRATEGIES:
-            follow, inputs = paper_strategy(name, rotor, rig, ub, point.speed_rad_s, t_rub, first)
+        if name == "none":
+            runs[name] = simulate(sm, SimSetup(run.strategy_s, speed, ub, True), opt, rub.state)
         elif name == "optimal":
             ref = next((o for o in optimal if o.applies_to(point)), None)
             if ref is None:
                 per[name] = {"outcome": "n/a", "message": "no optimal trajectory for this speed and unbalance"}
                 continue
-            inputs = [_shifted(InputTrajectory.read(ref.path, rig), t_rub, revolution_s)]
+            table = _shifted(InputTrajectory.read(ref.path, rig), t_rub, 2 * math.pi / point.speed_rad_s)
+            runs[name] = simulate(sm, SimSetup(run.strategy_s, speed, ub, True, inputs=[table]), opt, rub.state)
             per[name] = {"message": ref.path}
-        r = simulate(sm, SimSetup(run.strategy_s, speed, ub, True, follow=follow, inputs=inputs), opt, res.final_state)
-        per[name] = {**per.get(name, {}), **_outcome(r, t_rub)}
+        per[name] = {**per.get(name, {}), **_outcome(runs[name], t_rub)}
     return _rows(point, run, common, per)

@@ -1,6 +1,6 @@
 """A sweep specification (SPEC.toml): which points a sweep runs, and how.
 
-A point is one (speed, unbalance, phase pattern, disturbance) combination.
+A point is one (speed, unbalance, phases, disturbance) combination.
 Every point starts on its contact-free orbit, takes the disturbance, and —
 if a persistent rub follows — is handed to each strategy in turn.
 
@@ -8,19 +8,22 @@ The file::
 
     [sweep]
     name = "atlas"
+    [unbalance]                         # the base point (relev.model.excitation)
+    disks = ["disk1", "disk2", "disk3"]
+    mass_kg = 22e-3                     # optional when the grid gives the masses
+    phases_deg = [-10.0, 0.0, 10.0]
+    [disturbance]
+    station = "disk2"
+    force_n = 600.0
+    start_s = 0.2
+    duration_s = 0.1
+    direction_deg = 90.0
     [grid]                              # a full grid over these axes
     speed_rad_s = {start = 850.0, stop = 1420.0, count = 20}   # or a list
-    unbalance_mass_kg = [6e-3, 9e-3]    # mass per unbalanced disk
+    unbalance_mass_kg = [6e-3, 9e-3]    # optional axes, each replacing its base value:
     unbalance_disks = [["disk1", "disk2", "disk3"]]            # sets of disks
-    phase_patterns = ["in_phase"]       # names, built in or from [phases]
-    [phases]                            # optional: degrees per disk of the set
-    opposed = [0.0, 180.0, 0.0]
-    [disturbance]                       # each key a value or a list of values
-    force_n = 600.0
-    duration_s = 0.1
-    station = "disk2"
-    direction_deg = 90.0
-    start_s = 0.2
+    unbalance_phases_deg = [[-10.0, 0.0, 10.0], [0.0, 180.0, 0.0]]
+    disturbance_force_n = [400.0, 600.0]    # also disturbance_duration_s, _station, _direction_deg
     [run]
     settle_s = 0.7                      # watched after the disturbance
     strategy_s = 1.0                    # each strategy's run
@@ -55,11 +58,11 @@ from typing import Any
 import numpy as np
 
 from relev.model.config import ConfigError, Table, read_toml
+from relev.model.excitation import read_disturbance, read_unbalance
 from relev.model.rig import Rig
+from relev.model.simulation.inputs import Disturbance
 
 STRATEGIES = ("none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal")
-BUILTIN_PHASES = {"in_phase": 0.0}
-"""Built-in phase patterns: every disk at this phase (deg)."""
 SWEEP_DIR = Path(__file__).resolve().parents[1] / "sweeps"
 
 
@@ -71,7 +74,6 @@ class SweepPoint:
     speed_rad_s: float
     mass_kg: float
     disks: tuple[str, ...]
-    phase_pattern: str
     phases_deg: tuple[float, ...]
     disturbance_force_n: float
     disturbance_duration_s: float
@@ -85,6 +87,16 @@ class SweepPoint:
         d.pop("index")
         return hashlib.sha1(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
+    @property
+    def disturbance(self) -> Disturbance:
+        return Disturbance(
+            self.disturbance_station,
+            self.disturbance_force_n,
+            self.disturbance_start_s,
+            self.disturbance_duration_s,
+            self.disturbance_direction_deg,
+        )
+
     def columns(self) -> dict[str, Any]:
         return {
             "point_key": self.key,
@@ -92,7 +104,7 @@ class SweepPoint:
             "speed_rad_s": self.speed_rad_s,
             "mass_kg": self.mass_kg,
             "disks": "+".join(self.disks),
-            "phase_pattern": self.phase_pattern,
+            "phases_deg": phase_label(self.phases_deg),
             "disturbance_force_n": self.disturbance_force_n,
             "disturbance_duration_s": self.disturbance_duration_s,
             "disturbance_station": self.disturbance_station,
@@ -130,6 +142,24 @@ def sweep_path(name_or_path: str | Path) -> Path:
     return p
 
 
+def phase_label(phases_deg: tuple[float, ...]) -> str:
+    """Phases per disk as a table cell: ``-10/0/10``."""
+    return "/".join(f"{x:g}" for x in phases_deg)
+
+
+def _lists(t: Table, name: str, kind: type, default: list[list[Any]]) -> list[list[Any]]:
+    """A grid axis whose values are lists (disk sets, phase sets)."""
+    raw = t.raw(name, default)
+    if not isinstance(raw, list) or not raw or not all(isinstance(x, list) and x for x in raw):
+        raise t.error(name, "expected a list of non-empty lists")
+    for x in raw:
+        for v in x:
+            ok = isinstance(v, str) if kind is str else isinstance(v, (int, float)) and not isinstance(v, bool)
+            if not ok:
+                raise t.error(name, f"expected lists of {'strings' if kind is str else 'numbers'}, got {v!r}")
+    return [[kind(v) for v in x] for x in raw]
+
+
 def _axis(t: Table, name: str, kind: type = float) -> list[Any]:
     """A grid axis: a value, a list, or ``{start, stop, count}`` (floats only)."""
     raw = t.raw(name)
@@ -162,49 +192,46 @@ def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
     description = s.string("description", "")
     s.finish()
 
+    # the base point, in the shape every input file shares; the grid lists
+    # values for some of its keys
+    grid_masses = isinstance(data.get("grid"), dict) and "unbalance_mass_kg" in data["grid"]
+    ub_table = root.table("unbalance", optional=True)
+    if not ub_table.data:
+        ub_table = Table({"disks": [d.name for d in rig.disks]}, p, "unbalance")
+    ub = read_unbalance(ub_table, rig, mass_optional=grid_masses)
+    base = read_disturbance(root.table("disturbance"), rig)
     g = root.table("grid")
     speeds = _axis(g, "speed_rad_s")
     if any(w <= 0 for w in speeds):
         raise g.error("speed_rad_s", "speeds must be positive")
-    masses = _axis(g, "unbalance_mass_kg")
+    masses = _axis(g, "unbalance_mass_kg") if g.has("unbalance_mass_kg") else [ub.mass_per_disk_kg]
     if any(m <= 0 for m in masses):
         raise g.error("unbalance_mass_kg", "masses must be positive")
-    disk_sets = g.raw("unbalance_disks", [[d.name for d in rig.disks]])
+    disk_sets = _lists(g, "unbalance_disks", str, [list(ub.disks)])
     known = {d.name for d in rig.disks}
-    if not isinstance(disk_sets, list) or not disk_sets or not all(isinstance(x, list) and x for x in disk_sets):
-        raise g.error("unbalance_disks", "expected a list of non-empty lists of disk names")
     for ds in disk_sets:
         for d in ds:
             if d not in known:
                 raise g.error("unbalance_disks", f"no disk {d!r} on rig {rig.name} (has {', '.join(sorted(known))})")
-    patterns = _axis(g, "phase_patterns", str) if g.has("phase_patterns") else ["in_phase"]
+    phase_sets = _lists(g, "unbalance_phases_deg", float, [list(ub.phases_deg)])
+    for ds in disk_sets:
+        for ph in phase_sets:
+            if len(ph) != len(ds):
+                raise g.error("unbalance_phases_deg", f"gives {len(ph)} phases for a disk set of {len(ds)}")
+    forces = _axis(g, "disturbance_force_n") if g.has("disturbance_force_n") else [base.force_n]
+    durations = _axis(g, "disturbance_duration_s") if g.has("disturbance_duration_s") else [base.duration_s]
+    stations = _axis(g, "disturbance_station", str) if g.has("disturbance_station") else [base.station]
+    directions = _axis(g, "disturbance_direction_deg") if g.has("disturbance_direction_deg") else [base.direction_deg]
     g.finish()
-
-    ph = root.table("phases", optional=True)
-    custom = {k: ph.numbers(k) for k in list(ph.data)}
-    ph.finish()
-    for pat in patterns:
-        if pat not in custom and pat not in BUILTIN_PHASES:
-            raise g.error("phase_patterns", f"unknown pattern {pat!r}; define it under [phases]")
-        for ds in disk_sets:
-            if pat in custom and len(custom[pat]) != len(ds):
-                raise ph.error(pat, f"gives {len(custom[pat])} phases for a disk set of {len(ds)}")
-
-    d = root.table("disturbance")
-    forces = _axis(d, "force_n")
-    durations = _axis(d, "duration_s")
-    stations = _axis(d, "station", str)
-    directions = _axis(d, "direction_deg")
-    start = d.nonnegative("start_s", 0.2)
-    d.finish()
     valid_stations = set(rig.station_positions())
     for st in stations:
         if st not in valid_stations:
-            raise d.error("station", f"no station {st!r} on rig {rig.name}")
+            raise g.error("disturbance_station", f"no station {st!r} on rig {rig.name}")
     if any(f <= 0 for f in forces):
-        raise d.error("force_n", "must be positive")
+        raise g.error("disturbance_force_n", "must be positive")
     if any(x <= 0 for x in durations):
-        raise d.error("duration_s", "must be positive")
+        raise g.error("disturbance_duration_s", "must be positive")
+    start = base.start_s
 
     r = root.table("run")
     strategies = tuple(r.strings("strategies", list(STRATEGIES)))
@@ -236,10 +263,8 @@ def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
     sample.finish()
     root.finish()
 
-    def phases_of(pat: str, ds: list[str]) -> tuple[float, ...]:
-        return tuple(custom[pat]) if pat in custom else (BUILTIN_PHASES[pat],) * len(ds)
-
-    axes = [speeds, masses, [tuple(x) for x in disk_sets], patterns, forces, durations, stations, directions]
+    unbalances = [[tuple(x) for x in disk_sets], [tuple(x) for x in phase_sets]]
+    axes = [speeds, masses, *unbalances, forces, durations, stations, directions]
     if count:
         rng = np.random.default_rng(seed)
         combos = []
@@ -252,8 +277,7 @@ def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
         # mass outermost: the table reads as one speed sweep per unbalance
         combos = [(w, m, *rest) for m, w, *rest in itertools.product(masses, speeds, *axes[2:])]
     points = tuple(
-        SweepPoint(i, w, m, ds, pat, phases_of(pat, list(ds)), f, dur, st, dirn, start)
-        for i, (w, m, ds, pat, f, dur, st, dirn) in enumerate(combos)
+        SweepPoint(i, w, m, ds, ph, f, dur, st, dirn, start) for i, (w, m, ds, ph, f, dur, st, dirn) in enumerate(combos)
     )
     keys = {pt.key for pt in points}
     if len(keys) != len(points):

@@ -32,7 +32,7 @@ INT_COLUMNS = ("point_index",)
 TEXT_COLUMNS = (
     "point_key",
     "disks",
-    "phase_pattern",
+    "phases_deg",
     "disturbance_station",
     "strategy",
     "disturbance_outcome",

@@ -20,7 +20,12 @@ import numpy as np
 
 from relev.model.timeseries import TimeSeries
 
-FINAL_WINDOW_S = 0.2
+RECOVERED_WINDOW_S = 0.5
+"""A run is contact-free at its end (has *recovered*) when no TDB is in
+contact over its last ``RECOVERED_WINDOW_S``; a disturbed rotor is in
+persistent rub when it is not. Every study uses this one window."""
+FINAL_WINDOW = f"final_{RECOVERED_WINDOW_S:g}s"
+"""The name of that window in a run's summary (:meth:`SimResult.tdb_summary`)."""
 
 
 def build_channels(sm: Any, rec: np.ndarray, setup: Any, opt: Any) -> tuple[dict[str, np.ndarray], dict[str, str]]:
@@ -159,7 +164,7 @@ class SimResult:
     @property
     def contact_free_at_end(self) -> bool:
         t1 = float(self.time_s[-1]) if len(self.time_s) else 0.0
-        return (not self.partial) and self.contact_free_between(t1 - FINAL_WINDOW_S, t1)
+        return (not self.partial) and self.contact_free_between(t1 - RECOVERED_WINDOW_S, t1)
 
     def time_to_contact_free(self, after_s: float) -> float | None:
         """Last contact time (at any TDB) after ``after_s``, if contact has ended."""
@@ -178,7 +183,7 @@ class SimResult:
         windows = dict(windows or {})
         if len(t):
             windows.setdefault("whole_run", (float(t[0]), float(t[-1])))
-            windows.setdefault("final_0.2s", (float(t[-1]) - FINAL_WINDOW_S, float(t[-1])))
+            windows.setdefault(FINAL_WINDOW, (float(t[-1]) - RECOVERED_WINDOW_S, float(t[-1])))
         for name in self.tdb_names:
             lam = self.channels[f"tdb_{name}_contact_force_N"]
             rr = self.channels[f"tdb_{name}_rotor_radius_m"]

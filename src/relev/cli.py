@@ -102,6 +102,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="Hertz compliance: standard (1-nu^2, TDB radius) or as printed in the paper",
     )
     c.add_argument("--reduced", action="store_true", help="use the modally reduced rotor (never the default)")
+    c.add_argument(
+        "--ensemble",
+        type=int,
+        default=1,
+        metavar="N",
+        help="also run N-1 copies from initial states perturbed by 1e-12 (relative) and report each outcome's share; "
+        "a scenario whose runs disagree is marked fragile (default 1: the nominal run alone)",
+    )
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
     c.set_defaults(func=sc.cmd_simulate)
 

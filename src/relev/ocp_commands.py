@@ -15,7 +15,7 @@ from relev.model.simulation.assembly import build_sim_model
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import load_case
 from relev.ocp.recover import NothingToRecover, check_origin, recover, replay_setup
-from relev.ocp.setup import ocp_start_state, unbalance_of
+from relev.ocp.setup import case_rub
 
 REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 12000.0, 30000.0, 60000.0, 100000.0]
 """The cutoffs of ``relev reduction-replay``: the OCP's default 3000 rad/s up to
@@ -97,7 +97,7 @@ def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
     study = replay_on_reductions(
-        rig, rotor, sm, ocp_start_state(case, rig, sm), replay_setup(case, rig, tr), args.cutoffs_rad_s, progress=True
+        rig, rotor, sm, case_rub(case, rig, sm).state, replay_setup(case, rig, tr), args.cutoffs_rad_s, progress=True
     )
     out = out_dir(args) / case.name
     s = {"case": case.name, "rig_hash": rig.hash, "trajectory": args.trajectory, "ocp_cutoff_rad_s": case.reduction_cutoff_rad_s}
@@ -140,12 +140,12 @@ def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
         raise BadInput(f"--strokes-mm: {bad} outside (0, {rig.tdb.clearance_m * 1e3:g}) mm, the TDB clearance")
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
-    state = ocp_start_state(case, rig, sm)
-    rubbing = [n for n, f in zip(sm.tdb_names, state.lam) if f > 0]
+    rub = case_rub(case, rig, sm)
+    state, rubbing = rub.state, rub.rubbing
     if not rubbing:
         raise CommandFailed(f"case {case.name}: no TDB in contact where its OCP starts; nothing to free")
-    first = case.handover_follow_tdb if case.handover_follow_tdb in rubbing else rubbing[0]
-    ub = unbalance_of(case, rig)
+    first = max(rubbing, key=lambda n: float(state.lam[sm.tdb_names.index(n)]))
+    ub = case.unbalance.unbalance(rig)
     family = schedule_family(sm.tdb_names, first)
     study = run_schedules(sm, state, ub, case.speed_rad_s, family, label=f"schedules {case.name}")
     follow = [s for s in family if s.kind == "follow"]
@@ -163,11 +163,7 @@ def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
     fastest = study.fastest_recovery()
     if fastest is not None:
         # open-loop by construction, so it can seed an OCP from the same start (recover --guess)
-        meta = {
-            "case": case.name,
-            "handover_follow_tdb": case.handover_follow_tdb,
-            "handover_follow_s": case.handover_follow_s,
-        }
+        meta = {"case": case.name}
         traj = study.trajectory(fastest, sm, meta)
         s["fastest_stroke_recovery_inputs"] = [str(p) for p in traj.write(out / "fastest_stroke_recovery", rig)]
     write_json(out / "summary.json", s)

@@ -8,6 +8,7 @@ from typing import Any
 
 from relev.analysis.sweep.atlas import OUTCOMES as ATLAS_OUTCOMES
 from relev.model.output import write_text
+from relev.model.simulation.result import FINAL_WINDOW
 
 
 def _table_head(title: str, header: str, intro: list[str] | None = None) -> list[str]:
@@ -133,7 +134,7 @@ def write_index(root: Path) -> Path:
                 cells.append(
                     "-"
                     if v is None
-                    else f"{v['peak_contact_force_N']:.0f} N / {v['windows']['final_0.2s']['mean_contact_force_N']:.0f} N"
+                    else f"{v['peak_contact_force_N']:.0f} N / {v['windows'][FINAL_WINDOW]['mean_contact_force_N']:.0f} N"
                 )
             lines.append(
                 f"| {s['scenario']} | {s['description']} | {s['paper_outcome']} | {s['observed_outcome']} "
@@ -169,7 +170,6 @@ def write_index(root: Path) -> Path:
             "| replay: free at end / peak / "
             "contact-free after | prediction agreement | together | staggered | staggered + sync |",
         )
-        handovers = []
         for p in recs:
             r = json.loads(p.read_text())
             o = r["ocp"]
@@ -201,19 +201,6 @@ def write_index(root: Path) -> Path:
                 + " | ".join(cell(n) for n in ("tdb_together", "tdb_staggered", "tdb_staggered_amb_sync"))
                 + " |"
             )
-            h = r.get("handover")
-            if h:
-                before = ", ".join(
-                    f"{n} {v['peak_contact_force_before_ocp_start_N']:.0f} N"
-                    for n, v in st.items()
-                    if "peak_contact_force_before_ocp_start_N" in v
-                )
-                handovers.append(
-                    f"\n{r['case']} ({r['inputs']}): the OCP starts after a handover step, TDB-{h['tdb']} following the "
-                    f"rotor for {h['follow_s']:g} s from the rub state (peak {h['peak_contact_force_N']:.0f} N in the step). "
-                    f"The table's peaks are from the OCP start on; before it the strategies peak at {before or '-'}."
-                )
-        lines += handovers
         for p in sorted((root / "recovery").glob("*_nothing_to_recover.json")):
             r = json.loads(p.read_text())
             lines.append(f"\n{r['case']}: {r['message']}")

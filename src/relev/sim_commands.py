@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.coexistence import coexistence_map
+from relev.analysis.ensemble import EnsembleOptions
 from relev.analysis.scenario import load_scenario
-from relev.analysis.scenario_run import run_scenario
+from relev.analysis.scenario_run import run_scenario, scenario_ensemble
 from relev.cli import BadInput, CommandFailed, emit, out_dir
 from relev.model.output import write_json
 from relev.model.progress import log
@@ -36,6 +37,10 @@ def sim_options(args: argparse.Namespace, label: str) -> SimOptions:
 def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     rig = load_rig(args.rig)
     sc = load_scenario(args.scenario, rig)
+    if args.ensemble < 1:
+        raise BadInput(f"--ensemble: needs at least 1 run, got {args.ensemble}")
+    if args.ensemble > 1 and args.reduced:
+        raise BadInput("--ensemble: runs on the full FE rotor only, not with --reduced")
     rotor = build_rotor(rig)
     if args.reduced:
         rotor = reduce_rotor(rotor, rig)
@@ -46,10 +51,14 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
         extra.append(tr.to_table())
         meta["inputs_file"] = str(args.inputs)
         meta["inputs_metadata"] = tr.metadata
-    run = run_scenario(sc, rig, rotor, sim_options(args, f"simulate {sc.name}"), extra, meta)
+    opts = sim_options(args, f"simulate {sc.name}")
+    run = run_scenario(sc, rig, rotor, opts, extra, meta)
     out = out_dir(args) / sc.name
     out.mkdir(parents=True, exist_ok=True)
     s = run.summary()
+    if args.ensemble > 1:
+        ens = scenario_ensemble(run, args.rig, opts, EnsembleOptions(runs=args.ensemble), args.inputs)
+        s["ensemble"] = ens.to_dict()
     s["figures"] = [str(p) for p in run.plot(out / f"{sc.name}", args.pdf)]
     s["timeseries"] = [str(p) for p in run.result.export(out / f"{sc.name}_timeseries")]
     write_json(out / f"{sc.name}_summary.json", s)
@@ -61,9 +70,13 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
 
 def scenario_text(s: dict[str, Any]) -> str:
     lines = [
-        f"{s['scenario']} ({s['paper_figure']}): paper {s['paper_outcome']}, relev {s['observed_outcome']}",
+        f"{s['scenario']} ({s['paper_figure']}): paper {s['paper_outcome']}, relev {s['outcome']}",
         f"  wall {s['wall_time_s']:.2f} s for {s['simulated_time_s']:.2f} s simulated ({s['steps']} steps)",
     ]
+    if "ensemble" in s:
+        e = s["ensemble"]
+        shares = ", ".join(f"{k} {v:.0%}" for k, v in e["shares"].items())
+        lines.append(f"  ensemble of {e['runs']}: {'FRAGILE' if e['fragile'] else 'robust'}: {shares}")
     for name, v in s["tdb"].items():
         lines.append(
             f"  TDB-{name}: peak {v['peak_contact_force_N']:.0f} N, contact fraction {v['contact_fraction']:.3f}, "
@@ -104,7 +117,7 @@ def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     for name in ("fig4", "fig5", "fig6", "fig7"):
         sc = load_scenario(name, rig)
         if not sc.speed.times_s[1:]:
-            marks.append((sc.speed.speeds_rad_s[0], max(sc.unbalance_kg.values()), name))
+            marks.append((sc.speed.speeds_rad_s[0], sc.unbalance_spec.mass_per_disk_kg, name))
     return marks
 
 
@@ -123,8 +136,7 @@ RESULT_PARTS = (
 )
 ROBUSTNESS_SAMPLES = 200
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
-# so the closed-loop arm runs on the first few. m24g is not here: robustness does not
-# model its handover step
+# so the closed-loop arm runs on the first few
 ROBUSTNESS_CASES = {"m22g": 16}
 # each with the inputs its case file gives (a TDB-only run is a case of its own)
 RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
@@ -203,9 +215,11 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
         rotor = build_rotor(rig)
         for name in ("fig3", "fig4", "fig5", "fig6", "fig7"):
             sc = load_scenario(name, rig)
-            run = run_scenario(sc, rig, rotor, SimOptions(progress_label=f"results {name}"))
+            opts = SimOptions(progress_label=f"results {name}")
+            run = run_scenario(sc, rig, rotor, opts)
             out = root / "scenarios"
             s = run.summary()
+            s["ensemble"] = scenario_ensemble(run, args.rig, opts, EnsembleOptions()).to_dict()
             s["figures"] = [str(p) for p in run.plot(out / name, args.pdf)]
             write_json(out / f"{name}_summary.json", s)
             done[name] = s

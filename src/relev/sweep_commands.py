@@ -33,7 +33,7 @@ def _marks(rig_path: str | None) -> list[tuple[float, float, str]]:
     marks = scenario_marks(rig_path)
     for p in sorted(CASE_DIR.glob("*.toml")):
         c = load_case(p, rig)
-        marks.append((c.speed_rad_s, c.unbalance_mass_kg, f"case {c.name}"))
+        marks.append((c.speed_rad_s, c.unbalance.mass_per_disk_kg, f"case {c.name}"))
     return marks
 
 
