@@ -1,23 +1,28 @@
 """Campbell diagram and critical speeds.
 
-Modes are computed from the eigenvalues of a :class:`relev.model.linear_system.LinearSystem`
-over a speed grid and tracked from speed to speed by the modal assurance
-criterion of their rotor displacement shapes. Each tracked mode gets a whirl
-direction (from the sense of rotation of its node orbits) and a kind:
-``rigid`` when a straight line explains its translational shape (residual
-below 20 %), else ``flexural``. Critical speeds are the crossings of forward
-modes with the 1x line, refined by secant iteration on ``Im(lambda)(Omega) = Omega``.
+Modes are the poles, over a speed grid, of the ``control`` system of a
+:class:`relev.analysis.closed_loop.ClosedLoop` (or the eigenvalues of a
+:class:`relev.model.linear_system.LinearSystem`, by ``numpy``), tracked from
+speed to speed by the modal assurance criterion of their rotor displacement
+shapes (eigenvectors of the system's state matrix). Each tracked mode gets a whirl direction (from the sense of
+rotation of its node orbits) and a kind: ``rigid`` when a straight line
+explains its translational shape (residual below 20 %), else ``flexural``.
+Critical speeds are the crossings of forward modes with the 1x line, refined
+by secant iteration on ``Im(lambda)(Omega) = Omega``.
 
 Examples
 --------
 >>> from relev.model.rig import load_rig
 >>> from relev.model.rotor import build_rotor
->>> from relev.model.linear_system import equivalent_bearing_system
+>>> from relev.analysis.closed_loop import closed_loop_over_speed
 >>> rig = load_rig()
->>> sys = equivalent_bearing_system(build_rotor(rig), rig)
->>> res = campbell(sys, build_rotor(rig).nodes_m, speeds_rad_s=[0.0, 1000.0], w_max_rad_s=1000.0)
->>> res.frequencies_rad_s.shape[0]
-2
+>>> rotor = build_rotor(rig)
+>>> loop = closed_loop_over_speed(rotor, rig, bearing="equivalent")
+>>> res = campbell(loop, rotor.nodes_m, speeds_rad_s=[0.0, 500.0, 1000.0], w_max_rad_s=1000.0)
+>>> res.frequencies_rad_s.shape
+(3, 6)
+>>> [c.kind for c in res.critical_speeds], round(res.critical_speeds[-1].speed_rad_s)
+(['rigid', 'rigid', 'flexural'], 842)
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from relev.analysis.closed_loop import ClosedLoop
 from relev.model.linear_system import LinearSystem
 from relev.model.output import save_figure
 from relev.model.rotor import DOF_PER_NODE, U, V
@@ -36,11 +42,23 @@ from relev.model.rotor import DOF_PER_NODE, U, V
 RIGID_RESIDUAL = 0.2
 
 
-def _modes(sys: LinearSystem, speed: float, w_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """Oscillatory modes below ``w_max``: eigenvalues and (2*nodes) translations."""
-    lam, vec = np.linalg.eig(sys.A(speed))
+def _eigenpairs(sys: LinearSystem | ClosedLoop, speed: float, w_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues with imaginary part in ``(0, w_max)`` and their right eigenvectors.
+
+    For a :class:`ClosedLoop` these are the poles of its ``control`` system
+    at the speed, taken with the eigenvectors the tracking needs from the
+    system's state matrix (``StateSpace.poles()`` gives the same eigenvalues
+    without them, at the same cost).
+    """
+    a = sys.at(speed).A if isinstance(sys, ClosedLoop) else sys.A(speed)
+    lam, vec = np.linalg.eig(a)
     keep = (lam.imag > 1e-3) & (lam.imag < w_max)
-    lam, vec = lam[keep], vec[:, keep]
+    return lam[keep], vec[:, keep]
+
+
+def _modes(sys: LinearSystem | ClosedLoop, speed: float, w_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """Oscillatory modes below ``w_max``: eigenvalues and (2*nodes) translations."""
+    lam, vec = _eigenpairs(sys, speed, w_max)
     q = sys.expansion @ vec[: sys.n_dof]
     u = q[U::DOF_PER_NODE]
     v = q[V::DOF_PER_NODE]
@@ -177,14 +195,32 @@ def plot_campbell(results: list[CampbellResult], path_stem: str | Path, pdf: boo
     return save_figure(fig, path_stem, pdf)
 
 
+def _listing_order(freqs: np.ndarray) -> np.ndarray:
+    """Modes by frequency at the first speed, ties by the frequency at the next.
+
+    A pair repeated at the first speed (isotropic bearings at rest) splits
+    with speed into a forward and a backward mode; which of the two the
+    tracking meets first is decided by rounding, so the pair is listed by
+    where it goes.
+    """
+    f0 = freqs[0]
+    nxt = freqs[min(1, len(freqs) - 1)]
+    o = np.argsort(f0)
+    group = np.concatenate([[0], np.cumsum(np.diff(f0[o]) > 1e-6 * np.abs(f0[o][1:]))])
+    return o[np.lexsort((nxt[o], group))]
+
+
 def campbell(
-    sys: LinearSystem,
+    sys: LinearSystem | ClosedLoop,
     nodes_m: np.ndarray,
     speeds_rad_s: np.ndarray | list[float] | None = None,
     w_max_rad_s: float = 4000.0,
     label: str = "",
 ) -> CampbellResult:
-    """Track the modes of ``sys`` over speed and find its critical speeds."""
+    """Track the modes of ``sys`` over speed (rad/s) and find its critical speeds.
+
+    Modes above ``w_max_rad_s`` at the first speed are not tracked.
+    """
     speeds = np.linspace(0.0, 3000.0, 61) if speeds_rad_s is None else np.asarray(speeds_rad_s, dtype=float)
     lam0, shp0 = _modes(sys, speeds[0], w_max_rad_s * 1.5)
     n_modes = int(np.sum(lam0.imag < w_max_rad_s))
@@ -210,6 +246,8 @@ def campbell(
             shapes.append(shp)
         freqs[k] = lam.imag
         ld[k] = -2.0 * np.pi * lam.real / lam.imag
+    order = _listing_order(freqs)
+    freqs, ld, shapes = freqs[:, order], ld[:, order], [s[:, order] for s in shapes]
     mid = len(speeds) // 2
     whirl = [whirl_of(shapes[mid][:, m]) for m in range(n_modes)]
     kind = ["rigid" if rigid_residual(shapes[0][:, m], nodes_m) < RIGID_RESIDUAL else "flexural" for m in range(n_modes)]
@@ -218,7 +256,7 @@ def campbell(
 
 
 def _critical_speeds(
-    sys: LinearSystem,
+    sys: LinearSystem | ClosedLoop,
     speeds: np.ndarray,
     freqs: np.ndarray,
     shapes: list[np.ndarray],
@@ -245,7 +283,7 @@ def _critical_speeds(
     return out
 
 
-def _refine(sys: LinearSystem, x: float, ref_shape: np.ndarray, w_max: float) -> tuple[float, complex]:
+def _refine(sys: LinearSystem | ClosedLoop, x: float, ref_shape: np.ndarray, w_max: float) -> tuple[float, complex]:
     """Fixed point ``Omega = Im(lambda(Omega))`` of the mode resembling ``ref_shape``."""
     lam = complex(x, 0.0)
     for _ in range(30):

@@ -1,10 +1,12 @@
 """Steady unbalance response at the TDBs over speed (the paper's Figure 2).
 
-For each speed, the synchronous response of the rotor on its AMBs is solved
-in the frequency domain (:func:`relev.model.linear_system.synchronous_response`)
-and the orbit's largest radius is taken at each TDB station. The paper uses
-the linearised equivalent coefficients (``bearing="equivalent"``); the
-designed loop (``bearing="controller"``) is offered for comparison.
+For each speed ``Omega``, the closed loop of
+:mod:`relev.analysis.closed_loop` at that speed is evaluated by
+``control.frequency_response`` at ``w = Omega``, from its disk-force inputs
+to its TDB displacement outputs, and the orbit's largest radius is taken at
+each TDB station. The paper uses the linearised equivalent coefficients
+(``bearing="equivalent"``); the designed loop (``bearing="controller"``) is
+offered for comparison.
 
 Examples
 --------
@@ -25,9 +27,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import control as ct
 import numpy as np
 
-from relev.model.linear_system import orbit_semi_major, synchronous_response
+from relev.analysis.closed_loop import closed_loop_over_speed, force_inputs
+from relev.model.linear_system import orbit_semi_major
 from relev.model.output import save_figure
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
@@ -49,6 +53,29 @@ def figure2_cases(rig: Rig, mass_kg: float = FIGURE2_MASS_KG) -> list[UnbalanceC
     for k in range(1, len(names) + 1):
         label = "disk1" if k == 1 else f"disk1-{k}"
         out.append(UnbalanceCase(label, Unbalance.on_disks(rig, {n: mass_kg for n in names[:k]})))
+    return out
+
+
+def disk_forces(rig: Rig, unbalance: Unbalance, speed_rad_s: float) -> np.ndarray:
+    """Complex disk forces (N) of an unbalance, in the order of the loop's force inputs.
+
+    ``f(t) = Re(F e^{j Omega t})`` with ``Fx = Omega^2 m e e^{j phi}`` and
+    ``Fy = -j Fx`` at each disk, as in :meth:`relev.model.unbalance.Unbalance.phasor`.
+
+    Examples
+    --------
+    >>> from relev.model.rig import load_rig
+    >>> rig = load_rig()
+    >>> disk_forces(rig, Unbalance.on_disks(rig, {"disk2": 13.5e-3}), 100.0)[2:4].round(3)
+    array([4.725+0.j   , 0.   -4.725j])
+    """
+    out = np.zeros(len(force_inputs(rig)), dtype=complex)
+    names = [d.name for d in rig.disks]
+    me = np.array(unbalance.masses_kg) * unbalance.radius_m * np.exp(1j * np.array(unbalance.phases_rad))
+    for disk, f in zip(unbalance.disks, speed_rad_s**2 * me):
+        k = 2 * names.index(disk)
+        out[k] += f
+        out[k + 1] += -1j * f
     return out
 
 
@@ -140,17 +167,27 @@ def unbalance_response(
     bearing: str = "equivalent",
     stations: tuple[str, ...] | None = None,
 ) -> UnbalanceResponse:
-    """Steady orbit radius at the stations (default: every TDB) for each case."""
+    """Steady orbit radius at TDB stations (default: every TDB) for each case.
+
+    ``stations`` are TDB station names such as ``"tdb_A"``, the loop's
+    displacement outputs.
+    """
     speeds = np.asarray(speeds_rad_s, dtype=float)
     stations = stations or tuple(f"tdb_{s.name}" for s in rig.tdb.stations)
-    maps = {st: rotor.translation_map(st) for st in stations}
+    known = [f"tdb_{s.name}" for s in rig.tdb.stations]
+    if not set(stations) <= set(known):
+        raise ValueError(f"stations must be among {known}, not {list(stations)}")
+    loop = closed_loop_over_speed(rotor, rig, bearing)
+    outputs = [f"{st}_{c}" for st in stations for c in ("x", "y")]
+    inputs = force_inputs(rig)
+    unit = np.column_stack([disk_forces(rig, c.unbalance, 1.0) for c in cases])
     amp: dict[str, dict[str, np.ndarray]] = {c.name: {st: np.zeros(len(speeds)) for st in stations} for c in cases}
     for k, w in enumerate(speeds):
-        forces = np.column_stack([c.unbalance.phasor(rotor, w) for c in cases])
-        q = synchronous_response(rotor, rig, w, forces, bearing)
-        for st, b in maps.items():
-            uv = b @ q
-            r = orbit_semi_major(uv[0], uv[1])
+        g = ct.frequency_response(loop.at(w, inputs, outputs), [w], squeeze=False).complex[:, :, 0]
+        # the unbalance forces grow with the square of the speed
+        y = g @ (w**2 * unit)
+        for i, st in enumerate(stations):
+            r = orbit_semi_major(y[2 * i], y[2 * i + 1])
             for c, rk in zip(cases, r):
                 amp[c.name][st][k] = rk
     return UnbalanceResponse(speeds, amp, bearing, rig.tdb.clearance_m)

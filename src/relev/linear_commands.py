@@ -10,10 +10,10 @@ import numpy as np
 from relev.analysis.amb_design import design_controller, gains_toml
 from relev.analysis.amb_loop import analyse_amb_loop
 from relev.analysis.campbell import campbell, plot_campbell
+from relev.analysis.closed_loop import closed_loop_over_speed
 from relev.analysis.reduction_check import reduction_report
 from relev.analysis.unbalance_response import figure2_cases, unbalance_response
 from relev.cli import emit, out_dir
-from relev.model.linear_system import controlled_system, equivalent_bearing_system
 from relev.model.output import write_json
 from relev.model.progress import log
 from relev.model.rig import Rig, load_rig
@@ -95,8 +95,8 @@ def cmd_campbell(args: argparse.Namespace) -> dict[str, Any]:
     speeds = np.linspace(0.0, args.max_speed, 61)
     log("campbell: tracking modes with k_me/c_me and with the designed loop ...")
     res = [
-        campbell(equivalent_bearing_system(rotor, rig), rotor.nodes_m, speeds, label="k_me, c_me (paper)"),
-        campbell(controlled_system(rotor, rig), rotor.nodes_m, speeds, label="designed AMB loop"),
+        campbell(closed_loop_over_speed(rotor, rig, "equivalent"), rotor.nodes_m, speeds, label="k_me, c_me (paper)"),
+        campbell(closed_loop_over_speed(rotor, rig, "controller"), rotor.nodes_m, speeds, label="designed AMB loop"),
     ]
     out = out_dir(args)
     figs = plot_campbell(res, out / "campbell", args.pdf)
