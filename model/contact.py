@@ -8,7 +8,7 @@ with, in the standard (Roark/Radzimovsky) form for a cylinder of length
 ``l`` pressed into a cylindrical seat, ``a = 2 (1 - nu^2) / (pi E l)`` and
 ``B = 8 E R l / 2.15^2`` (``R`` the TDB radius). The paper prints ``(1 - nu)``
 and the clearance ``q_t`` in place of ``R``; that form is kept as
-``form="paper"`` (REFERENCE.md section 2).
+``form="paper"`` (the paper's eq. 10 as printed, Section 4).
 
 ``h`` grows monotonically up to ``f = B e^{-1/3}``; its inverse is found by a
 bracketed Newton iteration on ``ln f``. The stored energy (``int f ds``) has

@@ -30,6 +30,21 @@ def package_version() -> str:
         return "0+unknown"
 
 
+def portable_path(path: str | Path) -> str:
+    """``path`` as a result file should record it: relative to the working
+    directory when it lies below it, ``relev/...`` inside the installed
+    package (a shipped rig, scenario or SPEC), else as given.
+
+    >>> portable_path(Path.cwd() / "results" / "x.json")
+    'results/x.json'
+    """
+    p = Path(path).resolve()
+    for root, prefix in ((Path.cwd().resolve(), ""), (Path(__file__).resolve().parents[1], "relev/")):
+        if p.is_relative_to(root):
+            return prefix + p.relative_to(root).as_posix()
+    return str(path)
+
+
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None]) -> Path:
     """Call ``write`` on a temporary file beside ``path``, then rename it into place."""
     p = Path(path)

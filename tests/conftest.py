@@ -42,3 +42,12 @@ def refused(tmp_path):
         assert str(e.value).startswith(str(p)) and fragment in str(e.value), str(e.value)
 
     return check
+
+
+@pytest.fixture(scope="session")
+def rub_setup(rig, rotor, sim_model):
+    """Everything the 22 g case's OCP needs from the simulator (:func:`relev.ocp.setup.prepare`)."""
+    from relev.ocp.case import load_case
+    from relev.ocp.setup import prepare
+
+    return prepare(load_case("m22g", rig), rig, rotor, sim_model)

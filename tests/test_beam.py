@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from relev.model.beam import BeamSection, element_matrices
 from relev.model.lumped import annulus_inertia, rigid_body_matrices
 
-# Friswell, Penny, Garvey, Lees (2010), Examples 5.9.1 and 5.9.2 (REFERENCE.md section 4).
+# Friswell, Penny, Garvey, Lees (2010), Examples 5.9.1 and 5.9.2.
 # 650.41 rad/s is the first torsional mode (it does not move with speed or with
 # the bearing stiffness); the lateral FE model has no torsion, so it is checked
 # separately below with a torsion-only model of the same rotor.

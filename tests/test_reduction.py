@@ -52,8 +52,8 @@ def test_reduced_matrices_as_arrays_and_casadi(rig, rotor):
 
 
 def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim_model):
-    """From the 22 g rub at TDB-B, both rings stroke one revolution 45 deg
-    behind the rotor: TDB-B releases and TDB-A is struck. On the simulator
+    """From the 22 g rub at TDB-B, both rings stroke one revolution half a
+    turn out of phase with the rotor: both rings strike it (3.3 kN each). On the simulator
     with reduced rotors the contact peaks and first impacts approach the FE
     rotor's as the cutoff rises to the contact's own time scale (an impact
     lasts 40-60 us): at 1e5 rad/s within 0.5 %. At the OCP's 3000 rad/s they
@@ -71,7 +71,7 @@ def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim
     start = ScheduleStart(
         case.speed_rad_s, float(state.t_s), phases, rig.tdb.stroke_radial_m, sim_model.axis_tdb, sim_model.tdb_names
     )
-    follow, inputs = TdbSchedule("stroke", ("A", "B"), 1.0, 0.0, -45.0).inputs(start)
+    follow, inputs = TdbSchedule("stroke", ("A", "B"), 1.0, 0.0, 180.0).inputs(start)
     setup = SimSetup(0.03, SpeedProfile.constant(case.speed_rad_s), ub, True, follow=follow, inputs=inputs)
     study = replay_on_reductions(rig, rotor, sim_model, state, setup, [3000.0, 1e5]).summary()
     full = study["full"]["tdbs"]

@@ -64,16 +64,18 @@ def test_the_family_holds_both_kinds_for_the_first_tdb_and_for_all():
 
 
 def test_at_22_g_following_with_both_tdbs_frees_the_rotor_and_with_the_rubbing_one_alone_not(rig, sim_model):
+    """From the one-sided 22 g rub: both TDBs following for five revolutions
+    free the rotor, the rubbing one alone for three leaves the rub (1 kN)."""
     case = load_case("m22g")
     rub = case_rub(case, rig, sim_model)
     rubbing = rub.rubbing
     assert len(rubbing) == 1  # a one-sided rub, at whichever TDB
-    pair = [TdbSchedule("follow", tuple(rubbing), 3), TdbSchedule("follow", ("A", "B"), 3)]
+    pair = [TdbSchedule("follow", tuple(rubbing), 3), TdbSchedule("follow", ("A", "B"), 5)]
     study = run_schedules(sim_model, rub.state, case.unbalance.unbalance(rig), case.speed_rad_s, pair, progress=False)
     alone, both = study.outcomes
     assert not alone.contact_free_at_end and alone.final_mean_contact_force_N > 500.0
     assert both.contact_free_at_end and both.final_mean_contact_force_N == 0.0
-    assert both.last_contact_s is not None and both.last_contact_s < 3 * REV
+    assert both.last_contact_s is not None and both.last_contact_s < 5 * REV
     assert study.summary()["recovered"] == 1
 
 

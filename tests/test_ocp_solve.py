@@ -1,0 +1,224 @@
+"""The 22 g case solved, exported, replayed and re-planned (the slow part of the suite)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from relev.ocp.case import CASE_DIR, load_case
+from relev.ocp.recover import NotConverged, Recovery, solve_case, trajectory_of
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def small(rig, rotor, sim_model):
+    """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
+    intervals stalled in the homotopy, so CI solves the real case (about
+    9 min, 156 intervals with the contact window)."""
+    case = load_case(CASE_DIR / "m22g.toml", rig)
+    return solve_case(case, rig, rotor, sim_model, progress=False)
+
+
+def test_small_ocp_solves_with_complementarity_and_bounds(small, rig):
+    sol = small.solution
+    assert sol.success, sol.summary()
+    assert sol.complementarity_residual_N <= 1.0 and sol.complementarity_residual_m <= 10e-9
+    c = small.case
+    u = sol.u
+    assert np.abs(u[:4]).max() <= c.max_current_a * (1 + 1e-6)
+    radial = np.hypot(u[4::2], u[5::2])
+    assert radial.max() <= c.max_demand_m * (1 + 1e-6)
+    assert np.all(u[:, 0] == 0.0)
+    assert np.abs(u[:, -c.intervals_per_revolution :]).max() < 1e-9
+    assert np.all(sol.lam_n >= -1e-9)
+    # contact only inside the window
+    assert np.all(sol.lam_n[:, c.fine_intervals :] == 0.0)
+
+
+def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(small):
+    """After the first stage (FATROP, its own rule) each IPOPT stage starts
+    from the one before; it keeps the barrier parameter monotone while sigma
+    is at least ``monotone_down_to_sigma`` and lets IPOPT adapt it below."""
+    from relev.ocp.solver import SolverOptions
+
+    stages = small.solution.stages
+    edge = SolverOptions().monotone_down_to_sigma
+    # the first stage is FATROP's or, where FATROP stopped, IPOPT's from the guess (adaptive)
+    assert (stages[0].solver, stages[0].barrier) in (("fatrop", ""), ("ipopt", "adaptive"))
+    assert all(s.solver == "ipopt" for s in stages[1:])
+    expected = ["monotone" if s.sigma >= edge * (1 - 1e-9) else "adaptive" for s in stages[1:]]
+    assert [s.barrier for s in stages[1:]] == expected
+    assert "monotone" in expected and "adaptive" in expected
+
+
+def test_prediction_is_converged_in_the_step(small):
+    """The optimal controls run through the OCP model on a uniform grid four
+    times finer than the contact window's: the same forces, and no contact
+    (nor the rotor nearer a TDB than the margin, to 2 um) after the window,
+    between the nodes as at them."""
+    from relev.ocp.forward import run_model
+
+    sol, om, c = small.solution, small.setup.model, small.case
+    t = np.linspace(0.0, c.horizon_s, c.horizon_revolutions * 4 * c.contact_intervals_per_revolution + 1)
+    run = run_model(om, small.setup.x_init, t, lambda tk: np.array([np.interp(tk, sol.times_s, r) for r in sol.u]))
+    assert run.converged.all()
+    assert run.lam_n.max() == pytest.approx(sol.predicted_peak_contact_force_N, rel=0.05)
+    after = t > c.contact_revolutions * c.revolution_s
+    assert run.lam_n[:, after].max() == 0.0
+    rel = om.tdb_rotor @ run.x - om.tdb_mass @ run.x
+    radius = np.hypot(rel[0::2], rel[1::2])
+    assert radius[:, after].max() < om.rig.tdb.clearance_m - c.free_clearance_margin_m + 2e-6
+
+
+def test_replay_agrees_with_the_prediction(small, replayed):
+    """The issue's goal, on the 22 g case: the high-fidelity replay's peak
+    contact force within 25 % of the predicted one, and the contact ending
+    within one revolution of the predicted time."""
+    import dataclasses
+
+    _, _, run = replayed
+    rep = dataclasses.replace(small, replay=run).summary()["replay"]
+    assert rep["contact_free_at_end"] and rep["stays_contact_free_after_inputs"]
+    assert abs(rep["peak_vs_predicted"] - 1.0) <= 0.25, rep
+    assert rep["contact_end_difference_revolutions"] <= 1.0, rep
+
+
+def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
+    tr = trajectory_of(small)
+    tr.write(tmp_path / "opt", rig)
+    from relev.model.trajectory import InputTrajectory
+
+    back = InputTrajectory.read(tmp_path / "opt.npz", rig)
+    assert back.metadata["solver_status"] == small.solution.status
+    assert back.metadata["time_origin_s"] == pytest.approx(small.t0)
+    assert np.allclose(back.tdb_demand_m, small.solution.u[4:].T)
+    assert "predicted_tdb_A_contact_force_N" in back.extra
+
+
+def test_recovery_figure_is_written_with_a_long_description(small, tmp_path):
+    import dataclasses
+
+    case = dataclasses.replace(small.case, description="a very long description " * 20)
+    rec = Recovery(case, small.setup, small.nlp, small.solution)
+    paths = rec.plot(tmp_path / "recovery", pdf=True)
+    assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size > 0 for p in paths)
+
+
+def test_unconverged_solve_is_never_exported(small):
+    import dataclasses
+
+    from relev.ocp.solver import Stage
+
+    bad = dataclasses.replace(small.solution, stages=[Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0, 5.0, 1e-6)])
+    rec = Recovery(small.case, small.setup, small.nlp, bad)
+    with pytest.raises(NotConverged, match="did not converge"):
+        trajectory_of(rec)
+
+
+@pytest.fixture(scope="module")
+def replayed(small, rig, sim_model, tmp_path_factory):
+    """The exported trajectory read back from its file and replayed."""
+    from relev.model.trajectory import InputTrajectory
+    from relev.ocp.recover import replay
+
+    path = trajectory_of(small).write(tmp_path_factory.mktemp("traj") / "opt", rig, formats=("npz",))[0]
+    tr = InputTrajectory.read(path, rig)
+    return path, tr, replay(small, sim_model, tr)
+
+
+def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
+    """The OCP-rotor replay starts from the rub state projected onto the
+    reduced basis: at the first record (0.1 ms in) the rotor at each TDB is
+    within 1 um of the FE replay's and the TDB ring within 10 nm (the
+    committed 22 g plan: 73 nm and 2.4 nm). On the 22 g plan, a rub released
+    without impacts, its peak is within 10 % of the FE replay's (committed:
+    1,066 against 1,034 N); the summary reports it with the rotor's size."""
+    from relev.ocp.recover import replay_on_ocp_rotor
+
+    _, tr, full = replayed
+    own = replay_on_ocp_rotor(small, tr)
+    red = small.setup.model.reduced
+    st = small.setup.rub_state
+    assert own.final_state.q.shape[0] == red.n_dof + 4
+    for name in small.setup.model.tdb_names:
+        a = full.channels[f"tdb_{name}_rotor_radius_m"][0]
+        b = own.channels[f"tdb_{name}_rotor_radius_m"][0]
+        assert abs(a - b) < 1e-6, name
+    rubbing = [name for name, lam in zip(small.setup.model.tdb_names, st.lam) if lam > 0]
+    assert rubbing  # the projected state is a rub
+    for name in rubbing:
+        ch = f"tdb_{name}_bearing_x_m"
+        assert abs(own.channels[ch][0] - full.channels[ch][0]) < 1e-8, name
+    assert own.peak_contact_force_N == pytest.approx(full.peak_contact_force_N, rel=0.1)
+    rec = Recovery(small.case, small.setup, small.nlp, small.solution, replay_ocp_rotor=own)
+    s = rec.summary()["replay_ocp_rotor"]
+    assert s["rotor_dof"] == red.n_dof and s["peak_contact_force_N"] == own.peak_contact_force_N
+
+
+def test_replay_applies_the_files_inputs(replayed, rig):
+    from relev.model.trajectory import amb_axes
+
+    _, tr, run = replayed
+    t = run.time_s - tr.metadata["time_origin_s"]
+    inside = (t >= 0) & (t <= tr.times_s[-1])
+    for k, ax in enumerate(amb_axes(rig)):
+        want = np.interp(t[inside], tr.times_s, tr.amb_current_a[:, k])
+        assert np.allclose(run.channels[f"amb_{ax}_input_A"][inside], want, atol=1e-9)
+    for j, name in enumerate(("A", "B")):
+        radial = np.hypot(*(np.interp(t[inside], tr.times_s, tr.tdb_demand_m[:, 2 * j + c]) for c in (0, 1)))
+        demand = np.hypot(run.channels[f"tdb_{name}_piston_demand_x_m"], run.channels[f"tdb_{name}_piston_demand_y_m"])
+        assert np.allclose(demand[inside], radial, atol=1e-12)
+    assert np.abs(run.channels["amb_A+45_input_A"][t > tr.times_s[-1] + 1e-4]).max() == 0.0
+
+
+def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
+    """A sample with no perturbation is the replay of the exported trajectory."""
+    from relev.ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
+
+    path, _, nominal = replayed
+    identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient)
+    row = run_sample(identity, Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5))
+    assert row["rub"] and row["rub_tdb"] == small.setup.first_tdb
+    assert row["optimal_success"] == nominal.contact_free_at_end
+    assert row["optimal_peak_N"] == pytest.approx(nominal.peak_contact_force_N, rel=1e-6)
+    # with no start shift the keyphasor trigger fires at once: the same run
+    assert row["optimal_keyphasor_success"] == row["optimal_success"]
+    assert row["optimal_keyphasor_peak_N"] == pytest.approx(row["optimal_peak_N"], rel=1e-12)
+    assert "optimal_replanned_success" not in row
+    assert Perturbation.draw(5, 3, 3, 0.005) == Perturbation.draw(5, 3, 3, 0.005) != Perturbation.draw(5, 4, 3, 0.005)
+    rates = Robustness("m22g", 0, [row]).rates()
+    assert rates["optimal"]["samples_in_rub"] == 1
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and 0.2 < hi < 0.35
+
+
+def test_plan_from_the_rub_run_is_the_prepared_setup(small, rig, rotor, sim_model):
+    """Re-planning starts from a measured state through the same code path
+    the main job takes: from the main job's own rub run it gives its setup."""
+    from relev.ocp.setup import plan_from
+
+    su = small.setup
+    again = plan_from(small.case, rig, rotor, sim_model, su.rub_run)
+    assert again.t0_s == su.t0_s
+    for name in ("x_init", "x_guess", "lam_guess_n", "u_guess", "x_orbit_final"):
+        assert np.array_equal(getattr(again, name), getattr(su, name)), name
+
+
+def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(replayed, rig, monkeypatch):
+    import dataclasses
+
+    import relev.ocp.robustness as rb
+
+    path, _, _ = replayed
+    capped = rb.replan_options
+    monkeypatch.setattr(rb, "replan_options", lambda case: [dataclasses.replace(o, max_iter=1) for o in capped(case)])
+    shifted = rb.Perturbation(0, (1.0,) * 3, (0.0,) * 3, 1e-3, rig.tdb.friction_coefficient)
+    row = rb.run_sample(shifted, rb.Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5, replan_samples=1))
+    assert row["rub"] and row["replan_converged"] is False and len(row["replan_iterations"]) == 2
+    assert row["optimal_replanned_success"] is False and row["optimal_replanned_peak_N"] is None
+    res = rb.Robustness("m22g", 0, [row, {**row, "index": 1}, {k: v for k, v in row.items() if "replan" not in k}])
+    assert res.strategies[:3] == ["optimal", "optimal_keyphasor", "optimal_replanned"]
+    rates = res.rates()
+    assert rates["optimal"]["samples_in_rub"] == 3 and rates["optimal_replanned"]["samples_in_rub"] == 2
+    assert res.replan_summary()["paired_rates"]["optimal"]["samples_in_rub"] == 2
