@@ -25,6 +25,7 @@ from typing import Any
 
 from relev.model.config import ConfigError, Table, read_toml
 from relev.model.lumped import annulus_inertia
+from relev.model.output import portable_path
 
 DEFAULT_RIG = Path(__file__).parent / "rigs" / "bath.toml"
 
@@ -198,7 +199,7 @@ class Rig:
         return {
             "name": self.name,
             "description": self.description,
-            "file": self.path,
+            "file": portable_path(self.path) if self.path else self.path,
             "rig_hash": self.hash,
             "material": {
                 "youngs_modulus_pa": self.material.youngs_modulus_pa,

@@ -20,6 +20,7 @@ from typing import Any
 from relev.analysis.sweep.point import OptimalRef, evaluate
 from relev.analysis.sweep.spec import SweepSpec
 from relev.analysis.sweep.table import read_meta, read_table, write_meta, write_table
+from relev.model.output import portable_path
 from relev.model.progress import Progress
 from relev.model.rig import Rig
 
@@ -98,7 +99,7 @@ def run_sweep(
     """Run the points of ``spec`` not yet in ``table`` on ``client``."""
     t_start = time.perf_counter()
     table = Path(table)
-    meta = {"spec": spec.path, "spec_hash": spec.text_hash, "rig": rig.name, "rig_hash": rig.hash}
+    meta = {"spec": portable_path(spec.path), "spec_hash": spec.text_hash, "rig": rig.name, "rig_hash": rig.hash}
     rows: list[dict[str, Any]] = []
     if table.exists():
         old = read_meta(table)

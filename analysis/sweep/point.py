@@ -37,6 +37,7 @@ import numpy as np
 from relev.analysis.coexistence import NO_FREE_ORBIT_FRACTION, linear_tdb_orbit
 from relev.analysis.strategies import PAPER_STRATEGIES, run_paper_strategies
 from relev.analysis.sweep.spec import RunOptions, SweepPoint
+from relev.model.output import portable_path
 from relev.model.rig import Rig
 from relev.model.simulation.assembly import load_models
 from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
@@ -159,6 +160,6 @@ def _evaluate(point: SweepPoint, run: RunOptions, rig_path: str | None, optimal:
                 continue
             table = _shifted(InputTrajectory.read(ref.path, rig), t_rub, 2 * math.pi / point.speed_rad_s)
             runs[name] = simulate(sm, SimSetup(run.strategy_s, speed, ub, True, inputs=[table]), opt, rub.state)
-            per[name] = {"message": ref.path}
+            per[name] = {"message": portable_path(ref.path)}
         per[name] = {**per.get(name, {}), **_outcome(runs[name], t_rub)}
     return _rows(point, run, common, per)
