@@ -2,7 +2,8 @@
 
 A case fixes the unbalance and speed, how the high-fidelity simulator brings
 the rotor into rub, and the OCP: horizon, intervals per revolution, inputs,
-limits, weights and the homotopy. Example::
+limits, weights and the homotopy. ``docs/solver.md`` lists every key and the
+reasons for its default. Example::
 
     [case]
     name = "m22g"
@@ -12,7 +13,7 @@ limits, weights and the homotopy. Example::
     [unbalance]                # the shared shape of relev.model.excitation
     disks = ["disk1", "disk2", "disk3"]
     mass_kg = 22.0e-3
-    phases_deg = [-10.0, 0.0, 10.0]
+    phases_deg = [10.0, 0.0, -10.0]  # Disks 1 and 3 off phase: the rub side is not left to rounding
 
     [disturbance]              # what brings the rotor into rub
     station = "disk2"
@@ -22,11 +23,11 @@ limits, weights and the homotopy. Example::
     direction_deg = 90.0
 
     [rub]
-    settle_s = 0.8             # after the disturbance, before the OCP starts
+    settle_s = 0.7             # after the disturbance, before the OCP starts
 
     [ocp]
-    horizon_revolutions = 8
-    intervals_per_revolution = 24
+    horizon_revolutions = 6
+    intervals_per_revolution = 12
     contact_revolutions = 1    # contact allowed, on a finer grid, only in the first revolutions
     contact_intervals_per_revolution = 96
     free_clearance_margin_m = 25e-6  # then the rotor keeps this far from the TDBs
@@ -58,6 +59,8 @@ OBJECTIVES = ("energy", "peak")
 
 @dataclass(frozen=True)
 class Case:
+    """A recovery case as read by :func:`load_case` (SI units, as in the file)."""
+
     name: str
     description: str
     path: str
@@ -107,16 +110,14 @@ class Case:
     free_clearance_margin_m: float = 25e-6
     """After the contact window the rotor stays this far inside the clearance,
     at the nodes and between them, so that a plan does not rely on grazing a
-    TDB the plant may hit (in the 22 g optimum it is not active: the proximity
-    penalty keeps the rotor 39 um or more from the TDBs there)."""
+    TDB the plant may hit."""
     orbit_hold_revolutions: int = 0
     """With ``n > 0`` the rotor at the TDBs and AMBs is held within
     ``orbit_hold_tolerance_m`` of the contact-free orbit at every node of the
     final ``n`` revolutions, in a second homotopy from the solution without
     the hold (:func:`relev.ocp.solver.solve`). The terminal rows alone fix the last
     node's positions, not the motion through them, and the transient after
-    the inputs end can then reach a TDB (24 g: 0.41 mm at TDB-B for a 0.33 mm
-    orbit)."""
+    the inputs end can then reach a TDB."""
     orbit_hold_tolerance_m: float = 10e-6
     max_approach_speed_m_s: float | None = None
     """With a value, the rotor may approach either TDB ring at no more than
@@ -124,24 +125,17 @@ class Case:
     ``max_approach_speed_m_s + room / approach_braking_time_s`` where it has
     ``room`` (m) left, at every node after the first. An impact lasts 40-60
     us, less than a contact-window interval, and neither that grid nor a
-    reduced rotor predicts its force (``relev reduction-replay``): the 24 g
-    TDB-only optimum struck TDB-A at 0.36 m/s, 3.31 kN in the plant against
-    435 N in its model, while a 0.09 m/s contact gave 1.30 kN, within 5 % of
-    the reduced rotor's. So the plan keeps its impacts slow: with 0.1 m/s
-    that case's replay peak is within 1 % of its prediction. ``None``: no
-    limit."""
+    reduced rotor predicts its force, which grows with the approach speed
+    (``relev reduction-replay``): the plan keeps its impacts slow. ``None``:
+    no limit."""
     approach_braking_time_s: float = 0.2e-3
     terminal_integral_current_tolerance_a: float | None = None
     """With a value, the integral action of every AMB axis ends within this
     current (A) of its value on the contact-free orbit, at the last node and
     in the hold's homotopy. A rub winds the integrals up, and the integral is
-    the loop's slowest state (from the 22 g orbit a 0.1 A wind-up moves the
-    rotor 40 um at TDB-B, still 22 um eight revolutions later). At 24 g,
-    held to 10 um over the final revolution with 0.15 / 0.23 A left on
-    AMB-B's axes, the rotor came 86 um off the orbit at TDB-B after the
-    inputs ended and touched it; run on from the replay's end with the
-    integrals alone set to the orbit's, it stayed within 36 um and did not
-    touch. None: not constrained."""
+    the loop's slowest state: left wound up, it drifts the rotor towards the
+    TDB for many revolutions after the inputs end (from the 22 g orbit a
+    0.1 A wind-up moves the rotor 40 um at TDB-B). ``None``: not constrained."""
 
     @property
     def rub_end_s(self) -> float:
@@ -213,7 +207,25 @@ def available_cases() -> list[str]:
 
 
 def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
-    """Read and check a case file; with ``rig``, names are checked against it."""
+    """Read and check a case file.
+
+    Parameters
+    ----------
+    name_or_path
+        A case name (``m22g``: ``ocp/cases/m22g.toml``) or a TOML file.
+    rig
+        If given, station names and limits are checked against it.
+
+    Returns
+    -------
+    Case
+
+    Raises
+    ------
+    relev.model.config.ConfigError
+        A missing file, an unknown or bad key, or inconsistent values; the
+        message names the file and the key.
+    """
     p = case_path(name_or_path)
     if not p.exists() and p.parent == CASE_DIR:
         raise ConfigError(p, "", f"no such case; available: {', '.join(available_cases())}")

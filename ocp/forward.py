@@ -9,10 +9,10 @@ It is solved by a Powell hybrid method from the previous step's ``w``.
 
 This says which node spacing the contact needs. From the 22 g rub with no
 inputs, over three revolutions, at 96 intervals per revolution the mean rub
-force is within 0.1 % of the full simulator's and its peak within 1 %; at
-the outer grid of 12 per revolution the peak is six times the simulator's,
-and at 24 and 48 the step equations fail or give tens of kN (see
-``tests/test_ocp.py``).
+force is within 0.5 % of the full simulator's and its peak within 0.6 %; at
+the outer grid of 12 per revolution and at 24 the peak is 2.8 and 4.4 times
+the simulator's, and at 48 the step equations do not converge (see
+``tests/test_ocp_model.py``).
 
 Examples
 --------

@@ -175,9 +175,9 @@ class OcpModel:
         the exact first-order-hold transition ``xi_s+ = Phi xi_s + G0 w + G1 w+``.
         The default keeps every mode: making the rotor's static-correction modes
         and the TDB mass quasi-static turns the contact into a stiff algebraic
-        spring that the NLP solvers handled badly, and taking out only the
+        spring that the NLP solvers handle badly, and taking out only the
         controller's filter poles led IPOPT to a different local optimum whose
-        replay fell into the mirror rub (see the OCP issue notes).
+        replay fell into the mirror rub (``docs/solver.md``).
 
         ``fraction`` < 1 gives the state at ``fraction * step_s`` into an
         interval whose inputs still ramp over the whole ``step_s`` (the

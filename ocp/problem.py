@@ -1,61 +1,32 @@
 """The multiple-shooting recovery NLP with relaxed complementarity contact.
 
-The NLP is written stage by stage so that a structure-exploiting solver
-(FATROP, a Riccati-based interior point) can use it as well as IPOPT. At each
-node ``k`` (``N + 1`` of them):
+The NLP is written stage by stage, so that FATROP (a structure-exploiting
+interior point) can use it as well as IPOPT. At each node ``k``:
 
 * the *state* ``[zeta_k, U_prev, lambda_prev]``: ``zeta_k = xi_k - G1 W_k``,
-  the modal states of the linear part (``x = V xi``) less the part the
-  first-order hold attributes to the current node's inputs, which turns the
-  FOH transition ``xi+ = Phi xi + G0 W + G1 W+`` into the explicit
-  ``zeta+ = Phi zeta + (Phi G1 + G0) W``; and the previous node's controls
-  and contact forces, so that rate penalties and the demand-rate limit stay
-  inside one stage;
-* the *controls* ``c_k = [Y, lambda, U, W]``: the outputs the nonlinear terms
-  need (AMB axis displacements, currents, feedback commands, rotor and TDB
-  positions at each TDB), the normal contact forces (kN), the controls (AMB
-  additive currents in A, piston demands in 0.1 mm) and the 17 input
-  channels of the linear part (saturated currents, piston demands, contact
-  and AMB-correction forces, the constant of the weights).
+  the modal state less the first-order hold's share of the node's own
+  inputs, which makes the transition ``xi+ = Phi xi + G0 W + G1 W+`` explicit
+  (``zeta+ = Phi zeta + (Phi G1 + G0) W``); and the previous node's controls
+  and contact forces, so that the rate terms stay inside one stage;
+* the *controls* ``[Y, lambda, U, W]``: the outputs the nonlinear terms need,
+  the normal contact forces (kN), the controls (AMB additive currents in A,
+  piston demands in 0.1 mm) and the 17 input channels of the linear part.
 
-``Phi`` is block diagonal in the modal states. The stage constraints are
-``Y = C V (zeta + G1 W)``, ``W = w(Y, lambda, U)``, ``0 <= gap = c_t +
-h(lambda) - delta_r`` and the Scholtes relaxation ``lambda gap <= sigma``
-(kN x 0.1 mm, the bound tightened stage by stage), the AMB force within the
-capacity (or, for the amplifier lag's first three time constants, within the
-load the rub state starts with where that is larger), the AMB displacement
-away from the pole faces, the radial stroke per TDB (``p1^2 + p2^2 <= s^2``:
-the piston axes are orthonormal), the demand rate of the piston bandwidth
-and, over the final revolution, the rotor inside the clearance with a margin;
-at the last node (and, if the case says so, at every node of its final
-revolutions) the rotor at the TDBs and AMBs near the contact-free orbit.
+The stage constraints are ``Y = C V (zeta + G1 W)``, ``W = w(Y, lambda, U)``,
+``0 <= gap = c_t + h(lambda) - delta_r`` and ``lambda gap <= sigma`` (kN x
+0.1 mm, tightened stage by stage), with the AMB capacity and displacement,
+the piston stroke and rate, the TDB clearance and, optionally, the approach
+speed towards each ring. With a contact window, contact is resolved on its
+fine intervals and forbidden after it, where the rotor stays
+``free_clearance_margin_m`` inside the clearance at the nodes and at
+``inter_samples`` instants between them (the part of those checks known at an
+interval's start is carried as the state ``sub``). The last node, and the
+nodes of an orbit hold, are held near the contact-free orbit.
 
-The grid may be uneven (:attr:`relev.ocp.case.Case.steps_s`). With a contact
-window, contact is resolved on its fine intervals and forbidden after it:
-there the contact force is zero and the rotor stays ``free_clearance_margin_m``
-inside the clearance at the nodes and at ``inter_samples`` instants inside
-each interval. The state there is exact for the piecewise-linear inputs, and
-each instant needs the next node's inputs, so the part known at the interval's
-start is carried into the next stage as the state ``sub`` (four coordinates
-per instant: the rotor relative to each TDB); the stage structure stays.
-Without those checks a coarse plan can pass the rotor through the TDB between
-two nodes.
-
-With ``max_approach_speed_m_s`` set, every node after the first also bounds
-the rotor's radial speed towards each ring by that speed plus the room left
-over the braking time (:attr:`relev.ocp.case.Case.max_approach_speed_m_s`): an
-impact is shorter than an interval, and its force is out of the model's
-reach, so the plan keeps impacts slow.
-
-The objective is ``int sum lambda^2 dt`` (kN^2 s over the horizon) plus small
-penalties on the controls, their rate and the contact-force rate (a force
-that falls in a few nodes is a release the grid cannot resolve), a penalty on
-coming within
-``proximity_margin_m`` of either TDB (model errors near a contact decide which
-rub the real rotor falls into), and a terminal penalty on the modal distance
-to the contact-free orbit. ``objective = "peak"`` minimises the largest
-stage-wise force instead through a bound on every lambda (a slack of the
-first stage carried along as a state).
+The objective is ``int sum lambda^2 dt`` (kN^2 s) plus small penalties on
+the controls, their rate, the contact-force rate, proximity to the TDBs and
+the terminal modal distance to the orbit; ``objective = "peak"`` minimises
+the largest force instead. ``docs/solver.md`` gives the reasons.
 """
 
 from __future__ import annotations
@@ -215,9 +186,8 @@ class RecoveryNlp:
             changes["orbit_hold"] = empty
         if self.integral_rows.size:
             # removed rather than given infinite bounds, so that the first
-            # homotopy is the case's NLP without the key, row for row. FATROP
-            # does not ignore such rows: at 24 g its first stage took 1,647
-            # iterations with them and 1,490 without (as before they existed)
+            # homotopy is the case's NLP without the key, row for row: FATROP
+            # does not ignore rows with infinite bounds
             n = len(self.lbg) - self.integral_rows.size
             if not np.array_equal(self.integral_rows, np.arange(n, len(self.lbg))):
                 raise AssertionError("the integral-current rows are not the last rows")
@@ -308,14 +278,28 @@ def build_nlp(
     simulate_only: bool = False,
     fixed_u: np.ndarray | None = None,
 ) -> RecoveryNlp:
-    """Assemble the NLP of ``case``; ``x_guess`` (``n_x`` x ``N + 1``) sets the scaling.
+    """Assemble the NLP of ``case``.
 
-    ``x_orbit`` is the contact-free orbit at the phases of the nodes it holds
-    (:attr:`relev.ocp.case.Case.orbit_nodes`, ``n_x x m``, the final node last).
-
-    With ``simulate_only`` the controls are fixed (at ``fixed_u``, physical
-    ``8 x (N + 1)``, or zero) and the objective is zero: a forward simulation
-    of the OCP model, used to check its fidelity.
+    Parameters
+    ----------
+    case
+        The case: grid, inputs, limits, weights.
+    om
+        The OCP model (:func:`relev.ocp.model.build_ocp_model`).
+    x_init
+        The rub state the OCP starts from (``n_x``).
+    x_guess, lam_guess_n
+        The initial guess at the nodes (``n_x x (N + 1)``; forces in N,
+        ``2 x (N + 1)``); it sets the scaling.
+    x_orbit
+        The contact-free orbit at the phases of the held nodes
+        (:attr:`relev.ocp.case.Case.orbit_nodes`, ``n_x x m``, the final node last).
+    simulate_only
+        Fix the controls and drop the objective: a forward simulation of
+        the OCP model, to check its fidelity.
+    fixed_u
+        With ``simulate_only``, the controls (physical, ``8 x (N + 1)``);
+        zero without it.
     """
     steps = case.steps_s
     n = len(steps)
@@ -388,7 +372,7 @@ def build_nlp(
             ubp[0, amb] = np.inf
         if approach:
             ubp[0, rows("approach speed")] = np.inf
-        # and the AMB load it starts with may exceed the capacity (24 g: 1.35 x).
+        # and the AMB load it starts with may exceed the capacity (22 g: 1.11 x).
         # The coil current follows its command only through the amplifier lag,
         # so no input can unload the AMB at once: for three lag time constants
         # the bound is the start's load where that is the larger
@@ -403,8 +387,8 @@ def build_nlp(
             ubp[n_fine + 1 :, rows("TDB clearance between the nodes")] = free**2
     # a row with neither bound constrains nothing: each node keeps only the
     # others, and carries the clearance checks' part (sub) only where its
-    # checks are bounded (after the contact window). In the window those
-    # rows and states were 30 % of an IPOPT iteration at 24 g.
+    # checks are bounded (after the contact window): the factorisation's
+    # cost grows fast with a stage's size.
     keep = np.isfinite(lbp) | np.isfinite(ubp)
     sub_rows = rows("TDB clearance between the nodes")
     sub_nodes = keep[:, sub_rows].any(axis=1)

@@ -1,17 +1,19 @@
-"""Solving the recovery NLP: IPOPT (MUMPS) on a warm-started Scholtes homotopy.
+"""Solving the recovery NLP: a Scholtes homotopy on FATROP and IPOPT (MUMPS).
 
-The relaxation bound ``sigma`` goes from ``sigma_start`` down to
-``sigma_end`` by ``sigma_factor`` per stage (nosnoc's defaults: 1 to 1e-8 by
-0.1). Only the bounds of the complementarity rows change between stages, so
-the solver is built (and its SX expanded) once; each stage starts from the
-previous primal and dual solution.
+The relaxation bound ``sigma`` of ``lambda * gap <= sigma`` goes from
+``sigma_start`` down to ``sigma_end`` by ``sigma_factor`` per stage (nosnoc's
+defaults: 1 to 1e-8 by 0.1). Only the bounds of the complementarity rows
+change between stages, so each solver is built once, and each stage starts
+from the previous primal and dual solution. By default (``hybrid``) FATROP
+solves the first, long stage from the initial guess and IPOPT the rest.
 
-With an orbit hold (:attr:`relev.ocp.case.Case.orbit_hold_revolutions`, or the
-integral-current rows of
-:attr:`relev.ocp.case.Case.terminal_integral_current_tolerance_a`) the homotopy
-runs twice: without the hold from the initial guess down to
-:attr:`SolverOptions.hold_sigma_start`, then with it from that solution.
-With both, the hold alone gets one stage at that sigma in between.
+With an orbit hold (:attr:`relev.ocp.case.Case.orbit_hold_revolutions`) or
+integral-current rows
+(:attr:`relev.ocp.case.Case.terminal_integral_current_tolerance_a`) the
+homotopy runs twice: without them from the initial guess down to
+:attr:`SolverOptions.hold_sigma_start`, then with them from that solution;
+with both, the hold alone gets one stage at that sigma in between.
+``docs/solver.md`` gives the reasons for these choices.
 """
 
 from __future__ import annotations
@@ -30,14 +32,17 @@ from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 WARM_MU_INIT = 1e-6
 """FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
 WARM_ADAPTIVE_MU_INIT = 1e-4
+"""IPOPT's initial barrier parameter on an adaptive warm stage."""
 RESIDUAL_GOAL_N = 1.0
 RESIDUAL_GOAL_M = 10e-9
+"""A converged solution is complementary within 1 N or 10 nm at every node."""
 WORST_REPORTED = 4
+"""Constraint groups reported for a failed stage (``worst_violations``)."""
 
 
 @dataclass(frozen=True)
 class SolverOptions:
-    """IPOPT and homotopy settings (defaults from the case file when built by :func:`options_for`)."""
+    """FATROP, IPOPT and homotopy settings (from the case file when built by :func:`options_for`)."""
 
     sigma_start: float = 1.0
     sigma_end: float = 1e-8
@@ -46,52 +51,35 @@ class SolverOptions:
     max_iter: int = 300
     linear_solver: str = "mumps"
     mumps_pivot_order: int = 4
-    """MUMPS's fill-reducing ordering: 4 is PORD. On the windowed 22 g NLP an
-    IPOPT iteration took 0.68 times as long with PORD as with IPOPT's
-    automatic choice (AMD 1.82, AMF 0.97; median of 3 runs of 12 iterations,
-    ``python benchmarks/ocp.py --compare-linear``)."""
+    """MUMPS's fill-reducing ordering: 4 is PORD, the fastest on this NLP
+    (``python benchmarks/ocp.py --compare-linear`` compares them)."""
     mumps_scaling: int = 0
-    """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand
-    (kN, 0.1 mm). Dropping it saves a quarter of an iteration with the
-    automatic ordering (0.75 x) and nothing measurable with PORD (0.69 x
-    against 0.68 x)."""
+    """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand (kN, 0.1 mm)."""
     print_level: int = 0
     progress: bool = True
     solver: str = "hybrid"
     fatrop_down_to_sigma: float = 1.0
     """With ``hybrid``: FATROP for the stages with sigma at or above this (the
-    first, long one from the initial guess: FATROP's Riccati step costs a
-    quarter of IPOPT/MUMPS's), IPOPT below it. Taking FATROP down to 1e-2
-    made the m22g homotopy stall for more than 10 minutes. A failed FATROP
-    stage is retried with IPOPT from the same point."""
+    first, long one from the initial guess, where its Riccati step is the
+    cheaper), IPOPT below it, where FATROP carries the homotopy poorly. A
+    failed FATROP stage is retried with IPOPT from the same point."""
     hold_sigma_start: float = 1e-2
     """With an orbit hold, where the first homotopy (without the hold) ends and
     the second (IPOPT, with the hold, from that solution) starts; also where
-    a warm-started homotopy starts (:func:`solve`). From the follow-the-rotor guess with the hold in
-    place (40 um), FATROP's first stage on the 24 g case stopped after 1,920
-    iterations (1,263 s); from the solution without it IPOPT met its 10 um
-    hold at sigma = 1e-2 in 353 iterations (1,302 s)."""
+    a warm-started homotopy starts (:func:`solve`). The hold is hard to meet
+    from the initial guess, easy from the solution without it."""
     ipopt_expand: bool = False
-    """Expand IPOPT's NLP to SX before solving. Its function evaluations then
-    cost next to nothing, but the solver takes far longer to build. From the
-    22 g guess an iteration took 0.71 times as long (evaluations 31 % of an
-    iteration on MX, 1 % expanded) and the build 54 s instead of 5 s
-    (``python benchmarks/ocp.py --case m22g --compare-expand``, two solves
-    sharing the cores); on the 24 g NLP 0.57 times, and 66-74 s. Off: the
-    committed results were made without, and the homotopy is sensitive to
-    rounding (see the IPOPT options below)."""
+    """Expand IPOPT's NLP to SX before solving: cheaper function evaluations,
+    a build about ten times as long (``python benchmarks/ocp.py
+    --compare-expand``). Off by default: the homotopy's path is sensitive to
+    the rounding that expansion changes."""
     monotone_down_to_sigma: float = 1e-4
     """A warm-started IPOPT stage with sigma at or above this keeps the barrier
     parameter monotone from :data:`WARM_MU_INIT`; the smaller sigmas let
-    IPOPT adapt it from :data:`WARM_ADAPTIVE_MU_INIT`. On the 24 g warm
-    homotopy the adaptive rule raised it from 1e-9 to 0.25 in the first nine
-    iterations at sigma = 1e-3 and took 215 iterations where the monotone
-    one took 50; below 1e-4 the adaptive rule was the faster (9-11
-    iterations a stage against 14-25, and a stall at 1e-8 with a fixed
-    1e-6). From the simulated guess (no multipliers) the adaptive rule
-    stays: 110 iterations against 186. Over the five exported cases the
-    rule took 0.82 times the iterations (m24g 0.47, but the two TDB-only
-    cases 1.21 and 1.24; results/NOTES.md, "Warm-stage barrier")."""
+    IPOPT adapt it from :data:`WARM_ADAPTIVE_MU_INIT`. At the larger sigmas
+    the adaptive rule can raise the barrier far from a warm point; at the
+    smaller ones it is the faster. A first stage from a simulated guess (no
+    multipliers) stays adaptive."""
     max_wall_time_s: float | None = None
     """IPOPT's wall-clock limit per stage (FATROP has none): a bound on a
     solve that must not hold up the rest, such as a re-plan in a study."""
@@ -106,6 +94,15 @@ class SolverOptions:
 
 
 def options_for(case: Any, progress: bool = True) -> SolverOptions:
+    """The solver settings a case file gives.
+
+    Parameters
+    ----------
+    case
+        A :class:`relev.ocp.case.Case`.
+    progress
+        Log a line per stage.
+    """
     return SolverOptions(
         case.sigma_start,
         case.sigma_end,
@@ -119,6 +116,8 @@ def options_for(case: Any, progress: bool = True) -> SolverOptions:
 
 @dataclass
 class Stage:
+    """One homotopy stage: its relaxation bound, outcome, cost and residuals."""
+
     sigma: float
     status: str
     success: bool
@@ -137,7 +136,7 @@ class Stage:
     """Of ``time_s``, the time spent evaluating the NLP's functions and
     derivatives (the rest is mostly the solver's linear algebra)."""
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
-    """For a failed stage, the constraint groups violated where it stopped,
+    """For a failed stage, the constraint groups violated where it ended,
     worst first (:meth:`relev.ocp.problem.RecoveryNlp.violations`)."""
     barrier: str = ""
     """How IPOPT moved its barrier parameter in the stage: ``monotone`` or ``adaptive`` (FATROP: its own)."""
@@ -150,6 +149,9 @@ class Stage:
 
 @dataclass
 class OcpSolution:
+    """The stages run and the last iterate: scaled ``z``, and unscaled states
+    ``x``, contact forces ``lam_n`` (N) and controls ``u`` at ``times_s``."""
+
     stages: list[Stage]
     z: np.ndarray
     x: np.ndarray
@@ -271,10 +273,7 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, m
         "ipopt.mu_strategy": "adaptive",
         "ipopt.bound_relax_factor": 0.0,
         "print_time": 0,
-        # Not expanded: the IPOPT stages then follow the path the committed
-        # results were made on. With expand=True (same functions, different
-        # rounding) the 22 g stage at sigma = 0.1 took more than 300
-        # iterations: the homotopy is that sensitive, see results/NOTES.md.
+        # not expanded by default: see SolverOptions.ipopt_expand
         "expand": opts.ipopt_expand,
     }
     if opts.max_wall_time_s is not None:
@@ -287,24 +286,31 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, m
 
 
 def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool = False) -> OcpSolution:
-    """The homotopy from ``z0``; with an orbit hold, first without it down to
-    ``hold_sigma_start``, then with it from that solution to ``sigma_end``
-    (the first homotopy's smaller sigmas would be solved again with the
-    hold). A homotopy that fails is returned as it is, with the stages
-    before it: unconverged, so never exported.
+    """Run the homotopy from ``z0``.
 
-    With both an orbit hold and integral-current rows the conditions come
-    one at a time: one stage at ``hold_sigma_start`` with the hold alone,
-    then the held homotopy with every condition from its solution. From the
-    solution without either, the 24 g case's first stage with both had not
-    converged after 102 minutes; from the hold-only optimum it took 214
-    iterations. The hold-only stage itself is slow at 24 g: 353 iterations
-    (22 min) once, 543 (93 min) in a later run, and unfinished after an
-    hour in a third.
+    Without hold conditions, one homotopy. With an orbit hold or
+    integral-current rows, first without them down to ``hold_sigma_start``,
+    then (IPOPT) with them from that solution to ``sigma_end``; with both,
+    one stage with the hold alone comes in between, since each condition is
+    hard to meet from far away.
 
-    With ``warm_start`` (``z0`` near a solution: a solved trajectory's
-    simulation) one homotopy runs, with every condition in place, from
-    ``hold_sigma_start`` with IPOPT.
+    Parameters
+    ----------
+    nlp
+        The NLP (:func:`relev.ocp.problem.build_nlp`).
+    z0
+        Scaled start point (:meth:`relev.ocp.problem.RecoveryNlp.scaled_guess`).
+    opts
+        Solver and homotopy settings.
+    warm_start
+        ``z0`` is near a solution (a solved trajectory's simulation): one
+        IPOPT homotopy from ``hold_sigma_start`` with every condition in place.
+
+    Returns
+    -------
+    OcpSolution
+        Every stage run. A stage that fails ends the homotopy, and the
+        solution is then unconverged: never exported.
     """
     held_opts = replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start)
     if warm_start:
