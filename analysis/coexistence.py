@@ -1,6 +1,9 @@
 """Where does a disturbance leave the rotor in persistent rub? A speed x unbalance map.
 
-For each (speed, unbalance mass per disk) the rotor starts on its steady
+For each (speed, unbalance mass per disk, at the phases ``MAP_PHASES_DEG``:
+Disks 1 and 3 turned by +10 / -10 deg, as in the scenario and case files, so
+that the rotor's end-to-end symmetry does not leave the rub side to
+rounding) the rotor starts on its steady
 contact-free orbit (linear closed loop, then the nonlinear simulation), takes
 the disturbance, and is watched for ``observe_s`` after it. Outcomes:
 
@@ -74,6 +77,9 @@ def linear_tdb_orbit(rig: Rig, rotor: Any, ub: Unbalance, speed: float) -> float
     return max(float(orbit_semi_major(*(rotor.translation_map(f"tdb_{t.name}") @ q))) for t in rig.tdb.stations)
 
 
+MAP_PHASES_DEG = (10.0, 0.0, -10.0)
+
+
 def run_point(
     rig_path: str | None,
     speed: float,
@@ -82,12 +88,18 @@ def run_point(
     observe_s: float,
     options: SimOptions,
     disks: tuple[str, ...] | None = None,
+    phases_deg: tuple[float, ...] = MAP_PHASES_DEG,
 ) -> MapPoint:
-    """One map point (a top-level function so that worker processes can run it)."""
+    """One map point (a top-level function so that worker processes can run it).
+
+    ``phases_deg`` gives one phase per disk of ``disks`` (default: every disk
+    of the rig, in order)."""
     rig = load_rig(rig_path)
     rotor = build_rotor(rig)
     names = disks or tuple(d.name for d in rig.disks)
-    ub = Unbalance.on_disks(rig, {d: mass_kg for d in names})
+    if len(phases_deg) != len(names):
+        raise ValueError(f"{len(phases_deg)} phases for {len(names)} disks {names}")
+    ub = Unbalance.on_disks(rig, {d: mass_kg for d in names}, dict(zip(names, phases_deg)))
     lin = linear_tdb_orbit(rig, rotor, ub, speed)
     if lin > NO_FREE_ORBIT_FRACTION * rig.tdb.clearance_m:
         return MapPoint(speed, mass_kg, "no-free-orbit", float("nan"), float("nan"), lin)
@@ -118,6 +130,7 @@ class CoexistenceMap:
     points: list[MapPoint]
     disturbance: Disturbance
     observe_s: float
+    phases_deg: tuple[float, ...] = MAP_PHASES_DEG
 
     def grid(self, field: str = "outcome") -> np.ndarray:
         g = np.empty((len(self.masses_kg), len(self.speeds_rad_s)), dtype=object)
@@ -156,6 +169,7 @@ class CoexistenceMap:
             "masses_kg": self.masses_kg,
             "disturbance": self.disturbance.__dict__,
             "observe_s": self.observe_s,
+            "unbalance_phases_deg": self.phases_deg,
             "legend": OUTCOME_CODES,
             "map": self.text().splitlines(),
             "points": [{**p.__dict__, "full_rub": p.full_rub} for p in self.points],
@@ -212,8 +226,10 @@ def coexistence_map(
     rig_path: str | None = None,
     workers: int | None = None,
     progress: bool = True,
+    phases_deg: tuple[float, ...] = MAP_PHASES_DEG,
 ) -> CoexistenceMap:
-    """Run the grid on ``workers`` processes (default: one per core)."""
+    """Run the grid on ``workers`` processes (default: one per core), each disk
+    at its phase of ``phases_deg``."""
     opt = options or SimOptions(step_s=2e-5, energy_audit=False, progress=False)
     speeds = np.asarray(speeds_rad_s, dtype=float)
     masses = np.asarray(masses_kg, dtype=float)
@@ -223,13 +239,13 @@ def coexistence_map(
     n_workers = workers or os.cpu_count() or 1
     if n_workers <= 1:
         for k, (w, m) in enumerate(jobs):
-            points.append(run_point(rig_path, w, m, disturbance, observe_s, opt))
+            points.append(run_point(rig_path, w, m, disturbance, observe_s, opt, phases_deg=phases_deg))
             prog.update(k + 1)
     else:
         with ProcessPoolExecutor(n_workers) as ex:
-            futs = [ex.submit(run_point, rig_path, w, m, disturbance, observe_s, opt) for w, m in jobs]
+            futs = [ex.submit(run_point, rig_path, w, m, disturbance, observe_s, opt, None, phases_deg) for w, m in jobs]
             for k, f in enumerate(futs):
                 points.append(f.result())
                 prog.update(k + 1)
     prog.close()
-    return CoexistenceMap(speeds, masses, points, disturbance, observe_s)
+    return CoexistenceMap(speeds, masses, points, disturbance, observe_s, tuple(phases_deg))

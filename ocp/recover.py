@@ -16,7 +16,6 @@
 
 from __future__ import annotations
 
-import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.strategies import run_paper_strategies
-from relev.model.output import package_version, save_figure, write_json
+from relev.model.output import package_version, write_json
 from relev.model.progress import log
 from relev.model.rig import Rig
 from relev.model.rotor import RotorModel
@@ -161,44 +160,10 @@ class Recovery:
         return out
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
-        import matplotlib.pyplot as plt
+        """The recovery figure (:func:`relev.ocp.recovery_plot.plot_recovery`)."""
+        from relev.ocp.recovery_plot import plot_recovery
 
-        om = self.setup.model
-        sol = self.solution
-        fig, ax = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-        t_ms = sol.times_s * 1e3
-        x = sol.x
-        for j, name in enumerate(om.tdb_names):
-            r_pred = np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ x))
-            ax[0, j].plot(t_ms, sol.lam_n[j] / 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
-            ax[1, j].plot(t_ms, r_pred * 1e3, "o-", ms=2.5, color="k", label="OCP prediction")
-            runs = [
-                (label, r)
-                for label, r in (("replay", self.replay), ("replay, OCP's rotor", self.replay_ocp_rotor))
-                if r is not None
-            ]
-            runs += list(self.strategies.items())
-            for label, run in runs:
-                tt = (run.time_s - self.t0) * 1e3
-                lw = 1.0 if label == "replay" else 0.6
-                ax[0, j].plot(tt, run.channels[f"tdb_{name}_contact_force_N"] / 1e3, lw=lw, label=label)
-                ax[1, j].plot(tt, run.channels[f"tdb_{name}_rotor_radius_m"] * 1e3, lw=lw, label=label)
-            ax[0, j].set_title(f"contact force at TDB-{name}", fontsize=9)
-            ax[0, j].set_ylabel("contact force (kN)")
-            ax[1, j].set_title(f"rotor orbit radius at TDB-{name}", fontsize=9)
-            ax[1, j].set_ylabel("radius (mm)")
-            ax[1, j].axhline(om.rig.tdb.clearance_m * 1e3, color="k", ls="--", lw=0.6)
-            ax[1, j].set_xlabel("time after the OCP start (ms)")
-            for a in ax[:, j]:
-                a.axvline(self.case.horizon_s * 1e3, color="0.5", ls=":", lw=0.8)
-                a.grid(True, alpha=0.3)
-                a.set_xlim(-2, (self.case.horizon_s + 0.1) * 1e3)
-        ax[0, 0].legend(fontsize=7)
-        # wrapped: a case's description may be wider than the figure
-        title = textwrap.fill(f"{self.case.name}: {self.case.description}", 150)
-        fig.suptitle(f"{title}\nOCP {self.solution.status}; inputs: {self.case.inputs}", fontsize=9)
-        fig.tight_layout()
-        return save_figure(fig, path_stem, pdf)
+        return plot_recovery(self, path_stem, pdf)
 
 
 def integral_current_offset(state: SimState, orbit: SimState, om: OcpModel) -> np.ndarray:

@@ -12,19 +12,18 @@ pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
-def small(rig, rotor, sim_model):
-    """The 22 g case itself: shorter horizons or coarser grids than its 6 x 12
-    intervals stalled in the homotopy, so CI solves the real case (about
-    9 min, 156 intervals with the contact window)."""
+def solved(rig, rotor, sim_model):
+    """The 22 g case itself (156 intervals with the contact window): shorter
+    horizons or coarser grids than its 6 x 12 stall in the homotopy."""
     case = load_case(CASE_DIR / "m22g.toml", rig)
     return solve_case(case, rig, rotor, sim_model, progress=False)
 
 
-def test_small_ocp_solves_with_complementarity_and_bounds(small, rig):
-    sol = small.solution
+def test_the_22_g_ocp_solves_with_complementarity_and_bounds(solved, rig):
+    sol = solved.solution
     assert sol.success, sol.summary()
     assert sol.complementarity_residual_N <= 1.0 and sol.complementarity_residual_m <= 10e-9
-    c = small.case
+    c = solved.case
     u = sol.u
     assert np.abs(u[:4]).max() <= c.max_current_a * (1 + 1e-6)
     radial = np.hypot(u[4::2], u[5::2])
@@ -36,13 +35,13 @@ def test_small_ocp_solves_with_complementarity_and_bounds(small, rig):
     assert np.all(sol.lam_n[:, c.fine_intervals :] == 0.0)
 
 
-def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(small):
+def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(solved):
     """After the first stage (FATROP, its own rule) each IPOPT stage starts
     from the one before; it keeps the barrier parameter monotone while sigma
     is at least ``monotone_down_to_sigma`` and lets IPOPT adapt it below."""
     from relev.ocp.solver import SolverOptions
 
-    stages = small.solution.stages
+    stages = solved.solution.stages
     edge = SolverOptions().monotone_down_to_sigma
     # the first stage is FATROP's or, where FATROP stopped, IPOPT's from the guess (adaptive)
     assert (stages[0].solver, stages[0].barrier) in (("fatrop", ""), ("ipopt", "adaptive"))
@@ -52,16 +51,16 @@ def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(small):
     assert "monotone" in expected and "adaptive" in expected
 
 
-def test_prediction_is_converged_in_the_step(small):
+def test_prediction_is_converged_in_the_step(solved):
     """The optimal controls run through the OCP model on a uniform grid four
     times finer than the contact window's: the same forces, and no contact
     (nor the rotor nearer a TDB than the margin, to 2 um) after the window,
     between the nodes as at them."""
     from relev.ocp.forward import run_model
 
-    sol, om, c = small.solution, small.setup.model, small.case
+    sol, om, c = solved.solution, solved.setup.model, solved.case
     t = np.linspace(0.0, c.horizon_s, c.horizon_revolutions * 4 * c.contact_intervals_per_revolution + 1)
-    run = run_model(om, small.setup.x_init, t, lambda tk: np.array([np.interp(tk, sol.times_s, r) for r in sol.u]))
+    run = run_model(om, solved.setup.x_init, t, lambda tk: np.array([np.interp(tk, sol.times_s, r) for r in sol.u]))
     assert run.converged.all()
     assert run.lam_n.max() == pytest.approx(sol.predicted_peak_contact_force_N, rel=0.05)
     after = t > c.contact_revolutions * c.revolution_s
@@ -71,63 +70,107 @@ def test_prediction_is_converged_in_the_step(small):
     assert radius[:, after].max() < om.rig.tdb.clearance_m - c.free_clearance_margin_m + 2e-6
 
 
-def test_replay_agrees_with_the_prediction(small, replayed):
+def test_replay_agrees_with_the_prediction(solved, replayed):
     """The issue's goal, on the 22 g case: the high-fidelity replay's peak
     contact force within 25 % of the predicted one, and the contact ending
     within one revolution of the predicted time."""
     import dataclasses
 
     _, _, run = replayed
-    rep = dataclasses.replace(small, replay=run).summary()["replay"]
+    rep = dataclasses.replace(solved, replay=run).summary()["replay"]
     assert rep["contact_free_at_end"] and rep["stays_contact_free_after_inputs"]
     assert abs(rep["peak_vs_predicted"] - 1.0) <= 0.25, rep
     assert rep["contact_end_difference_revolutions"] <= 1.0, rep
 
 
-def test_exported_trajectory_carries_the_solution(small, rig, tmp_path):
-    tr = trajectory_of(small)
+def test_exported_trajectory_carries_the_solution(solved, rig, tmp_path):
+    tr = trajectory_of(solved)
     tr.write(tmp_path / "opt", rig)
     from relev.model.trajectory import InputTrajectory
 
     back = InputTrajectory.read(tmp_path / "opt.npz", rig)
-    assert back.metadata["solver_status"] == small.solution.status
-    assert back.metadata["time_origin_s"] == pytest.approx(small.t0)
-    assert np.allclose(back.tdb_demand_m, small.solution.u[4:].T)
+    assert back.metadata["solver_status"] == solved.solution.status
+    assert back.metadata["time_origin_s"] == pytest.approx(solved.t0)
+    assert np.allclose(back.tdb_demand_m, solved.solution.u[4:].T)
     assert "predicted_tdb_A_contact_force_N" in back.extra
 
 
-def test_recovery_figure_is_written_with_a_long_description(small, tmp_path):
+def test_recovery_figure_is_written_with_a_long_description(solved, tmp_path):
     import dataclasses
 
-    case = dataclasses.replace(small.case, description="a very long description " * 20)
-    rec = Recovery(case, small.setup, small.nlp, small.solution)
+    case = dataclasses.replace(solved.case, description="a very long description " * 20)
+    rec = Recovery(case, solved.setup, solved.nlp, solved.solution)
     paths = rec.plot(tmp_path / "recovery", pdf=True)
     assert [p.suffix for p in paths] == [".png", ".pdf"] and all(p.stat().st_size > 0 for p in paths)
 
 
-def test_unconverged_solve_is_never_exported(small):
+def test_recovery_figure_draws_every_run_its_per_step_peaks_and_the_references(solved, replayed, rig, rotor, sim_model):
+    """Every run is drawn on every panel, until every run is contact-free (or
+    ends); the peak markers are the per-step peaks the summary reports; the
+    clearance and the horizon are in the legend, the title is in words."""
+    import dataclasses
+
+    from relev.analysis.strategies import run_paper_strategies
+    from relev.ocp.recovery_plot import recovery_figure, time_span_s
+
+    su = solved.setup
+    ub = solved.case.unbalance.unbalance(rig)
+    t0 = float(su.rub_state.t_s)
+    strategies = run_paper_strategies(
+        sim_model, rotor, ub, solved.case.speed_rad_s, su.rub_state, t0, 0.4, su.first_tdb, names=("tdb_staggered",)
+    )
+    rec = dataclasses.replace(solved, replay=replayed[2], replay_ocp_rotor=replayed[2], strategies=strategies)
+    fig = recovery_figure(rec)
+    axes = fig.axes
+    assert len(axes) == 8
+    runs = ["replay", "replay, OCP's rotor", *rec.strategies]
+    for a in axes:
+        labels = [ln.get_label() for ln in a.get_lines()]
+        assert "OCP prediction" in labels and "end of the OCP horizon" in labels
+        for name in runs:
+            assert any(lb.startswith(name + " (") for lb in labels), (name, labels)
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "TDB clearance" in legend and "end of the OCP horizon" in legend
+    assert all(any(t.startswith(n + " (") for t in legend) for n in runs)
+    span_ms = time_span_s(rec) * 1e3
+    assert axes[0].get_xlim()[1] == pytest.approx(span_ms)
+    for run in [rec.replay, *rec.strategies.values()]:
+        end = run.time_to_contact_free(rec.t0)
+        assert end is None or (end - rec.t0) * 1e3 < span_ms
+    for j, tdb in enumerate(rec.setup.model.tdb_names):
+        markers = [ln.get_ydata()[0] * 1e3 for ln in axes[j].get_lines() if ln.get_marker() == "v"]
+        peaks = [r.contact_stats[tdb]["peak_contact_force_N"] for _, r in [("replay", rec.replay), *rec.strategies.items()]]
+        for p in peaks:
+            if p > 0:
+                assert any(m == pytest.approx(p) for m in markers), (tdb, p, markers)
+    title = fig._suptitle.get_text()
+    assert "the OCP converged" in title and "Solve_Succeeded" not in title
+
+
+def test_unconverged_solve_is_never_exported(solved):
     import dataclasses
 
     from relev.ocp.solver import Stage
 
-    bad = dataclasses.replace(small.solution, stages=[Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0, 5.0, 1e-6)])
-    rec = Recovery(small.case, small.setup, small.nlp, bad)
+    stage = Stage(1.0, "Maximum_Iterations_Exceeded", False, 300, 1.0, 0.0, 5.0, 1e-6)
+    bad = dataclasses.replace(solved.solution, stages=[stage])
+    rec = Recovery(solved.case, solved.setup, solved.nlp, bad)
     with pytest.raises(NotConverged, match="did not converge"):
         trajectory_of(rec)
 
 
 @pytest.fixture(scope="module")
-def replayed(small, rig, sim_model, tmp_path_factory):
+def replayed(solved, rig, sim_model, tmp_path_factory):
     """The exported trajectory read back from its file and replayed."""
     from relev.model.trajectory import InputTrajectory
     from relev.ocp.recover import replay
 
-    path = trajectory_of(small).write(tmp_path_factory.mktemp("traj") / "opt", rig, formats=("npz",))[0]
+    path = trajectory_of(solved).write(tmp_path_factory.mktemp("traj") / "opt", rig, formats=("npz",))[0]
     tr = InputTrajectory.read(path, rig)
-    return path, tr, replay(small, sim_model, tr)
+    return path, tr, replay(solved, sim_model, tr)
 
 
-def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
+def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(solved, replayed):
     """The OCP-rotor replay starts from the rub state projected onto the
     reduced basis: at the first record (0.1 ms in) the rotor at each TDB is
     within 1 um of the FE replay's and the TDB ring within 10 nm (the
@@ -137,21 +180,21 @@ def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(small, replayed):
     from relev.ocp.recover import replay_on_ocp_rotor
 
     _, tr, full = replayed
-    own = replay_on_ocp_rotor(small, tr)
-    red = small.setup.model.reduced
-    st = small.setup.rub_state
+    own = replay_on_ocp_rotor(solved, tr)
+    red = solved.setup.model.reduced
+    st = solved.setup.rub_state
     assert own.final_state.q.shape[0] == red.n_dof + 4
-    for name in small.setup.model.tdb_names:
+    for name in solved.setup.model.tdb_names:
         a = full.channels[f"tdb_{name}_rotor_radius_m"][0]
         b = own.channels[f"tdb_{name}_rotor_radius_m"][0]
         assert abs(a - b) < 1e-6, name
-    rubbing = [name for name, lam in zip(small.setup.model.tdb_names, st.lam) if lam > 0]
+    rubbing = [name for name, lam in zip(solved.setup.model.tdb_names, st.lam) if lam > 0]
     assert rubbing  # the projected state is a rub
     for name in rubbing:
         ch = f"tdb_{name}_bearing_x_m"
         assert abs(own.channels[ch][0] - full.channels[ch][0]) < 1e-8, name
     assert own.peak_contact_force_N == pytest.approx(full.peak_contact_force_N, rel=0.1)
-    rec = Recovery(small.case, small.setup, small.nlp, small.solution, replay_ocp_rotor=own)
+    rec = Recovery(solved.case, solved.setup, solved.nlp, solved.solution, replay_ocp_rotor=own)
     s = rec.summary()["replay_ocp_rotor"]
     assert s["rotor_dof"] == red.n_dof and s["peak_contact_force_N"] == own.peak_contact_force_N
 
@@ -172,14 +215,14 @@ def test_replay_applies_the_files_inputs(replayed, rig):
     assert np.abs(run.channels["amb_A+45_input_A"][t > tr.times_s[-1] + 1e-4]).max() == 0.0
 
 
-def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
+def test_robustness_identity_sample_reproduces_the_replay(solved, rig, replayed):
     """A sample with no perturbation is the replay of the exported trajectory."""
     from relev.ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
 
     path, _, nominal = replayed
     identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient)
     row = run_sample(identity, Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5))
-    assert row["rub"] and row["rub_tdb"] == small.setup.first_tdb
+    assert row["rub"] and row["rub_tdb"] == solved.setup.first_tdb
     assert row["optimal_success"] == nominal.contact_free_at_end
     assert row["optimal_peak_N"] == pytest.approx(nominal.peak_contact_force_N, rel=1e-6)
     # with no start shift the keyphasor trigger fires at once: the same run
@@ -193,13 +236,13 @@ def test_robustness_identity_sample_reproduces_the_replay(small, rig, replayed):
     assert lo == 0.0 and 0.2 < hi < 0.35
 
 
-def test_plan_from_the_rub_run_is_the_prepared_setup(small, rig, rotor, sim_model):
+def test_plan_from_the_rub_run_is_the_prepared_setup(solved, rig, rotor, sim_model):
     """Re-planning starts from a measured state through the same code path
     the main job takes: from the main job's own rub run it gives its setup."""
     from relev.ocp.setup import plan_from
 
-    su = small.setup
-    again = plan_from(small.case, rig, rotor, sim_model, su.rub_run)
+    su = solved.setup
+    again = plan_from(solved.case, rig, rotor, sim_model, su.rub_run)
     assert again.t0_s == su.t0_s
     for name in ("x_init", "x_guess", "lam_guess_n", "u_guess", "x_orbit_final"):
         assert np.array_equal(getattr(again, name), getattr(su, name)), name
