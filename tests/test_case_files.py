@@ -48,7 +48,7 @@ def test_every_shipped_case_loads_and_the_results_run_names_them(rig):
     """Each case file under ``ocp/cases`` passes the loader's checks under its
     own name, and ``relev results`` asks only for cases that exist (each run
     with the inputs its file gives)."""
-    from relev.sim_commands import RESULT_CASES, RESULT_GUESSED_CASES, SCHEDULE_CASES
+    from relev.defaults import RESULT_CASES, RESULT_GUESSED_CASES, SCHEDULE_CASES
 
     cases = {name: load_case(name, rig) for name in available_cases()}
     assert all(c.name == name for name, c in cases.items())

@@ -4,105 +4,111 @@ Every subcommand takes ``--rig FILE`` (default: the embedded Bath rig),
 ``--out DIR`` and ``--json``. With ``--json`` the machine-readable summary is
 the only thing on stdout; progress and messages go to stderr. A bad input
 file gives one message naming the file and the key, and exit code 2.
+
+This module only builds the parser and dispatches: :data:`SUBCOMMANDS` names
+each subcommand's options and its implementation (``module:function``),
+imported when the subcommand runs, so ``relev --help`` loads no numerical
+library beyond numpy. The commands' shared helpers are in
+:mod:`relev.command`, their defaults in :mod:`relev.defaults`.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
-from relev.model.config import ConfigError
-from relev.model.output import to_json
-from relev.model.timeseries import TimeSeriesError
-from relev.model.trajectory import TrajectoryError
+from relev import defaults as D
+from relev.command import (
+    EXIT_BAD_INPUT,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    CommandFailed,
+    bad_input_errors,
+    names_help,
+)
 
-EXIT_BAD_INPUT = 2
-EXIT_FAILED = 1
+
+class HelpFormatter(argparse.HelpFormatter):
+    """Every option's help ends with its default: numbers lists space-separated,
+    flags as ``off``. An option whose help already states its default (``(default``)
+    or whose default is None (the help says what None means) is left as written."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        if not action.option_strings or "(default" in text or d is None or d is argparse.SUPPRESS:
+            return text
+        if action.nargs == 0:
+            return f"{text} (default: {'on' if d else 'off'})"
+        shown = " ".join(_shown(x) for x in d) if isinstance(d, (list, tuple)) else _shown(d)
+        return f"{text} (default: {shown.replace('%', '%%')})"
 
 
-class CommandFailed(Exception):
-    """A run that completed but did not achieve its goal (exit code 1)."""
+def _shown(x: Any) -> str:
+    return f"{x:g}" if isinstance(x, float) else str(x)
 
 
-class BadInput(Exception):
-    """A bad argument other than a file's key (a table, a scheduler address): exit code 2."""
+# --- options -----------------------------------------------------------------
 
 
 def _common(p: argparse.ArgumentParser, out_default: str) -> None:
     p.add_argument("--rig", metavar="FILE", help="rig TOML file (default: the embedded Bath rig)")
-    p.add_argument("--out", metavar="DIR", default=out_default, help=f"output directory (default: {out_default})")
-    p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout")
+    p.add_argument("--out", metavar="DIR", default=out_default, help="output directory")
+    p.add_argument("--json", action="store_true", help="print a machine-readable summary on stdout (and nothing else)")
     p.add_argument("--pdf", action="store_true", help="write PDF figures beside the PNG ones")
 
 
-def _numbers(p: argparse.ArgumentParser, flag: str, default: list[float], what: str) -> None:
-    """A list-of-numbers option whose help names its default."""
-    shown = " ".join(f"{x:g}" for x in default)
-    p.add_argument(flag, type=float, nargs="+", default=default, help=f"{what} (default {shown})")
+def _case(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--case", required=True, help=f"case: {names_help('case')} (ocp/cases), or a TOML file")
 
 
 def _dask(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=int, help="local cluster workers (default: one per core)")
+    p.add_argument("--workers", type=int, metavar="N", help="local cluster workers (default: one per core)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from relev import linear_commands as lc
-    from relev import ocp_commands as oc
-    from relev import sim_commands as sc
-    from relev import sweep_commands as wc
+def _no_options(p: argparse.ArgumentParser) -> None:
+    pass
 
-    p = argparse.ArgumentParser(
-        prog="relev",
-        description="Re-levitation of flexible AMB rotors from persistent touchdown-bearing contact.",
-    )
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    c = sub.add_parser("rig", help="print the resolved rig (SI units) and its FE mesh")
-    _common(c, "out/rig")
-    c.set_defaults(func=lc.cmd_rig)
+def _amb(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--design", action="store_true", help="design the gains from the rig targets and print them as TOML")
 
-    c = sub.add_parser("amb", help="AMB loop: gains, equivalent coefficients, margins, sensitivity, stability")
-    _common(c, "out/amb")
-    c.add_argument("--design", action="store_true", help="design the gains from the rig targets and print them as TOML")
-    c.set_defaults(func=lc.cmd_amb)
 
-    c = sub.add_parser("campbell", help="Campbell diagram and critical speeds (k_me/c_me and designed loop)")
-    _common(c, "out/campbell")
-    c.add_argument("--max-speed", type=float, default=3000.0, help="highest speed, rad/s (default 3000)")
-    c.set_defaults(func=lc.cmd_campbell)
+def _campbell(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--max-speed", type=float, metavar="RAD_S", default=D.CAMPBELL_MAX_SPEED_RAD_S, help="highest speed, rad/s")
 
-    c = sub.add_parser("bode", help="steady unbalance response at the TDBs (the paper's Figure 2)")
-    _common(c, "out/bode")
-    c.add_argument(
+
+def _bode(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
         "--bearing",
         choices=("equivalent", "controller"),
         default="equivalent",
-        help="linearised k_me/c_me (paper) or the designed loop",
+        help="AMB model: the linearised k_me/c_me (the paper's) or the designed loop",
     )
-    c.set_defaults(func=lc.cmd_bode)
 
-    c = sub.add_parser("reduce", help="modal reduction: frequency and response errors against the full model")
-    _common(c, "out/reduce")
-    c.add_argument("--cutoff", type=float, default=6000.0, help="mode cutoff, rad/s (default 6000)")
-    c.set_defaults(func=lc.cmd_reduce)
 
-    c = sub.add_parser("simulate", help="high-fidelity simulation of a scenario (fig3 ... fig7 or a file)")
-    _common(c, "out/simulate")
-    c.add_argument("scenario", help="scenario name in analysis/scenarios or a TOML file")
-    c.add_argument("--inputs", metavar="FILE", help="replay AMB/TDB input trajectories (CSV, MAT or NPZ)")
-    c.add_argument("--step", type=float, help="Newmark step, s (default: the simulator default)")
-    c.add_argument(
+def _reduce(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cutoff", type=float, metavar="RAD_S", default=D.REDUCE_CUTOFF_RAD_S, help="mode cutoff, rad/s")
+
+
+def _simulate(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help=f"scenario: {names_help('scenario')} (analysis/scenarios), or a TOML file")
+    p.add_argument("--inputs", metavar="FILE", help="replay AMB/TDB input trajectories (CSV, MAT or NPZ) (default: none)")
+    p.add_argument("--step", type=float, metavar="S", help="Newmark step, s (default: the simulator default)")
+    p.add_argument(
         "--contact-form",
         choices=("standard", "paper"),
         default="standard",
         help="Hertz compliance: standard (1-nu^2, TDB radius) or as printed in the paper",
     )
-    c.add_argument("--reduced", action="store_true", help="use the modally reduced rotor (never the default)")
-    c.add_argument(
+    p.add_argument("--reduced", action="store_true", help="use the modally reduced rotor")
+    p.add_argument(
         "--ensemble",
         type=int,
         default=1,
@@ -110,126 +116,244 @@ def build_parser() -> argparse.ArgumentParser:
         help="also run N-1 copies from initial states perturbed by 1e-12 (relative) and report each outcome's share; "
         "a scenario whose runs disagree is marked fragile (default 1: the nominal run alone)",
     )
-    c.add_argument("--no-progress", action="store_true", help="no progress bar")
-    c.set_defaults(func=sc.cmd_simulate)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    c = sub.add_parser("map", help="speed x unbalance map of persistent rub after a disturbance")
-    _common(c, "out/map")
-    c.add_argument("--speeds", type=float, nargs=3, metavar=("FROM", "TO", "STEP"), default=(850.0, 1150.0, 25.0))
-    c.add_argument("--masses-g", type=float, nargs="+", default=[7.5, 10.0, 12.0, 13.5, 15.0, 17.0, 20.0, 23.0])
-    c.add_argument("--force", type=float, default=600.0, help="disturbance force on Disk 2, N")
-    c.add_argument("--duration", type=float, default=0.1, help="disturbance duration, s")
-    c.add_argument("--observe", type=float, default=1.0, help="time watched after the disturbance, s")
-    c.add_argument("--workers", type=int, help="worker processes (default: one per core)")
-    c.set_defaults(func=sc.cmd_map)
 
-    c = sub.add_parser("recover", help="optimal recovery of a case: OCP, export, high-fidelity replay, paper strategies")
-    _common(c, "out/recover")
-    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
-    c.add_argument("--inputs", choices=("amb", "tdb", "both"), help="restrict the inputs (default: the case's)")
-    c.add_argument("--objective", choices=("energy", "peak"), help="integral of lambda^2 or the peak force (epigraph)")
-    c.add_argument(
+def _map(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--speeds", type=float, nargs=3, metavar=("FROM", "TO", "STEP"), default=D.MAP_SPEEDS_RAD_S, help="speed grid, rad/s"
+    )
+    p.add_argument("--masses-g", type=float, nargs="+", metavar="G", default=D.MAP_MASSES_G, help="unbalance mass per disk, g")
+    p.add_argument("--force", type=float, metavar="N", default=D.MAP_FORCE_N, help="disturbance force on Disk 2, N")
+    p.add_argument("--duration", type=float, metavar="S", default=D.MAP_DURATION_S, help="disturbance duration, s")
+    p.add_argument("--observe", type=float, metavar="S", default=D.MAP_OBSERVE_S, help="time watched after the disturbance, s")
+    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: one per core)")
+
+
+def _recover(p: argparse.ArgumentParser) -> None:
+    _case(p)
+    p.add_argument("--inputs", choices=("amb", "tdb", "both"), help="restrict the inputs (default: the case's)")
+    p.add_argument(
+        "--objective",
+        choices=("energy", "peak"),
+        help="integral of lambda^2 or the peak force (epigraph) (default: the case's)",
+    )
+    p.add_argument(
         "--guess",
         metavar="FILE",
         help="warm start from a trajectory solved before for this case (CSV, MAT or NPZ): the initial guess is its "
-        "simulation and one IPOPT homotopy runs from sigma = 1e-2 with every condition in place",
+        "simulation and one IPOPT homotopy runs from sigma = 1e-2 with every condition in place "
+        "(default: the case's heuristic guess, the TDBs following the rotor)",
     )
-    c.set_defaults(func=oc.cmd_recover)
 
-    c = sub.add_parser("schedules", help="TDB-only schedules beyond the paper's from a case's OCP start, and a TDB stroke scan")
-    _common(c, "out/schedules")
-    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
-    _numbers(c, "--strokes-mm", oc.STROKE_SCAN_MM, "TDB radial strokes for the follow schedules, mm")
-    c.set_defaults(func=oc.cmd_schedules)
 
-    c = sub.add_parser(
-        "reduction-replay", help="a case's trajectory replayed on the full rotor and on reduced rotors (the cutoff an OCP needs)"
+def _schedules(p: argparse.ArgumentParser) -> None:
+    _case(p)
+    p.add_argument(
+        "--strokes-mm",
+        type=float,
+        nargs="+",
+        metavar="MM",
+        default=D.STROKE_SCAN_MM,
+        help="TDB radial strokes for the follow schedules, mm",
     )
-    _common(c, "out/reduction_replay")
-    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
-    c.add_argument(
+
+
+def _reduction_replay(p: argparse.ArgumentParser) -> None:
+    _case(p)
+    p.add_argument(
         "--trajectory", required=True, metavar="FILE", help="input trajectory from the case's OCP start (CSV, MAT or NPZ)"
     )
-    _numbers(c, "--cutoffs-rad-s", oc.REDUCTION_CUTOFFS_RAD_S, "mode cutoffs of the reduced rotors, rad/s")
-    c.set_defaults(func=oc.cmd_reduction_replay)
+    p.add_argument(
+        "--cutoffs-rad-s",
+        type=float,
+        nargs="+",
+        metavar="RAD_S",
+        default=D.REDUCTION_CUTOFFS_RAD_S,
+        help="mode cutoffs of the reduced rotors, rad/s",
+    )
 
-    c = sub.add_parser("sweep", help="speed x unbalance x disturbance x strategy sweep on Dask (resumable)")
-    _common(c, "out/sweep")
-    c.add_argument("spec", help="sweep SPEC: a name in analysis/sweeps or a TOML file")
-    _dask(c)
-    c.set_defaults(func=wc.cmd_sweep)
 
-    c = sub.add_parser("atlas", help="draw the recoverability atlas from a stored sweep table")
-    _common(c, "out/sweep")
-    c.add_argument("table", help="a sweep results table (CSV)")
-    c.set_defaults(func=wc.cmd_atlas)
+def _sweep(p: argparse.ArgumentParser) -> None:
+    p.add_argument("spec", help=f"sweep SPEC: {names_help('sweep SPEC')} (analysis/sweeps), or a TOML file")
+    _dask(p)
 
-    c = sub.add_parser("robustness", help="success rate of the optimal trajectory under seeded perturbations, on Dask")
-    _common(c, "out/robustness")
-    c.add_argument("--case", required=True, help="case name in ocp/cases or a TOML file")
-    c.add_argument("--samples", type=int, default=200, help="number of perturbed samples (default 200)")
-    c.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    c.add_argument("--trajectory", metavar="FILE", help="the exported optimal inputs (default: from --recovery-dir)")
-    c.add_argument("--recovery-dir", default="results/recovery", help="where 'relev recover' wrote the case")
-    c.add_argument("--step", type=float, default=1e-5, help="simulator step, s (default 1e-5)")
-    c.add_argument(
+
+def _atlas(p: argparse.ArgumentParser) -> None:
+    p.add_argument("table", help="a sweep results table (CSV)")
+
+
+def _robustness(p: argparse.ArgumentParser) -> None:
+    _case(p)
+    p.add_argument("--samples", type=int, metavar="N", default=D.ROBUSTNESS_SAMPLES, help="number of perturbed samples")
+    p.add_argument("--seed", type=int, default=D.ROBUSTNESS_SEED, help="random seed")
+    p.add_argument("--trajectory", metavar="FILE", help="the exported optimal inputs (default: from --recovery-dir)")
+    p.add_argument(
+        "--recovery-dir", metavar="DIR", default=D.ROBUSTNESS_RECOVERY_DIR, help="where 'relev recover' wrote the case"
+    )
+    p.add_argument("--step", type=float, metavar="S", default=D.ROBUSTNESS_STEP_S, help="simulator step, s")
+    p.add_argument(
         "--replan-samples",
         type=int,
         default=0,
         metavar="N",
-        help="also re-solve the OCP from the measured state on the first N samples (an OCP solve each, 10+ min; default 0)",
+        help="also re-solve the OCP from the measured state on the first N samples (an OCP solve each, 10+ min)",
     )
-    _dask(c)
-    c.set_defaults(func=wc.cmd_robustness)
+    _dask(p)
 
-    c = sub.add_parser("results", help="regenerate the committed results/ (figures, summaries, index)")
-    _common(c, "results")
-    c.add_argument(
+
+def _results(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
         "--only",
         nargs="+",
-        help=f"only these parts ({' '.join(sc.RESULT_PARTS)}; index: the index alone)",
+        metavar="PART",
+        help=f"only these parts ({' '.join(D.RESULT_PARTS)}; index: the index alone) (default: all, then the index)",
     )
-    c.set_defaults(func=sc.cmd_results)
+
+
+@dataclass(frozen=True)
+class Subcommand:
+    name: str
+    help: str
+    """One line, in ``relev --help`` and atop ``relev NAME --help``."""
+    out: str
+    """The default ``--out``."""
+    options: Callable[[argparse.ArgumentParser], None]
+    """Adds the subcommand's own options (after the common ones)."""
+    run: str
+    """``module:function`` taking the parsed arguments, imported when the subcommand runs."""
+
+
+SUBCOMMANDS = (
+    Subcommand(
+        "rig", "print the resolved rig (SI units) and its FE mesh", "out/rig", _no_options, "relev.linear_commands:cmd_rig"
+    ),
+    Subcommand(
+        "amb",
+        "AMB loop: gains, equivalent coefficients, margins, sensitivity, stability",
+        "out/amb",
+        _amb,
+        "relev.linear_commands:cmd_amb",
+    ),
+    Subcommand(
+        "campbell",
+        "Campbell diagram and critical speeds (k_me/c_me and designed loop)",
+        "out/campbell",
+        _campbell,
+        "relev.linear_commands:cmd_campbell",
+    ),
+    Subcommand(
+        "bode",
+        "steady unbalance response at the TDBs (the paper's Figure 2)",
+        "out/bode",
+        _bode,
+        "relev.linear_commands:cmd_bode",
+    ),
+    Subcommand(
+        "reduce",
+        "modal reduction: frequency and response errors against the full model",
+        "out/reduce",
+        _reduce,
+        "relev.linear_commands:cmd_reduce",
+    ),
+    Subcommand(
+        "simulate",
+        "high-fidelity simulation of a scenario (fig3 ... fig7 or a file)",
+        "out/simulate",
+        _simulate,
+        "relev.sim_commands:cmd_simulate",
+    ),
+    Subcommand(
+        "map", "speed x unbalance map of persistent rub after a disturbance", "out/map", _map, "relev.sim_commands:cmd_map"
+    ),
+    Subcommand(
+        "recover",
+        "optimal recovery of a case: OCP, export, high-fidelity replay, paper strategies",
+        "out/recover",
+        _recover,
+        "relev.ocp_commands:cmd_recover",
+    ),
+    Subcommand(
+        "schedules",
+        "TDB-only schedules beyond the paper's from a case's OCP start, and a TDB stroke scan",
+        "out/schedules",
+        _schedules,
+        "relev.ocp_commands:cmd_schedules",
+    ),
+    Subcommand(
+        "reduction-replay",
+        "a case's trajectory replayed on the full rotor and on reduced rotors (the cutoff an OCP needs)",
+        "out/reduction_replay",
+        _reduction_replay,
+        "relev.ocp_commands:cmd_reduction_replay",
+    ),
+    Subcommand(
+        "sweep",
+        "speed x unbalance x disturbance x strategy sweep on Dask (resumable)",
+        "out/sweep",
+        _sweep,
+        "relev.sweep_commands:cmd_sweep",
+    ),
+    Subcommand(
+        "atlas", "draw the recoverability atlas from a stored sweep table", "out/sweep", _atlas, "relev.sweep_commands:cmd_atlas"
+    ),
+    Subcommand(
+        "robustness",
+        "success rate of the optimal trajectory under seeded perturbations, on Dask",
+        "out/robustness",
+        _robustness,
+        "relev.sweep_commands:cmd_robustness",
+    ),
+    Subcommand(
+        "results",
+        "regenerate the committed results/ (figures, summaries, index)",
+        "results",
+        _results,
+        "relev.results:cmd_results",
+    ),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="relev",
+        description="Re-levitation of flexible AMB rotors from persistent touchdown-bearing contact.",
+        epilog="'relev COMMAND --help' lists a command's options. Exit codes: 0 done, 1 the run did not achieve "
+        "its goal, 2 bad input.",
+        formatter_class=HelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for c in SUBCOMMANDS:
+        s = sub.add_parser(c.name, help=c.help, description=c.help[:1].upper() + c.help[1:] + ".", formatter_class=HelpFormatter)
+        _common(s, c.out)
+        c.options(s)
+        s.set_defaults(run=c.run)
     return p
 
 
-def emit(args: argparse.Namespace, summary: Any, text: Callable[[], str] | None = None) -> None:
-    """Print the summary as JSON (``--json``) or as text."""
-    if args.json:
-        sys.stdout.write(to_json(summary) + "\n")
-    elif text is not None:
-        sys.stdout.write(text() + "\n")
+def implementation(ref: str) -> Callable[[argparse.Namespace], Any]:
+    """The function ``module:function`` names (importing its module)."""
+    module, _, func = ref.partition(":")
+    return getattr(importlib.import_module(module), func)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    args = build_parser().parse_args(argv)
     try:
-        args.func(args)
-    except (ConfigError, TrajectoryError, TimeSeriesError) as exc:
-        sys.stderr.write(f"relev: error: {exc}\n")
-        return EXIT_BAD_INPUT
-    except BadInput as exc:
-        sys.stderr.write(f"relev: error: {exc}\n")
-        return EXIT_BAD_INPUT
+        implementation(args.run)(args)
     except CommandFailed as exc:
         sys.stderr.write(f"relev: {exc}\n")
         return EXIT_FAILED
     except KeyboardInterrupt:
         sys.stderr.write("relev: interrupted\n")
-        return 130
-    return 0
-
-
-def out_dir(args: argparse.Namespace) -> Path:
-    p = Path(args.out)
-    p.mkdir(parents=True, exist_ok=True)
-    return p
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        if not isinstance(exc, bad_input_errors()):
+            raise
+        sys.stderr.write(f"relev: error: {exc}\n")
+        return EXIT_BAD_INPUT
+    return EXIT_OK
 
 
 if __name__ == "__main__":
-    # Run the imported module, not this __main__ copy: the commands raise
-    # relev.cli's exception classes, which this copy would not catch.
-    from relev import cli
-
-    raise SystemExit(cli.main())
+    raise SystemExit(main())

@@ -1,13 +1,20 @@
 """Subcommands on the OCP cases: recover; schedules (TDB-only schedules from a case's OCP start);
-reduction-replay (a case's trajectory on the full and on reduced rotors)."""
+reduction-replay (a case's trajectory on the full and on reduced rotors).
+
+``run_*`` takes the rig file (``None``: the embedded Bath rig), the case
+(name or file), the output directory and keyword options and returns the
+summary; ``cmd_*`` is the subcommand around it.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+from pathlib import Path
 from typing import Any
 
-from relev.cli import BadInput, CommandFailed, emit, out_dir
+from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
+from relev.defaults import REDUCTION_CUTOFFS_RAD_S, STROKE_SCAN_MM
 from relev.model.output import write_json
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
@@ -17,36 +24,76 @@ from relev.ocp.case import load_case
 from relev.ocp.recover import NothingToRecover, check_origin, recover, replay_setup
 from relev.ocp.setup import case_rub
 
-REDUCTION_CUTOFFS_RAD_S = [3000.0, 6000.0, 12000.0, 30000.0, 60000.0, 100000.0]
-"""The cutoffs of ``relev reduction-replay``: the OCP's default 3000 rad/s up to
-the time scale of an impact (40-60 us), where the contact peaks converge."""
 
-STROKE_SCAN_MM = [0.1, 0.125, 0.15, 0.2]
-"""The TDB strokes (mm) of ``relev schedules``' follow scan: the rig's 0.1 mm and up to twice it."""
+class NothingToFree(CommandFailed):
+    """The case's disturbance does not leave the rotor in contact (``case``: its name)."""
+
+    def __init__(self, message: str, case: str) -> None:
+        super().__init__(message)
+        self.case = case
+
+
+class NotConverged(CommandFailed):
+    """The OCP of a case did not converge; nothing exported (``summary`` has the run)."""
+
+    def __init__(self, message: str, summary: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+def run_recover(
+    rig: str | None,
+    case: str | Path,
+    out: str | Path,
+    *,
+    inputs: str | None = None,
+    objective: str | None = None,
+    guess: str | None = None,
+    pdf: bool = False,
+) -> dict[str, Any]:
+    """Optimal recovery of a case (OCP, export, high-fidelity replay, paper strategies) into
+    ``out/<case>_<inputs>/``. ``inputs`` and ``objective`` (None: the case's) override the case
+    file; ``guess`` warm-starts from a trajectory file.
+
+    Raises :class:`NothingToFree` when the case does not rub, and
+    :class:`NotConverged` (after writing the summary) when the OCP does not converge.
+    """
+    r = load_rig(rig)
+    c = load_case(case, r)
+    if inputs:
+        c = c.with_inputs(inputs)
+    if objective:
+        c = dataclasses.replace(c, objective=objective)
+    rotor = build_rotor(r)
+    sm = build_sim_model(r, rotor)
+    o = out_dir(out)
+    g = InputTrajectory.read(guess, r) if guess else None
+    try:
+        rec = recover(c, r, rotor, sm, o, pdf, progress=True, guess=g)
+    except NothingToRecover as exc:
+        raise NothingToFree(str(exc), c.name) from None
+    s = rec.summary()
+    write_json(o / f"{c.name}_{c.inputs}" / "summary.json", s)
+    if not rec.solution.success:
+        raise NotConverged(f"the OCP for case {c.name} did not converge ({rec.solution.status}); nothing exported", s)
+    return s
 
 
 def cmd_recover(args: argparse.Namespace) -> dict[str, Any]:
-    rig = load_rig(args.rig)
-    case = load_case(args.case, rig)
-    if args.inputs:
-        case = case.with_inputs(args.inputs)
-    if args.objective:
-        case = dataclasses.replace(case, objective=args.objective)
-    rotor = build_rotor(rig)
-    sm = build_sim_model(rig, rotor)
-    out = out_dir(args)
+    check_name("case", args.case, "--case")
     try:
-        guess = InputTrajectory.read(args.guess, rig) if args.guess else None
-        rec = recover(case, rig, rotor, sm, out, args.pdf, progress=True, guess=guess)
-    except NothingToRecover as exc:
+        s = run_recover(
+            args.rig, args.case, args.out, inputs=args.inputs, objective=args.objective, guess=args.guess, pdf=args.pdf
+        )
+    except NothingToFree as exc:
         msg = str(exc)
-        emit(args, {"case": case.name, "nothing_to_recover": True, "message": msg}, lambda: msg)
-        raise CommandFailed(msg) from None
-    s = rec.summary()
-    write_json(out / f"{case.name}_{case.inputs}" / "summary.json", s)
-    emit(args, s, lambda: recovery_text(s))
-    if not rec.solution.success:
-        raise CommandFailed(f"the OCP for case {case.name} did not converge ({rec.solution.status}); nothing exported")
+        emit(args.json, {"case": exc.case, "nothing_to_recover": True, "message": msg}, lambda: msg)
+        raise
+    except NotConverged as exc:
+        failed = exc.summary
+        emit(args.json, failed, lambda: recovery_text(failed))
+        raise
+    emit(args.json, s, lambda: recovery_text(s))
     return s
 
 
@@ -81,30 +128,42 @@ def recovery_text(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
+def run_reduction_replay(
+    rig: str | None,
+    case: str | Path,
+    trajectory: str,
+    out: str | Path,
+    *,
+    cutoffs_rad_s: list[float] = REDUCTION_CUTOFFS_RAD_S,
+    pdf: bool = False,
+) -> dict[str, Any]:
     """A trajectory of the case replayed from its OCP start on the full
     rotor and on the rotor reduced at each cutoff
-    (:mod:`relev.analysis.reduction_replay`)."""
+    (:mod:`relev.analysis.reduction_replay`), into ``out/<case>/``."""
     from relev.analysis.reduction_replay import replay_on_reductions
 
-    rig = load_rig(args.rig)
-    case = load_case(args.case, rig)
+    r = load_rig(rig)
+    c = load_case(case, r)
+    tr = InputTrajectory.read(trajectory, r)
+    check_origin(c, tr)
+    rotor = build_rotor(r)
+    sm = build_sim_model(r, rotor)
+    study = replay_on_reductions(r, rotor, sm, case_rub(c, r, sm).state, replay_setup(c, r, tr), cutoffs_rad_s, progress=True)
+    o = out_dir(out) / c.name
+    s = {"case": c.name, "rig_hash": r.hash, "trajectory": trajectory, "ocp_cutoff_rad_s": c.reduction_cutoff_rad_s}
+    s.update(study.summary())
+    s["figures"] = [str(p) for p in study.plot(o / "reduction_replay", pdf)]
+    write_json(o / "summary.json", s)
+    return s
+
+
+def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
+    check_name("case", args.case, "--case")
     bad = [c for c in args.cutoffs_rad_s if c <= 0.0]
     if bad:
         raise BadInput(f"--cutoffs-rad-s: {bad} are not positive")
-    tr = InputTrajectory.read(args.trajectory, rig)
-    check_origin(case, tr)
-    rotor = build_rotor(rig)
-    sm = build_sim_model(rig, rotor)
-    study = replay_on_reductions(
-        rig, rotor, sm, case_rub(case, rig, sm).state, replay_setup(case, rig, tr), args.cutoffs_rad_s, progress=True
-    )
-    out = out_dir(args) / case.name
-    s = {"case": case.name, "rig_hash": rig.hash, "trajectory": args.trajectory, "ocp_cutoff_rad_s": case.reduction_cutoff_rad_s}
-    s.update(study.summary())
-    s["figures"] = [str(p) for p in study.plot(out / "reduction_replay", args.pdf)]
-    write_json(out / "summary.json", s)
-    emit(args, s, lambda: reduction_replay_text(s))
+    s = run_reduction_replay(args.rig, args.case, args.trajectory, args.out, cutoffs_rad_s=args.cutoffs_rad_s, pdf=args.pdf)
+    emit(args.json, s, lambda: reduction_replay_text(s))
     return s
 
 
@@ -128,46 +187,55 @@ def reduction_replay_text(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
+def run_schedules(
+    rig: str | None, case: str | Path, out: str | Path, *, strokes_mm: list[float] = STROKE_SCAN_MM, pdf: bool = False
+) -> dict[str, Any]:
     """TDB-only schedules (:mod:`relev.analysis.tdb_schedules`) from the state where
-    the case's OCP starts, and the follow schedules at other TDB strokes."""
-    from relev.analysis.tdb_schedules import run_schedules, schedule_family, stroke_scan
+    the case's OCP starts, and the follow schedules at other TDB strokes, into ``out/<case>/``."""
+    from relev.analysis.tdb_schedules import run_schedules as run_family
+    from relev.analysis.tdb_schedules import schedule_family, stroke_scan
 
-    rig = load_rig(args.rig)
-    case = load_case(args.case, rig)
-    bad = [mm for mm in args.strokes_mm if not 0.0 < mm * 1e-3 < rig.tdb.clearance_m]
+    r = load_rig(rig)
+    c = load_case(case, r)
+    bad = [mm for mm in strokes_mm if not 0.0 < mm * 1e-3 < r.tdb.clearance_m]
     if bad:
-        raise BadInput(f"--strokes-mm: {bad} outside (0, {rig.tdb.clearance_m * 1e3:g}) mm, the TDB clearance")
-    rotor = build_rotor(rig)
-    sm = build_sim_model(rig, rotor)
-    rub = case_rub(case, rig, sm)
+        raise BadInput(f"--strokes-mm: {bad} outside (0, {r.tdb.clearance_m * 1e3:g}) mm, the TDB clearance")
+    rotor = build_rotor(r)
+    sm = build_sim_model(r, rotor)
+    rub = case_rub(c, r, sm)
     state, rubbing = rub.state, rub.rubbing
     if not rubbing:
-        raise CommandFailed(f"case {case.name}: no TDB in contact where its OCP starts; nothing to free")
+        raise CommandFailed(f"case {c.name}: no TDB in contact where its OCP starts; nothing to free")
     first = max(rubbing, key=lambda n: float(state.lam[sm.tdb_names.index(n)]))
-    ub = case.unbalance.unbalance(rig)
+    ub = c.unbalance.unbalance(r)
     family = schedule_family(sm.tdb_names, first)
-    study = run_schedules(sm, state, ub, case.speed_rad_s, family, label=f"schedules {case.name}")
+    study = run_family(sm, state, ub, c.speed_rad_s, family, label=f"schedules {c.name}")
     follow = [s for s in family if s.kind == "follow"]
-    strokes = [mm * 1e-3 for mm in args.strokes_mm]
-    scan = stroke_scan(rig, sm, state, ub, case.speed_rad_s, strokes, follow, base=study)
-    out = out_dir(args) / case.name
+    strokes = [mm * 1e-3 for mm in strokes_mm]
+    scan = stroke_scan(r, sm, state, ub, c.speed_rad_s, strokes, follow, base=study)
+    o = out_dir(out) / c.name
     s = {
-        "case": case.name,
-        "rig_hash": rig.hash,
+        "case": c.name,
+        "rig_hash": r.hash,
         "rubbing_at_start": rubbing,
         "schedules": study.summary(),
         "stroke_scan": scan.summary(),
     }
-    s["figures"] = [str(p) for p in study.plot(out / "schedules", args.pdf) + scan.plot(out / "stroke_scan", args.pdf)]
+    s["figures"] = [str(p) for p in study.plot(o / "schedules", pdf) + scan.plot(o / "stroke_scan", pdf)]
     fastest = study.fastest_recovery()
     if fastest is not None:
         # open-loop by construction, so it can seed an OCP from the same start (recover --guess)
-        meta = {"case": case.name}
+        meta = {"case": c.name}
         traj = study.trajectory(fastest, sm, meta)
-        s["fastest_stroke_recovery_inputs"] = [str(p) for p in traj.write(out / "fastest_stroke_recovery", rig)]
-    write_json(out / "summary.json", s)
-    emit(args, s, lambda: schedules_text(s))
+        s["fastest_stroke_recovery_inputs"] = [str(p) for p in traj.write(o / "fastest_stroke_recovery", r)]
+    write_json(o / "summary.json", s)
+    return s
+
+
+def cmd_schedules(args: argparse.Namespace) -> dict[str, Any]:
+    check_name("case", args.case, "--case")
+    s = run_schedules(args.rig, args.case, args.out, strokes_mm=args.strokes_mm, pdf=args.pdf)
+    emit(args.json, s, lambda: schedules_text(s))
     return s
 
 

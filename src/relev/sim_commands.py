@@ -1,9 +1,13 @@
-"""Subcommands of the time-domain work: simulate, map, results."""
+"""Subcommands of the time-domain work: simulate, map.
+
+``run_*`` takes the rig file (``None``: the embedded Bath rig), the output
+directory and keyword options and returns the summary; ``cmd_*`` is the
+subcommand around it. ``relev results`` lives in :mod:`relev.results`.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
@@ -13,9 +17,10 @@ from relev.analysis.coexistence import coexistence_map
 from relev.analysis.ensemble import EnsembleOptions
 from relev.analysis.scenario import load_scenario
 from relev.analysis.scenario_run import run_scenario, scenario_ensemble
-from relev.cli import BadInput, CommandFailed, emit, out_dir
+from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
+from relev.defaults import MAP_DURATION_S, MAP_FORCE_N, MAP_MASSES_G, MAP_OBSERVE_S, MAP_SPEEDS_RAD_S
+from relev.marks import scenario_marks
 from relev.model.output import write_json
-from relev.model.progress import log
 from relev.model.reduction import reduce_rotor
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
@@ -24,47 +29,95 @@ from relev.model.simulation.runner import SimOptions
 from relev.model.trajectory import InputTrajectory
 
 
-def sim_options(args: argparse.Namespace, label: str) -> SimOptions:
+def sim_options(step: float | None, contact_form: str, progress: bool, label: str) -> SimOptions:
+    """The simulator options of a command (``step`` None: the simulator default)."""
     base = SimOptions()
     return SimOptions(
-        step_s=args.step or base.step_s,
-        contact_form=args.contact_form,
-        progress=not getattr(args, "no_progress", False),
+        step_s=step or base.step_s,
+        contact_form=contact_form,
+        progress=progress,
         progress_label=label,
     )
 
 
+class PartialRun(CommandFailed):
+    """A simulation that stopped early; its partial results are saved (``summary``)."""
+
+    def __init__(self, message: str, summary: dict[str, Any]) -> None:
+        super().__init__(message)
+        self.summary = summary
+
+
+def run_simulate(
+    rig: str | None,
+    scenario: str | Path,
+    out: str | Path,
+    *,
+    inputs: str | None = None,
+    step: float | None = None,
+    contact_form: str = "standard",
+    reduced: bool = False,
+    ensemble: int = 1,
+    progress: bool = True,
+    pdf: bool = False,
+) -> dict[str, Any]:
+    """High-fidelity simulation of a scenario (name or file) into ``out/<scenario>/``.
+
+    ``ensemble`` > 1 adds the runs from perturbed initial states (full rotor only).
+    A run that stops early raises :class:`PartialRun` after writing what it has.
+    """
+    r = load_rig(rig)
+    sc = load_scenario(scenario, r)
+    rotor = build_rotor(r)
+    if reduced:
+        rotor = reduce_rotor(rotor, r)
+    extra = []
+    meta: dict[str, Any] = {"contact_form": contact_form}
+    if inputs:
+        tr = InputTrajectory.read(inputs, r)
+        extra.append(tr.to_table())
+        meta["inputs_file"] = str(inputs)
+        meta["inputs_metadata"] = tr.metadata
+    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}")
+    run = run_scenario(sc, r, rotor, opts, extra, meta)
+    o = out_dir(out) / sc.name
+    o.mkdir(parents=True, exist_ok=True)
+    s = run.summary()
+    if ensemble > 1:
+        ens = scenario_ensemble(run, rig, opts, EnsembleOptions(runs=ensemble), inputs)
+        s["ensemble"] = ens.to_dict()
+    s["figures"] = [str(p) for p in run.plot(o / f"{sc.name}", pdf)]
+    s["timeseries"] = [str(p) for p in run.result.export(o / f"{sc.name}_timeseries")]
+    write_json(o / f"{sc.name}_summary.json", s)
+    if run.result.partial:
+        raise PartialRun(f"simulation stopped early: {run.result.message}; partial results saved in {o}", s)
+    return s
+
+
 def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
-    rig = load_rig(args.rig)
-    sc = load_scenario(args.scenario, rig)
+    check_name("scenario", args.scenario)
     if args.ensemble < 1:
         raise BadInput(f"--ensemble: needs at least 1 run, got {args.ensemble}")
     if args.ensemble > 1 and args.reduced:
         raise BadInput("--ensemble: runs on the full FE rotor only, not with --reduced")
-    rotor = build_rotor(rig)
-    if args.reduced:
-        rotor = reduce_rotor(rotor, rig)
-    extra = []
-    meta: dict[str, Any] = {"contact_form": args.contact_form}
-    if args.inputs:
-        tr = InputTrajectory.read(args.inputs, rig)
-        extra.append(tr.to_table())
-        meta["inputs_file"] = str(args.inputs)
-        meta["inputs_metadata"] = tr.metadata
-    opts = sim_options(args, f"simulate {sc.name}")
-    run = run_scenario(sc, rig, rotor, opts, extra, meta)
-    out = out_dir(args) / sc.name
-    out.mkdir(parents=True, exist_ok=True)
-    s = run.summary()
-    if args.ensemble > 1:
-        ens = scenario_ensemble(run, args.rig, opts, EnsembleOptions(runs=args.ensemble), args.inputs)
-        s["ensemble"] = ens.to_dict()
-    s["figures"] = [str(p) for p in run.plot(out / f"{sc.name}", args.pdf)]
-    s["timeseries"] = [str(p) for p in run.result.export(out / f"{sc.name}_timeseries")]
-    write_json(out / f"{sc.name}_summary.json", s)
-    emit(args, s, lambda: scenario_text(s))
-    if run.result.partial:
-        raise CommandFailed(f"simulation stopped early: {run.result.message}; partial results saved in {out}")
+    try:
+        s = run_simulate(
+            args.rig,
+            args.scenario,
+            args.out,
+            inputs=args.inputs,
+            step=args.step,
+            contact_form=args.contact_form,
+            reduced=args.reduced,
+            ensemble=args.ensemble,
+            progress=not args.no_progress,
+            pdf=args.pdf,
+        )
+    except PartialRun as exc:
+        failed = exc.summary
+        emit(args.json, failed, lambda: scenario_text(failed))
+        raise
+    emit(args.json, s, lambda: scenario_text(s))
     return s
 
 
@@ -90,190 +143,54 @@ def scenario_text(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def cmd_map(args: argparse.Namespace) -> dict[str, Any]:
-    a, b, step = args.speeds
-    speeds = np.arange(a, b + 0.5 * step, step)
-    masses = np.array(args.masses_g) * 1e-3
+def run_map(
+    rig: str | None,
+    out: str | Path,
+    *,
+    speeds: tuple[float, float, float] | list[float] = MAP_SPEEDS_RAD_S,
+    masses_g: list[float] = MAP_MASSES_G,
+    force: float = MAP_FORCE_N,
+    duration: float = MAP_DURATION_S,
+    observe: float = MAP_OBSERVE_S,
+    workers: int | None = None,
+    pdf: bool = False,
+) -> dict[str, Any]:
+    """Speed (FROM, TO, STEP rad/s) x unbalance (g per disk) map of persistent rub after a
+    ``force`` N, ``duration`` s disturbance on Disk 2 (``out/coexistence.json`` and figures)."""
+    a, b, step = speeds
+    grid = np.arange(a, b + 0.5 * step, step)
+    masses = np.array(masses_g) * 1e-3
     m = coexistence_map(
-        speeds,
+        grid,
         masses,
-        Disturbance("disk2", args.force, 0.5, args.duration, 90.0),
-        args.observe,
-        rig_path=args.rig,
-        workers=args.workers,
+        Disturbance("disk2", force, 0.5, duration, 90.0),
+        observe,
+        rig_path=rig,
+        workers=workers,
     )
-    out = out_dir(args)
+    o = out_dir(out)
     d = m.to_dict()
-    d["figures"] = [str(p) for p in m.plot(out / "coexistence", args.pdf, marks=scenario_marks(args.rig))]
-    write_json(out / "coexistence.json", d)
-    emit(args, d, m.text)
+    d["figures"] = [str(p) for p in m.plot(o / "coexistence", pdf, marks=scenario_marks(rig))]
+    write_json(o / "coexistence.json", d)
     return d
 
 
-def scenario_marks(rig_path: str | None) -> list[tuple[float, float, str]]:
-    """(speed, unbalance, name) of the constant-speed paper scenarios, for maps."""
-    rig = load_rig(rig_path)
-    marks = []
-    for name in ("fig4", "fig5", "fig6", "fig7"):
-        sc = load_scenario(name, rig)
-        if not sc.speed.times_s[1:]:
-            marks.append((sc.speed.speeds_rad_s[0], sc.unbalance_spec.mass_per_disk_kg, name))
-    return marks
+def cmd_map(args: argparse.Namespace) -> dict[str, Any]:
+    d = run_map(
+        args.rig,
+        args.out,
+        speeds=args.speeds,
+        masses_g=args.masses_g,
+        force=args.force,
+        duration=args.duration,
+        observe=args.observe,
+        workers=args.workers,
+        pdf=args.pdf,
+    )
+    emit(args.json, d, lambda: map_text(d))
+    return d
 
 
-RESULT_PARTS = (
-    "amb",
-    "campbell",
-    "bode",
-    "reduce",
-    "scenarios",
-    "map",
-    "schedules",
-    "recover",
-    "reduction_replay",
-    "atlas",
-    "robustness",
-)
-ROBUSTNESS_SAMPLES = 200
-# case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
-# so the closed-loop arm runs on the first few
-ROBUSTNESS_CASES = {"m22g": 16}
-# each with the inputs its case file gives (a TDB-only run is a case of its own)
-RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
-# the TDB-only cases: TDB schedules beyond the paper's from their OCP start
-SCHEDULE_CASES = ("m22g_tdb", "m24g_tdb")
-# cases solved from a trajectory the schedules part writes (file under the results root):
-# the follow-the-rotor guess cannot free the 24 g rotor with the TDBs alone
-RESULT_GUESSED_CASES = {"m24g_tdb_long": "schedules/m24g_tdb/fastest_stroke_recovery.npz"}
-
-
-def _results_recover(args: argparse.Namespace, root: Path) -> dict[str, Any]:
-    from relev.model.simulation.assembly import build_sim_model
-    from relev.ocp.case import load_case
-    from relev.ocp.recover import NothingToRecover, recover
-
-    missing = [root / rel for rel in RESULT_GUESSED_CASES.values() if not (root / rel).exists()]
-    if missing:
-        raise BadInput(f"{missing[0]}: missing; a recovery case starts from it (run relev results --only schedules first)")
-    rig = load_rig(args.rig)
-    rotor = build_rotor(rig)
-    sm = build_sim_model(rig, rotor)
-    out = {}
-    for name in (*RESULT_CASES, *RESULT_GUESSED_CASES):
-        case = load_case(name, rig)
-        path = root / RESULT_GUESSED_CASES[name] if name in RESULT_GUESSED_CASES else None
-        log(f"results: recovery {name} ({case.inputs})" + (f" from {path}" if path else ""))
-        guess = InputTrajectory.read(path, rig) if path else None
-        key = f"{name}_{case.inputs}"
-        try:
-            out[key] = recover(case, rig, rotor, sm, root / "recovery", args.pdf, guess=guess).summary()
-        except NothingToRecover as exc:
-            out[key] = {"nothing_to_recover": str(exc)}
-    for name in ("p7p5g", "p10g"):
-        case = load_case(name, rig)
-        try:
-            recover(case, rig, rotor, sm, root / "recovery", args.pdf)
-        except NothingToRecover as exc:
-            msg = {"case": name, "nothing_to_recover": True, "message": str(exc)}
-            write_json(root / "recovery" / f"{name}_nothing_to_recover.json", msg)
-            out[name] = msg
-    return out
-
-
-def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
-    from relev import linear_commands as lc
-    from relev.results_index import write_index
-
-    parts = args.only or list(RESULT_PARTS)
-    unknown = sorted(set(parts) - {*RESULT_PARTS, "index"})
-    if unknown:
-        raise BadInput(f"--only: unknown part(s) {', '.join(unknown)}; choose from {', '.join(RESULT_PARTS)} or index")
-    root = Path(args.out)
-    done: dict[str, Any] = {}
-
-    def sub(name: str, **extra: Any) -> argparse.Namespace:
-        ns = argparse.Namespace(rig=args.rig, out=str(root / name), json=False, pdf=args.pdf)
-        for k, v in extra.items():
-            setattr(ns, k, v)
-        return ns
-
-    if "amb" in parts:
-        log("results: AMB loop")
-        done["amb"] = lc.cmd_amb(sub("amb", design=False))
-    if "campbell" in parts:
-        log("results: Campbell diagram")
-        done["campbell"] = lc.cmd_campbell(sub("campbell", max_speed=3000.0))
-    if "bode" in parts:
-        log("results: Figure 2")
-        done["bode"] = lc.cmd_bode(sub("figure2", bearing="equivalent"))
-        done["bode_controller"] = lc.cmd_bode(sub("figure2", bearing="controller"))
-    if "reduce" in parts:
-        log("results: reduction")
-        done["reduce"] = lc.cmd_reduce(sub("reduction", cutoff=6000.0))
-    if "scenarios" in parts:
-        rig = load_rig(args.rig)
-        rotor = build_rotor(rig)
-        for name in ("fig3", "fig4", "fig5", "fig6", "fig7"):
-            sc = load_scenario(name, rig)
-            opts = SimOptions(progress_label=f"results {name}")
-            run = run_scenario(sc, rig, rotor, opts)
-            out = root / "scenarios"
-            s = run.summary()
-            s["ensemble"] = scenario_ensemble(run, args.rig, opts, EnsembleOptions()).to_dict()
-            s["figures"] = [str(p) for p in run.plot(out / name, args.pdf)]
-            write_json(out / f"{name}_summary.json", s)
-            done[name] = s
-    if "map" in parts:
-        log("results: co-existence map")
-        done["map"] = cmd_map(
-            sub(
-                "coexistence",
-                speeds=(850.0, 1300.0, 25.0),
-                masses_g=[7.5, 10, 12.5, 15, 17.5, 20, 22.5, 25],
-                force=600.0,
-                duration=0.1,
-                observe=1.0,
-                workers=None,
-            )
-        )
-    if "schedules" in parts:
-        from relev import ocp_commands as oc
-
-        for name in SCHEDULE_CASES:
-            log(f"results: TDB-only schedules {name}")
-            done[f"schedules_{name}"] = oc.cmd_schedules(sub("schedules", case=name, strokes_mm=oc.STROKE_SCAN_MM))
-    if "recover" in parts:
-        done["recover"] = _results_recover(args, root)
-    if "reduction_replay" in parts:
-        from relev import ocp_commands as oc
-
-        # every exported recovery trajectory, from its own case's start
-        for p in sorted((root / "recovery").glob("*/optimal_inputs.npz")):
-            name = json.loads((p.parent / "summary.json").read_text())["case"]
-            log(f"results: reduction replay {name}")
-            ns = sub("reduction_replay", case=name, trajectory=str(p), cutoffs_rad_s=oc.REDUCTION_CUTOFFS_RAD_S)
-            done[f"reduction_replay_{name}"] = oc.cmd_reduction_replay(ns)
-    if "atlas" in parts:
-        from relev import sweep_commands as wc
-
-        log("results: recoverability atlas")
-        done["atlas"] = wc.cmd_sweep(sub("atlas", spec="atlas", scheduler=None, workers=None))
-    if "robustness" in parts:
-        from relev import sweep_commands as wc
-
-        for name, replanned in ROBUSTNESS_CASES.items():
-            log(f"results: robustness {name}")
-            ns = sub(
-                "robustness",
-                case=name,
-                samples=ROBUSTNESS_SAMPLES,
-                seed=0,
-                trajectory=None,
-                step=1e-5,
-                replan_samples=replanned,
-            )
-            ns.recovery_dir, ns.scheduler, ns.workers = str(root / "recovery"), None, None
-            done[f"robustness_{name}"] = wc.cmd_robustness(ns)
-    write_index(root)
-    emit(args, {"written": sorted(done)}, lambda: f"results regenerated in {root}: {', '.join(sorted(done))}")
-    return done
+def map_text(d: dict[str, Any]) -> str:
+    """The map as text (its ``map`` lines: :meth:`CoexistenceMap.text`)."""
+    return "\n".join(d["map"])

@@ -1,4 +1,10 @@
-"""Subcommands of the distributed studies: sweep, atlas, robustness."""
+"""Subcommands of the distributed studies: sweep, atlas, robustness.
+
+``run_*`` takes the rig file (``None``: the embedded Bath rig), the study's
+input, the output directory and keyword options and returns the summary;
+``cmd_*`` is the subcommand around it. ``scheduler`` is the address of an
+existing Dask scheduler (None: a local cluster of ``workers`` processes).
+"""
 
 from __future__ import annotations
 
@@ -7,60 +13,71 @@ from pathlib import Path
 from typing import Any
 
 from relev.analysis.sweep.atlas import Atlas
-from relev.analysis.sweep.engine import SchedulerUnreachable, TableMismatch, close_client, dask_map, open_client, run_sweep
+from relev.analysis.sweep.engine import SchedulerUnreachable, TableMismatch, close_client, dask_map, open_client
+from relev.analysis.sweep.engine import run_sweep as sweep_points
 from relev.analysis.sweep.spec import load_spec
 from relev.analysis.sweep.table import read_table
-from relev.cli import BadInput, CommandFailed, emit, out_dir
+from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
+from relev.defaults import ROBUSTNESS_RECOVERY_DIR, ROBUSTNESS_SAMPLES, ROBUSTNESS_SEED, ROBUSTNESS_STEP_S
+from relev.marks import scenario_and_case_marks
 from relev.model.output import write_json
 from relev.model.progress import log
 from relev.model.rig import load_rig
 from relev.ocp.case import case_path, load_case
 from relev.ocp.robustness import Job, robustness
-from relev.sim_commands import scenario_marks
 
 
-def _client(args: argparse.Namespace) -> Any:
+def _client(scheduler: str | None, workers: int | None) -> Any:
     try:
-        return open_client(args.scheduler, args.workers)
+        return open_client(scheduler, workers)
     except SchedulerUnreachable as exc:
         raise BadInput(str(exc)) from None
 
 
-def _marks(rig_path: str | None) -> list[tuple[float, float, str]]:
-    from relev.ocp.case import CASE_DIR
-
-    rig = load_rig(rig_path)
-    marks = scenario_marks(rig_path)
-    for p in sorted(CASE_DIR.glob("*.toml")):
-        c = load_case(p, rig)
-        marks.append((c.speed_rad_s, c.unbalance.mass_per_disk_kg, f"case {c.name}"))
-    return marks
-
-
-def cmd_sweep(args: argparse.Namespace) -> dict[str, Any]:
-    rig = load_rig(args.rig)
-    spec = load_spec(args.spec, rig)
-    out = out_dir(args)
-    table = out / f"{spec.name}.csv"
-    client = _client(args)
+def run_sweep(
+    rig: str | None,
+    spec: str | Path,
+    out: str | Path,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    pdf: bool = False,
+) -> dict[str, Any]:
+    """The sweep SPEC (name or file) on Dask, resumed from ``out/<spec>.csv``, and its atlas."""
+    r = load_rig(rig)
+    sp = load_spec(spec, r)
+    o = out_dir(out)
+    table = o / f"{sp.name}.csv"
+    client = _client(scheduler, workers)
     try:
-        log(f"sweep {spec.name}: {len(spec.points)} points x {len(spec.run.strategies)} strategies on {client}")
-        rep = run_sweep(spec, rig, table, client, progress=True)
+        log(f"sweep {sp.name}: {len(sp.points)} points x {len(sp.run.strategies)} strategies on {client}")
+        rep = sweep_points(sp, r, table, client, progress=True)
     except TableMismatch as exc:
         raise BadInput(str(exc)) from None
     finally:
         close_client(client)
-    s = {**rep.summary(), "spec": spec.path}
+    s = {**rep.summary(), "spec": sp.path}
     atlas = Atlas(read_table(table))
     s["atlas"] = atlas.summary()
-    s["figures"] = [str(p) for p in atlas.plot(out / f"{spec.name}_atlas", args.pdf, _marks(args.rig))]
-    write_json(out / f"{spec.name}_summary.json", s)
-    emit(args, s, lambda: f"{rep.n_points} points, {len(rep.computed)} computed now, {rep.failed} failed -> {table}")
+    s["figures"] = [str(p) for p in atlas.plot(o / f"{sp.name}_atlas", pdf, scenario_and_case_marks(rig))]
+    write_json(o / f"{sp.name}_summary.json", s)
     return s
 
 
-def cmd_atlas(args: argparse.Namespace) -> dict[str, Any]:
-    p = Path(args.table)
+def cmd_sweep(args: argparse.Namespace) -> dict[str, Any]:
+    check_name("sweep SPEC", args.spec)
+    s = run_sweep(args.rig, args.spec, args.out, scheduler=args.scheduler, workers=args.workers, pdf=args.pdf)
+    emit(args.json, s, lambda: sweep_text(s))
+    return s
+
+
+def sweep_text(s: dict[str, Any]) -> str:
+    return f"{s['n_points']} points, {s['n_computed']} computed now, {s['failed_points']} failed -> {s['table']}"
+
+
+def run_atlas(rig: str | None, table: str | Path, out: str | Path, *, pdf: bool = False) -> dict[str, Any]:
+    """The recoverability atlas drawn from a stored sweep table (CSV)."""
+    p = Path(table)
     if not p.exists():
         raise BadInput(f"{p}: no such table")
     try:
@@ -69,43 +86,88 @@ def cmd_atlas(args: argparse.Namespace) -> dict[str, Any]:
         raise BadInput(f"{p}: not a sweep table ({exc})") from None
     if not rows or "strategy" not in rows[0]:
         raise BadInput(f"{p}: not a sweep table (no rows or no 'strategy' column)")
-    out = out_dir(args)
+    o = out_dir(out)
     atlas = Atlas(rows)
     s = atlas.summary()
-    s["figures"] = [str(f) for f in atlas.plot(out / f"{p.stem}_atlas", args.pdf, _marks(args.rig))]
-    emit(args, s, lambda: "\n".join(f"{k}: {v}" for k, v in s["outcome_counts"].items()))
+    s["figures"] = [str(f) for f in atlas.plot(o / f"{p.stem}_atlas", pdf, scenario_and_case_marks(rig))]
+    return s
+
+
+def cmd_atlas(args: argparse.Namespace) -> dict[str, Any]:
+    s = run_atlas(args.rig, args.table, args.out, pdf=args.pdf)
+    emit(args.json, s, lambda: atlas_text(s))
+    return s
+
+
+def atlas_text(s: dict[str, Any]) -> str:
+    return "\n".join(f"{k}: {v}" for k, v in s["outcome_counts"].items())
+
+
+def run_robustness(
+    rig: str | None,
+    case: str | Path,
+    out: str | Path,
+    *,
+    samples: int = ROBUSTNESS_SAMPLES,
+    seed: int = ROBUSTNESS_SEED,
+    trajectory: str | None = None,
+    recovery_dir: str | Path = ROBUSTNESS_RECOVERY_DIR,
+    step: float = ROBUSTNESS_STEP_S,
+    replan_samples: int = 0,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    pdf: bool = False,
+) -> dict[str, Any]:
+    """Success rate of the case's optimal trajectory (``trajectory``, default: the one
+    ``relev recover`` exported under ``recovery_dir``) under ``samples`` seeded
+    perturbations, the first ``replan_samples`` also re-planned; resumes from its checkpoint."""
+    r = load_rig(rig)
+    c = load_case(case, r)
+    o = out_dir(out)
+    traj = Path(trajectory) if trajectory else Path(recovery_dir) / f"{c.name}_both" / "optimal_inputs.npz"
+    if not traj.exists():
+        raise CommandFailed(f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' first")
+    job = Job(str(case_path(case)), rig, str(traj.resolve()), step, replan_samples)
+    stem = o / f"robustness_{c.name}"
+    # finished samples survive a killed run: the same command resumes them
+    partial = stem.with_suffix(".partial.json")
+    client = _client(scheduler, workers)
+    try:
+        res = robustness(job, samples, seed, lambda fn, items, *a: dask_map(client, fn, items, *a), checkpoint=partial)
+    finally:
+        close_client(client)
+    s = {**res.summary(), "trajectory": str(traj)}
+    s["figures"] = [str(f) for f in res.plot(stem, pdf)]
+    write_json(stem.with_suffix(".json"), {**s, "samples_table": res.rows})
+    partial.unlink(missing_ok=True)
     return s
 
 
 def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
     if args.replan_samples < 0 or args.samples < 1:
         raise BadInput("--samples must be at least 1 and --replan-samples at least 0")
-    rig = load_rig(args.rig)
-    case = load_case(args.case, rig)
-    out = out_dir(args)
-    traj = Path(args.trajectory) if args.trajectory else Path(args.recovery_dir) / f"{case.name}_both" / "optimal_inputs.npz"
-    if not traj.exists():
-        raise CommandFailed(f"no exported optimal trajectory at {traj}: run 'relev recover --case {case.name}' first")
-    job = Job(str(case_path(args.case)), args.rig, str(traj.resolve()), args.step, args.replan_samples)
-    stem = out / f"robustness_{case.name}"
-    # finished samples survive a killed run: the same command resumes them
-    partial = stem.with_suffix(".partial.json")
-    client = _client(args)
-    try:
-        res = robustness(job, args.samples, args.seed, lambda fn, items, *a: dask_map(client, fn, items, *a), checkpoint=partial)
-    finally:
-        close_client(client)
-    s = {**res.summary(), "trajectory": str(traj)}
-    s["figures"] = [str(f) for f in res.plot(stem, args.pdf)]
-    write_json(stem.with_suffix(".json"), {**s, "samples_table": res.rows})
-    partial.unlink(missing_ok=True)
-    emit(
-        args,
-        s,
-        lambda: "\n".join(
-            f"{k}: {v['successes']}/{v['samples_in_rub']} ({100 * v['success_rate']:.0f} %, "
-            f"95 % CI {100 * v['ci95'][0]:.0f}-{100 * v['ci95'][1]:.0f} %)"
-            for k, v in s["strategies"].items()
-        ),
+    check_name("case", args.case, "--case")
+    s = run_robustness(
+        args.rig,
+        args.case,
+        args.out,
+        samples=args.samples,
+        seed=args.seed,
+        trajectory=args.trajectory,
+        recovery_dir=args.recovery_dir,
+        step=args.step,
+        replan_samples=args.replan_samples,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        pdf=args.pdf,
     )
+    emit(args.json, s, lambda: robustness_text(s))
     return s
+
+
+def robustness_text(s: dict[str, Any]) -> str:
+    return "\n".join(
+        f"{k}: {v['successes']}/{v['samples_in_rub']} ({100 * v['success_rate']:.0f} %, "
+        f"95 % CI {100 * v['ci95'][0]:.0f}-{100 * v['ci95'][1]:.0f} %)"
+        for k, v in s["strategies"].items()
+    )
