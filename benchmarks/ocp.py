@@ -35,8 +35,8 @@ from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import load_case
 from relev.ocp.problem import RecoveryNlp, build_nlp
 from relev.ocp.recover import check_origin, initial_guess
-from relev.ocp.setup import prepare
 from relev.ocp.solver import SolverOptions, options_for, solve
+from relev.ocp.start import prepare
 
 GOAL_S = 60.0
 # (label, SolverOptions changes); the first is the ratios' base

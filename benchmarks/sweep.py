@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/sweep.py [--repeats N] [--json]``.
 
-Runs the twenty full-length points of ``analysis/sweeps/bench.toml`` on a
+Runs the twenty full-length points of ``analysis/sweep_specs/bench.toml`` on a
 local cluster of 1 and of 2 single-threaded workers, ``--repeats`` times
 each, into fresh tables. The cluster start and each worker's first model
 build and JIT compile are done before the clock starts. Reports the median

@@ -190,9 +190,12 @@ class Case:
         return self.rub_end_s
 
     def with_inputs(self, inputs: str) -> Case:
+        """The case with another input set, named ``<name>-<inputs>`` (its output folder)."""
         if inputs not in INPUT_SETS:
             raise ValueError(f"inputs must be one of {INPUT_SETS}")
-        return replace(self, inputs=inputs)
+        if inputs == self.inputs:
+            return self
+        return replace(self, inputs=inputs, name=f"{self.name}-{inputs}")
 
 
 def case_path(name_or_path: str | Path) -> Path:

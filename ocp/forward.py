@@ -18,7 +18,7 @@ Examples
 --------
 >>> from relev.model.simulation.assembly import load_models
 >>> from relev.ocp.case import load_case
->>> from relev.ocp.setup import prepare
+>>> from relev.ocp.start import prepare
 >>> case = load_case("m22g")
 >>> rig, rotor, sm = load_models()
 >>> su = prepare(case, rig, rotor, sm)
@@ -36,7 +36,7 @@ import numpy as np
 import scipy.optimize as so
 
 from relev.model.contact import invert
-from relev.ocp.model import OcpModel
+from relev.ocp.dynamics import OcpModel
 from relev.ocp.problem import W_FLOORS
 
 RESIDUAL_TOL = 1e-6

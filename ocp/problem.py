@@ -39,7 +39,7 @@ import numpy as np
 
 from relev.model.controller import actuator_rate_rad_s
 from relev.ocp.case import Case
-from relev.ocp.model import N_W, OcpModel
+from relev.ocp.dynamics import N_W, OcpModel
 
 FORCE_SCALE_N = 1e3
 DISP_SCALE_M = 1e-4
@@ -285,7 +285,7 @@ def build_nlp(
     case
         The case: grid, inputs, limits, weights.
     om
-        The OCP model (:func:`relev.ocp.model.build_ocp_model`).
+        The OCP model (:func:`relev.ocp.dynamics.build_ocp_model`).
     x_init
         The rub state the OCP starts from (``n_x``).
     x_guess, lam_guess_n

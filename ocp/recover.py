@@ -35,10 +35,10 @@ from relev.model.simulation.rub import Outcome
 from relev.model.simulation.runner import SimOptions, SimState, simulate
 from relev.model.trajectory import InputTrajectory, TrajectoryError
 from relev.ocp.case import Case
-from relev.ocp.model import OcpModel
+from relev.ocp.dynamics import OcpModel
 from relev.ocp.problem import RecoveryNlp, build_nlp
-from relev.ocp.setup import OcpSetup, prepare
 from relev.ocp.solver import OcpSolution, SolverOptions, options_for, solve
+from relev.ocp.start import OcpSetup, prepare
 
 CONTACT_ON_N = 1.0
 
@@ -169,7 +169,7 @@ class Recovery:
 def integral_current_offset(state: SimState, orbit: SimState, om: OcpModel) -> np.ndarray:
     """Per AMB axis, the integral action's current (A) in ``state`` less that
     on the contact-free orbit ``orbit``: the wind-up a rub leaves
-    (:attr:`relev.ocp.model.OcpModel.integral_current` of the controller states)."""
+    (:attr:`relev.ocp.dynamics.OcpModel.integral_current` of the controller states)."""
     dz = np.zeros(om.n_x)
     dz[om.i_ctrl] = (np.asarray(state.ctrl_z) - np.asarray(orbit.ctrl_z)).ravel()
     return om.integral_current @ dz
@@ -339,14 +339,16 @@ def recover(
     pdf: bool = False,
     progress: bool = True,
     guess: InputTrajectory | None = None,
+    formats: tuple[str, ...] = ("csv", "mat", "npz"),
 ) -> Recovery:
-    """The whole main job for one case; writes into ``out_dir/<case>``."""
+    """The whole main job for one case; writes into ``out_dir/<case>``, the
+    trajectory in each of ``formats``."""
     rec = solve_case(case, rig, rotor, sm, progress, guess)
-    out = Path(out_dir) / f"{case.name}_{case.inputs}"
+    out = Path(out_dir) / case.name
     out.mkdir(parents=True, exist_ok=True)
     if rec.solution.success:
         rec.trajectory = trajectory_of(rec)
-        rec.files += [str(p) for p in rec.trajectory.write(out / "optimal_inputs", rig)]
+        rec.files += [str(p) for p in rec.trajectory.write(out / "optimal_inputs", rig, formats)]
         if progress:
             log(f"recover {case.name}: replaying the optimal inputs in the high-fidelity simulator")
         rec.replay = replay(rec, sm, rec.trajectory)

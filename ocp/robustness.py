@@ -71,8 +71,8 @@ from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import Case, load_case
 from relev.ocp.recover import solve_setup, trajectory_of
-from relev.ocp.setup import plan_from
 from relev.ocp.solver import SolverOptions, options_for
+from relev.ocp.start import plan_from
 
 MASS_RANGE = (0.8, 1.2)
 PHASE_RANGE_DEG = 30.0

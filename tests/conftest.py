@@ -46,8 +46,8 @@ def refused(tmp_path):
 
 @pytest.fixture(scope="session")
 def rub_setup(rig, rotor, sim_model):
-    """Everything the 22 g case's OCP needs from the simulator (:func:`relev.ocp.setup.prepare`)."""
+    """Everything the 22 g case's OCP needs from the simulator (:func:`relev.ocp.start.prepare`)."""
     from relev.ocp.case import load_case
-    from relev.ocp.setup import prepare
+    from relev.ocp.start import prepare
 
     return prepare(load_case("m22g", rig), rig, rotor, sim_model)

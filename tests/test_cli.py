@@ -161,9 +161,9 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
         for n in names:
             monkeypatch.setattr(mod, n, recorder(n))
     monkeypatch.setattr(results, "_scenarios", lambda rig, root, pdf: {n: {} for n in results.RESULT_SCENARIOS})
-    monkeypatch.setattr(results, "_recover", lambda rig, root, pdf: {"m22g_both": {}})
+    monkeypatch.setattr(results, "_recover", lambda rig, root, pdf: {"m22g": {}})
     monkeypatch.setattr(results, "write_index", lambda root: root / "README.md")
-    traj = tmp_path / "recovery" / "m22g_both" / "optimal_inputs.npz"
+    traj = tmp_path / "recovery" / "m22g" / "optimal_inputs.npz"
     traj.parent.mkdir(parents=True)
     traj.write_bytes(b"")
     (traj.parent / "summary.json").write_text(json.dumps({"case": "m22g"}))
@@ -189,3 +189,23 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     (args, kw) = by["run_robustness"][0]
     assert args == (None, "m22g", tmp_path / "robustness")
     assert kw["recovery_dir"] == str(tmp_path / "recovery") and kw["replan_samples"] == 16 and kw["samples"] == 200
+
+
+def test_convert_writes_the_other_containers_with_units_and_metadata(tmp_path):
+    from pathlib import Path
+
+    import numpy as np
+
+    from relev.model.timeseries import TimeSeries
+
+    t = np.linspace(0.0, 0.01, 11)
+    src = TimeSeries({"time_s": t, "amb_A+45_current_A": np.sin(t)}, {"time_s": "s", "amb_A+45_current_A": "A"}, {"case": "x"})
+    npz = src.write(tmp_path / "traj", ("npz",))[0]
+    r = relev("convert", str(npz), "--out", str(tmp_path / "conv"), "--to", "csv", "mat", "--json")
+    assert r.returncode == 0, r.stderr
+    written = json.loads(r.stdout)["written"]
+    assert sorted(Path(p).suffix for p in written) == [".csv", ".mat"]
+    for p in written:
+        back = TimeSeries.read(p)
+        assert back.units == src.units and back.metadata["case"] == "x"
+        assert np.allclose(back.channels["amb_A+45_current_A"], src.channels["amb_A+45_current_A"], rtol=1e-12)

@@ -32,10 +32,10 @@ def _hits(files: list[Path], pattern: re.Pattern[str]) -> list[str]:
 
 def test_the_scanner_finds_what_it_looks_for(tmp_path):
     bad = tmp_path / "x.json"
-    bad.write_text('{"spec": "/work/main/analysis/sweeps/atlas.toml"}\nsee REFERENCE.md\n')
+    bad.write_text('{"spec": "/work/main/analysis/sweep_specs/atlas.toml"}\nsee REFERENCE.md\n')
     assert len(_hits([bad], ABSOLUTE)) == 1 and len(_hits([bad], FOREIGN)) == 1
     good = tmp_path / "y.json"
-    good.write_text('{"spec": "analysis/sweeps/atlas.toml", "ratio": "1/2", "unit": "N/m"}\n')
+    good.write_text('{"spec": "analysis/sweep_specs/atlas.toml", "ratio": "1/2", "unit": "N/m"}\n')
     assert _hits([good], ABSOLUTE) == []
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from relev.model.linear_system import controlled_system
-from relev.ocp.model import N_W, W_CURRENT, build_ocp_model
+from relev.ocp.dynamics import N_W, W_CURRENT, build_ocp_model
 
 
 @pytest.fixture(scope="module")
@@ -91,8 +91,8 @@ def test_reduced_model_follows_the_full_one_without_contact(rig, rotor, sim_mode
     over 20 ms, for an orbit of about 90 um."""
     from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
     from relev.model.simulation.runner import SimOptions, simulate
+    from relev.ocp.dynamics import state_from_simulation
     from relev.ocp.forward import run_model
-    from relev.ocp.model import state_from_simulation
 
     su = rub_setup
     case, om, orb = su.case, su.model, su.orbit_state

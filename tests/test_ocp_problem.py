@@ -13,7 +13,7 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
     by the dense first-order hold, and the carried states have no defect."""
     import casadi as ca
 
-    from relev.ocp.model import first_order_hold
+    from relev.ocp.dynamics import first_order_hold
     from relev.ocp.problem import DISP_SCALE_M, build_nlp
     from relev.ocp.recover import initial_guess
 
@@ -157,7 +157,7 @@ def test_orbit_hold_bounds_the_final_revolution_on_the_models_own_orbit(rub_setu
     from relev.model.simulation.runner import SimOptions
     from relev.ocp.forward import run_model
     from relev.ocp.problem import ORBIT_OUTPUTS, build_nlp
-    from relev.ocp.setup import plan_from
+    from relev.ocp.start import plan_from
 
     case = dataclasses.replace(rub_setup.case, orbit_hold_revolutions=1)
     su = plan_from(case, rig, rotor, sim_model, rub_setup.rub_run)

@@ -240,7 +240,7 @@ def test_robustness_identity_sample_reproduces_the_replay(solved, rig, replayed)
 def test_plan_from_the_rub_run_is_the_prepared_setup(solved, rig, rotor, sim_model):
     """Re-planning starts from a measured state through the same code path
     the main job takes: from the main job's own rub run it gives its setup."""
-    from relev.ocp.setup import plan_from
+    from relev.ocp.start import plan_from
 
     su = solved.setup
     again = plan_from(solved.case, rig, rotor, sim_model, su.rub_run)

@@ -62,7 +62,7 @@ def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim
     from relev.analysis.tdb_schedules import ScheduleStart, TdbSchedule, rub_phases
     from relev.model.simulation.inputs import SimSetup, SpeedProfile
     from relev.ocp.case import CASE_DIR, load_case
-    from relev.ocp.setup import case_rub
+    from relev.ocp.start import case_rub
 
     case = load_case(CASE_DIR / "m22g_tdb.toml", rig)
     state = case_rub(case, rig, sim_model).state

@@ -142,7 +142,7 @@ def test_a_table_from_another_spec_is_refused(tmp_path):
     assert r.returncode == 2 and "another SPEC" in r.stderr, r.stderr
     r = relev("atlas", str(tmp_path / "tiny.csv"), "--out", str(tmp_path), "--json")
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "tiny_atlas.png").exists()
+    assert (tmp_path / "tiny.png").exists()
     assert sum(json.loads(r.stdout)["outcome_counts"]["none"].values()) == 16
 
 

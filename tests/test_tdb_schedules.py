@@ -11,7 +11,7 @@ from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import load_case
-from relev.ocp.setup import case_rub
+from relev.ocp.start import case_rub
 
 SPEED = 1170.0
 REV = 2 * np.pi / SPEED

@@ -29,7 +29,7 @@ The file::
     strategy_s = 1.0                    # each strategy's run
     step_s = 2e-5
     strategies = ["none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal"]
-    optimal_trajectories = ["results/recovery/m22g_both/optimal_inputs.npz"]   # from the working directory
+    optimal_trajectories = ["results/recovery/m22g/optimal_inputs.npz"]   # from the working directory
     [sample]                            # optional: a seeded sample instead of the grid
     count = 50
     seed = 1
@@ -63,7 +63,7 @@ from relev.model.rig import Rig
 from relev.model.simulation.inputs import Disturbance
 
 STRATEGIES = ("none", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync", "optimal")
-SWEEP_DIR = Path(__file__).resolve().parents[1] / "sweeps"
+SWEEP_DIR = Path(__file__).resolve().parents[1] / "sweep_specs"
 
 
 @dataclass(frozen=True)

@@ -175,12 +175,19 @@ def _reduction_replay(p: argparse.ArgumentParser) -> None:
 
 
 def _sweep(p: argparse.ArgumentParser) -> None:
-    p.add_argument("spec", help=f"sweep SPEC: {names_help('sweep SPEC')} (analysis/sweeps), or a TOML file")
+    p.add_argument("spec", help=f"sweep SPEC: {names_help('sweep SPEC')} (analysis/sweep_specs), or a TOML file")
     _dask(p)
 
 
 def _atlas(p: argparse.ArgumentParser) -> None:
     p.add_argument("table", help="a sweep results table (CSV)")
+
+
+def _convert(p: argparse.ArgumentParser) -> None:
+    p.add_argument("file", help="a time series or input trajectory (CSV, MAT or NPZ)")
+    p.add_argument(
+        "--to", nargs="+", choices=("csv", "mat", "npz"), default=["csv", "mat"], metavar="FORMAT", help="csv, mat or npz"
+    )
 
 
 def _robustness(p: argparse.ArgumentParser) -> None:
@@ -303,6 +310,13 @@ SUBCOMMANDS = (
         "out/robustness",
         _robustness,
         "relev.sweep_commands:cmd_robustness",
+    ),
+    Subcommand(
+        "convert",
+        "a time series or input trajectory in another container (CSV, MAT, NPZ), with its units and metadata",
+        "out/convert",
+        _convert,
+        "relev.file_commands:cmd_convert",
     ),
     Subcommand(
         "results",

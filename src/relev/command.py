@@ -66,7 +66,7 @@ def out_dir(path: str | Path) -> Path:
 DATA_DIRS = {
     "scenario": ("relev.analysis", "scenarios"),
     "case": ("relev.ocp", "cases"),
-    "sweep SPEC": ("relev.analysis", "sweeps"),
+    "sweep SPEC": ("relev.analysis", "sweep_specs"),
 }
 
 

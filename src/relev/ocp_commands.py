@@ -22,7 +22,7 @@ from relev.model.simulation.assembly import build_sim_model
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import load_case
 from relev.ocp.recover import NothingToRecover, check_origin, recover, replay_setup
-from relev.ocp.setup import case_rub
+from relev.ocp.start import case_rub
 
 
 class NothingToFree(CommandFailed):
@@ -52,7 +52,7 @@ def run_recover(
     pdf: bool = False,
 ) -> dict[str, Any]:
     """Optimal recovery of a case (OCP, export, high-fidelity replay, paper strategies) into
-    ``out/<case>_<inputs>/``. ``inputs`` and ``objective`` (None: the case's) override the case
+    ``out/<case>/``. ``inputs`` and ``objective`` (None: the case's) override the case
     file; ``guess`` warm-starts from a trajectory file.
 
     Raises :class:`NothingToFree` when the case does not rub, and
@@ -73,7 +73,7 @@ def run_recover(
     except NothingToRecover as exc:
         raise NothingToFree(str(exc), c.name) from None
     s = rec.summary()
-    write_json(o / f"{c.name}_{c.inputs}" / "summary.json", s)
+    write_json(o / c.name / "summary.json", s)
     if not rec.solution.success:
         raise NotConverged(f"the OCP for case {c.name} did not converge ({rec.solution.status}); nothing exported", s)
     return s

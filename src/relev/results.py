@@ -50,6 +50,9 @@ from relev.model.simulation.runner import SimOptions
 from relev.model.trajectory import InputTrajectory
 from relev.results_index import write_index
 
+# committed trajectories are NPZ only; `relev convert FILE` writes the CSV and MAT
+RESULT_FORMATS = ("npz",)
+
 
 def unknown_parts(parts: Sequence[str]) -> list[str]:
     """The names in ``parts`` that are neither a part of the results nor ``index``."""
@@ -92,15 +95,15 @@ def _recover(rig: str | None, root: Path, pdf: bool) -> dict[str, Any]:
         path = root / RESULT_GUESSED_CASES[name] if name in RESULT_GUESSED_CASES else None
         log(f"results: recovery {name} ({case.inputs})" + (f" from {path}" if path else ""))
         guess = InputTrajectory.read(path, r) if path else None
-        key = f"{name}_{case.inputs}"
+        key = name
         try:
-            out[key] = recover(case, r, rotor, sm, root / "recovery", pdf, guess=guess).summary()
+            out[key] = recover(case, r, rotor, sm, root / "recovery", pdf, guess=guess, formats=RESULT_FORMATS).summary()
         except NothingToRecover as exc:
             out[key] = {"nothing_to_recover": str(exc)}
     for name in RESULT_MAYBE_NOTHING_CASES:
         case = load_case(name, r)
         try:
-            recover(case, r, rotor, sm, root / "recovery", pdf)
+            recover(case, r, rotor, sm, root / "recovery", pdf, formats=RESULT_FORMATS)
         except NothingToRecover as exc:
             msg = {"case": name, "nothing_to_recover": True, "message": str(exc)}
             write_json(root / "recovery" / f"{name}_nothing_to_recover.json", msg)

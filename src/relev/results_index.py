@@ -182,7 +182,7 @@ def write_index(root: Path) -> Path:
     recs = sorted((root / "recovery").glob("*/summary.json")) if (root / "recovery").exists() else []
     if recs:
         lines += _table_head(
-            "## Optimal recovery (`recovery/<case>_<inputs>/recovery.png`)",
+            "## Optimal recovery (`recovery/<case>/recovery.png`)",
             "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay on the OCP's rotor: peak "
             "| replay: free at end / peak / "
             "contact-free after | prediction agreement | together | staggered | staggered + sync |",
@@ -276,7 +276,7 @@ def write_index(root: Path) -> Path:
     if atlas:
         a = atlas["atlas"]
         lines += _table_head(
-            "## Recoverability atlas (`atlas/atlas_atlas.png`, table `atlas/atlas.csv`, SPEC `analysis/sweeps/atlas.toml`)",
+            "## Recoverability atlas (`atlas/atlas.png`, table `atlas/atlas.csv`, SPEC `analysis/sweep_specs/atlas.toml`)",
             "| strategy | " + " | ".join(ATLAS_OUTCOMES) + " | recovered only by it |",
             [f"{atlas['n_points']} points x {len(a['strategies'])} strategies. Rows per strategy and outcome:"],
         )

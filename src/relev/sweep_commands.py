@@ -59,7 +59,7 @@ def run_sweep(
     s = {**rep.summary(), "spec": sp.path}
     atlas = Atlas(read_table(table))
     s["atlas"] = atlas.summary()
-    s["figures"] = [str(p) for p in atlas.plot(o / f"{sp.name}_atlas", pdf, scenario_and_case_marks(rig))]
+    s["figures"] = [str(p) for p in atlas.plot(o / sp.name, pdf, scenario_and_case_marks(rig))]
     write_json(o / f"{sp.name}_summary.json", s)
     return s
 
@@ -89,7 +89,7 @@ def run_atlas(rig: str | None, table: str | Path, out: str | Path, *, pdf: bool 
     o = out_dir(out)
     atlas = Atlas(rows)
     s = atlas.summary()
-    s["figures"] = [str(f) for f in atlas.plot(o / f"{p.stem}_atlas", pdf, scenario_and_case_marks(rig))]
+    s["figures"] = [str(f) for f in atlas.plot(o / p.stem, pdf, scenario_and_case_marks(rig))]
     return s
 
 
@@ -124,7 +124,7 @@ def run_robustness(
     r = load_rig(rig)
     c = load_case(case, r)
     o = out_dir(out)
-    traj = Path(trajectory) if trajectory else Path(recovery_dir) / f"{c.name}_both" / "optimal_inputs.npz"
+    traj = Path(trajectory) if trajectory else Path(recovery_dir) / c.name / "optimal_inputs.npz"
     if not traj.exists():
         raise CommandFailed(f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' first")
     job = Job(str(case_path(case)), rig, str(traj.resolve()), step, replan_samples)

@@ -34,7 +34,7 @@ from relev.model.simulation.result import SimResult
 from relev.model.simulation.rub import RubState, bring_into_rub
 from relev.model.simulation.runner import SimOptions, SimState, simulate
 from relev.ocp.case import Case
-from relev.ocp.model import OcpModel, build_ocp_model, state_from_simulation
+from relev.ocp.dynamics import OcpModel, build_ocp_model, state_from_simulation
 
 ORBIT_SETTLE_S = 0.3
 
