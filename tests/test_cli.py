@@ -161,7 +161,7 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
         for n in names:
             monkeypatch.setattr(mod, n, recorder(n))
     monkeypatch.setattr(results, "_scenarios", lambda rig, root, pdf: {n: {} for n in results.RESULT_SCENARIOS})
-    monkeypatch.setattr(results, "_recover", lambda rig, root, pdf: {"m22g": {}})
+    monkeypatch.setattr(results, "_recover", lambda rig, root, pdf, cases=None: {"m22g": {}})
     monkeypatch.setattr(results, "write_index", lambda root: root / "README.md")
     traj = tmp_path / "recovery" / "m22g" / "optimal_inputs.npz"
     traj.parent.mkdir(parents=True)

@@ -216,6 +216,12 @@ def _results(p: argparse.ArgumentParser) -> None:
         metavar="PART",
         help=f"only these parts ({' '.join(D.RESULT_PARTS)}; index: the index alone) (default: all, then the index)",
     )
+    p.add_argument(
+        "--cases",
+        nargs="+",
+        metavar="CASE",
+        help="only these cases in the case-based parts (schedules, recover, reduction_replay, robustness) (default: all)",
+    )
 
 
 @dataclass(frozen=True)

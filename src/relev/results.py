@@ -77,20 +77,23 @@ def _scenarios(rig: str | None, root: Path, pdf: bool) -> dict[str, Any]:
     return done
 
 
-def _recover(rig: str | None, root: Path, pdf: bool) -> dict[str, Any]:
-    """Every recovery case into ``root/recovery`` (one rotor and simulator model for all)."""
+def _recover(rig: str | None, root: Path, pdf: bool, cases: Sequence[str] | None = None) -> dict[str, Any]:
+    """Every recovery case (or those of ``cases``) into ``root/recovery`` (one rotor and
+    simulator model for all)."""
     from relev.model.simulation.assembly import build_sim_model
     from relev.ocp.case import load_case
     from relev.ocp.recover import NothingToRecover, recover
 
-    missing = [root / rel for rel in RESULT_GUESSED_CASES.values() if not (root / rel).exists()]
+    keep = _chosen(cases)
+    guessed = {n: rel for n, rel in RESULT_GUESSED_CASES.items() if keep(n)}
+    missing = [root / rel for rel in guessed.values() if not (root / rel).exists()]
     if missing:
         raise BadInput(f"{missing[0]}: missing; a recovery case starts from it (run relev results --only schedules first)")
     r = load_rig(rig)
     rotor = build_rotor(r)
     sm = build_sim_model(r, rotor)
     out = {}
-    for name in (*RESULT_CASES, *RESULT_GUESSED_CASES):
+    for name in [n for n in (*RESULT_CASES, *guessed) if keep(n)]:
         case = load_case(name, r)
         path = root / RESULT_GUESSED_CASES[name] if name in RESULT_GUESSED_CASES else None
         log(f"results: recovery {name} ({case.inputs})" + (f" from {path}" if path else ""))
@@ -100,7 +103,7 @@ def _recover(rig: str | None, root: Path, pdf: bool) -> dict[str, Any]:
             out[key] = recover(case, r, rotor, sm, root / "recovery", pdf, guess=guess, formats=RESULT_FORMATS).summary()
         except NothingToRecover as exc:
             out[key] = {"nothing_to_recover": str(exc)}
-    for name in RESULT_MAYBE_NOTHING_CASES:
+    for name in [n for n in RESULT_MAYBE_NOTHING_CASES if keep(n)]:
         case = load_case(name, r)
         try:
             recover(case, r, rotor, sm, root / "recovery", pdf, formats=RESULT_FORMATS)
@@ -111,17 +114,26 @@ def _recover(rig: str | None, root: Path, pdf: bool) -> dict[str, Any]:
     return out
 
 
+def _chosen(cases: Sequence[str] | None) -> Callable[[str], bool]:
+    """Whether a case takes part: every case without ``cases``, else those named."""
+    return (lambda name: True) if cases is None else (lambda name: name in cases)
+
+
 def run_results(
     rig: str | None,
     out: str | Path,
     *,
     only: Sequence[str] | None = None,
+    cases: Sequence[str] | None = None,
     pdf: bool = False,
     echo: bool = True,
 ) -> dict[str, Any]:
     """Regenerate the parts ``only`` (None: all of :data:`RESULT_PARTS`) under ``out``, then
-    the index ``out/README.md``; ``only=["index"]`` writes the index alone. With ``echo``
-    each part's text summary goes to stdout. Returns the summaries by part."""
+    the index ``out/README.md``; ``only=["index"]`` writes the index alone. ``cases``
+    (None: all) restricts the case-based parts (schedules, recover, reduction_replay,
+    robustness) to those cases. With ``echo`` each part's text summary goes to stdout.
+    Returns the summaries by part."""
+    keep = _chosen(cases)
     parts = list(only) if only else list(RESULT_PARTS)
     unknown = unknown_parts(parts)
     if unknown:
@@ -166,18 +178,20 @@ def run_results(
     if "schedules" in parts:
         from relev import ocp_commands as oc
 
-        for name in SCHEDULE_CASES:
+        for name in [n for n in SCHEDULE_CASES if keep(n)]:
             log(f"results: TDB-only schedules {name}")
             d = oc.run_schedules(rig, name, root / "schedules", strokes_mm=STROKE_SCAN_MM, pdf=pdf)
             part(f"schedules_{name}", d, oc.schedules_text)
     if "recover" in parts:
-        done["recover"] = _recover(rig, root, pdf)
+        done["recover"] = _recover(rig, root, pdf, cases)
     if "reduction_replay" in parts:
         from relev import ocp_commands as oc
 
         # every exported recovery trajectory, from its own case's start
         for p in sorted((root / "recovery").glob("*/optimal_inputs.npz")):
             name = json.loads((p.parent / "summary.json").read_text())["case"]
+            if not keep(name):
+                continue
             log(f"results: reduction replay {name}")
             d = oc.run_reduction_replay(
                 rig, name, str(p), root / "reduction_replay", cutoffs_rad_s=REDUCTION_CUTOFFS_RAD_S, pdf=pdf
@@ -191,7 +205,7 @@ def run_results(
     if "robustness" in parts:
         from relev import sweep_commands as wc
 
-        for name, replanned in ROBUSTNESS_CASES.items():
+        for name, replanned in [(n, k) for n, k in ROBUSTNESS_CASES.items() if keep(n)]:
             log(f"results: robustness {name}")
             d = wc.run_robustness(
                 rig,
@@ -216,7 +230,14 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
     unknown = unknown_parts(args.only or [])
     if unknown:
         raise BadInput(f"--only: unknown part(s) {', '.join(unknown)}; choose from {', '.join(RESULT_PARTS)} or index")
-    done = run_results(args.rig, args.out, only=args.only, pdf=args.pdf, echo=not args.json)
+    if args.cases:
+        from relev.ocp.case import available_cases
+
+        known = available_cases()
+        bad = [c for c in args.cases if c not in known]
+        if bad:
+            raise BadInput(f"--cases: no case {', '.join(bad)}; the cases are {', '.join(known)}")
+    done = run_results(args.rig, args.out, only=args.only, cases=args.cases, pdf=args.pdf, echo=not args.json)
     root = Path(args.out)
     emit(args.json, {"written": sorted(done)}, lambda: f"results regenerated in {root}: {', '.join(sorted(done))}")
     return done
