@@ -28,6 +28,7 @@ import numpy as np
 
 from relev.model.progress import log
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
+from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
 
 WARM_MU_INIT = 1e-6
 """FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
@@ -56,7 +57,11 @@ class SolverOptions:
     mumps_scaling: int = 0
     """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand (kN, 0.1 mm)."""
     print_level: int = 0
+    """The solvers' own output (0: none); with ``progress`` their iteration
+    table is read instead and summarised on stderr (:mod:`relev.ocp.solver_progress`)."""
     progress: bool = True
+    progress_every_s: float = 10.0
+    """The interval between a running stage's progress lines."""
     solver: str = "hybrid"
     fatrop_down_to_sigma: float = 1.0
     """With ``hybrid``: FATROP for the stages with sigma at or above this (the
@@ -238,12 +243,30 @@ def _barrier(opts: SolverOptions, kind: str, sigma: float, warm: bool) -> str:
     return "monotone" if _monotone(opts, sigma, warm) else "adaptive"
 
 
+def _watched(opts: SolverOptions) -> bool:
+    """Whether a stage's iteration table is read for progress (the solvers' own output is off)."""
+    return opts.progress and opts.print_level == 0
+
+
+def _print_level(opts: SolverOptions) -> int:
+    return SOLVER_PRINT_LEVEL if _watched(opts) else opts.print_level
+
+
+def _stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
+    """A stage's end in words: a cap reached is said so."""
+    if iterations >= opts.max_iter or "Maximum_Iterations" in status:
+        return f"reached its iteration cap of {opts.max_iter} ({status})"
+    if "Wall_Time" in status:
+        return f"reached its wall-time cap ({status})"
+    return status
+
+
 def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False) -> ca.Function:
     """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
     ``monotone`` for a warm IPOPT stage with a monotone barrier parameter."""
     if kind == "fatrop":
         st = nlp.structure
-        fopts: dict[str, Any] = {"print_level": opts.print_level, "tol": opts.tol, "max_iter": opts.max_iter}
+        fopts: dict[str, Any] = {"print_level": _print_level(opts), "tol": opts.tol, "max_iter": opts.max_iter}
         if warm:
             fopts["mu_init"] = WARM_MU_INIT
         return ca.nlpsol(
@@ -265,7 +288,7 @@ def _make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, m
         "ipopt.linear_solver": opts.linear_solver,
         "ipopt.mumps_pivot_order": opts.mumps_pivot_order,
         "ipopt.mumps_scaling": opts.mumps_scaling,
-        "ipopt.print_level": opts.print_level,
+        "ipopt.print_level": _print_level(opts),
         "ipopt.sb": "yes",
         "ipopt.tol": opts.tol,
         "ipopt.acceptable_tol": 10 * opts.tol,
@@ -381,7 +404,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             barrier = _barrier(opts, kind, sigma, warm)
             solver = solver_for(kind, warm, barrier == "monotone")
             ts = time.perf_counter()
-            res = solver(**args)
+            with IterationWatch(f"{label} {k + 1} ({kind})", opts.progress_every_s, _watched(opts)):
+                res = solver(**args)
             dt = time.perf_counter() - ts
             solve_time += dt
             stage_time += dt
@@ -393,7 +417,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             if ok or kind == kinds[-1]:
                 break
             if opts.progress:
-                log(f"{label} {k + 1}: {kind} stopped ({status}, {st['iter_count']} it, {dt:.1f} s); retrying with IPOPT")
+                words = _stopped_words(status, int(st["iter_count"]), opts)
+                log(f"{label} {k + 1}: {kind} {words} after {st['iter_count']} iterations, {dt:.1f} s; retrying with IPOPT")
         z = np.asarray(res["x"]).ravel()
         lam_g = np.asarray(res["lam_g"]).ravel()
         lam_x = np.asarray(res["lam_x"]).ravel()
@@ -419,7 +444,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         )
         if opts.progress:
             log(
-                f"{label} {k + 1}: sigma={sigma:.0e} {' '.join(filter(None, (kind, barrier)))} {status} "
+                f"{label} {k + 1}: sigma={sigma:.0e} {' '.join(filter(None, (kind, barrier)))} "
+                f"{'converged' if ok else _stopped_words(status, stage_iters, opts)} "
                 f"in {stage_iters} it, {stage_time:.1f} s; "
                 f"peak {lam_n.max():.0f} N; complementarity {r_n:.2g} N / {r_m:.2g} m"
             )
