@@ -346,6 +346,9 @@ def recover(
     rec = solve_case(case, rig, rotor, sm, progress, guess)
     out = Path(out_dir) / case.name
     out.mkdir(parents=True, exist_ok=True)
+    # the folder is this run's: an earlier run's trajectory must not read as this one's
+    for stale in out.glob("optimal_inputs.*"):
+        stale.unlink()
     if rec.solution.success:
         rec.trajectory = trajectory_of(rec)
         rec.files += [str(p) for p in rec.trajectory.write(out / "optimal_inputs", rig, formats)]

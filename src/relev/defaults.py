@@ -29,7 +29,7 @@ STROKE_SCAN_MM = [0.1, 0.125, 0.15, 0.2]
 ROBUSTNESS_SAMPLES = 200
 ROBUSTNESS_SEED = 0
 ROBUSTNESS_STEP_S = 1e-5
-ROBUSTNESS_RECOVERY_DIR = "results/recovery"
+ROBUSTNESS_RECOVERY_DIR = "out/recover"  # where relev recover writes by default
 
 # --- relev results ----------------------------------------------------------
 

@@ -125,6 +125,9 @@ def recovery_text(s: dict[str, Any]) -> str:
         lines.append(
             f"  paper strategy {name}: contact-free at end {v['contact_free_at_end']}, peak {v['peak_contact_force_N']:.0f} N"
         )
+    files = [Path(f) for f in s.get("files", [])]
+    if files:
+        lines.append(f"  wrote in {files[0].parent}: {', '.join(f.name for f in files)}, summary.json")
     return "\n".join(lines)
 
 

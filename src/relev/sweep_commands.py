@@ -126,7 +126,11 @@ def run_robustness(
     o = out_dir(out)
     traj = Path(trajectory) if trajectory else Path(recovery_dir) / c.name / "optimal_inputs.npz"
     if not traj.exists():
-        raise CommandFailed(f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' first")
+        raise CommandFailed(
+            f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' (it writes "
+            f"out/recover/{c.name}/optimal_inputs.npz), or pass --trajectory FILE "
+            f"(the committed one: results/recovery/{c.name}/optimal_inputs.npz)"
+        )
     job = Job(str(case_path(case)), rig, str(traj.resolve()), step, replan_samples)
     stem = o / f"robustness_{c.name}"
     # finished samples survive a killed run: the same command resumes them
