@@ -13,6 +13,7 @@ Examples
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from typing import TextIO
 
@@ -68,3 +69,34 @@ def log(message: str) -> None:
     """A line of progress text on stderr."""
     sys.stderr.write(message + "\n")
     sys.stderr.flush()
+
+
+class ticking:  # noqa: N801  (a context manager read as a phrase: ``with ticking("build"):``)
+    """A line on stderr every ``every_s`` while a phase without its own
+    progress runs (an NLP's construction, say), with the elapsed time.
+
+    >>> with ticking("building", enabled=False):
+    ...     pass
+    """
+
+    def __init__(self, label: str, every_s: float = 10.0, enabled: bool = True) -> None:
+        self.label, self.every_s, self.enabled = label, every_s, enabled
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def __enter__(self) -> ticking:
+        if self.enabled:
+            t0 = time.perf_counter()
+
+            def tick() -> None:
+                while not self._stop.wait(self.every_s):
+                    log(f"{self.label}: {time.perf_counter() - t0:.0f} s")
+
+            self._thread = threading.Thread(target=tick, daemon=True)
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()

@@ -24,7 +24,7 @@ import numpy as np
 
 from relev.analysis.strategies import run_paper_strategies
 from relev.model.output import package_version, write_json
-from relev.model.progress import log
+from relev.model.progress import log, ticking
 from relev.model.rig import Rig
 from relev.model.rotor import RotorModel
 from relev.model.simulation.assembly import SimModel, build_sim_model
@@ -230,7 +230,8 @@ def solve_setup(
     converges (the recovery then holds the last solution); ``warm_start``
     when the setup's guess is a solved trajectory's simulation."""
     case = su.case
-    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    with ticking(f"recover {case.name}: building the NLP", enabled=progress):
+        nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
     z0 = initial_guess(nlp, su)
     solutions = []
     for options in attempts or [options_for(case, progress)]:
@@ -354,7 +355,7 @@ def recover(
         rec.files += [str(p) for p in rec.trajectory.write(out / "optimal_inputs", rig, formats)]
         if progress:
             log(f"recover {case.name}: replaying the optimal inputs in the high-fidelity simulator")
-        rec.replay = replay(rec, sm, rec.trajectory)
+        rec.replay = replay(rec, sm, rec.trajectory, progress)
         rec.replay_ocp_rotor = replay_on_ocp_rotor(rec, rec.trajectory)
     elif progress:
         log(f"recover {case.name}: OCP did not converge ({rec.solution.status}); no trajectory exported")

@@ -26,7 +26,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from relev.model.progress import log
+from relev.model.progress import log, ticking
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
 
@@ -378,7 +378,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             build += time.perf_counter() - t
         return solvers[key]
 
-    solver_for(_kind(opts, sigmas[0]), False)
+    with ticking("ocp: building the solver", enabled=opts.progress):
+        solver_for(_kind(opts, sigmas[0]), False)
     n_var = int(nlp.nlp["x"].numel())
     n_con = int(nlp.nlp["g"].numel())
     if opts.progress:
