@@ -1,9 +1,9 @@
 """The recovery figure: the OCP's prediction against its replays and the paper's strategies.
 
 Per TDB (columns), four rows: the contact force over the whole comparison,
-the contact force and the rotor radius zoomed on the OCP's contact window
-(where the prediction and the replay part or agree), and the radius over the
-whole comparison. The time axis runs until every compared run is
+the contact force and the rotor's offset from the TDB ring (the gap closes at
+the clearance) zoomed on the OCP's contact window (where the prediction and
+the replay part or agree), and that offset over the whole comparison. The time axis runs until every compared run is
 contact-free, or to its end, where the legend says that it is still in rub.
 Each run's per-step peak contact force (the one the summary reports) is a
 marker: the drawn curves are recorded samples and can miss the top of an
@@ -50,6 +50,14 @@ def _label(name: str, run: SimResult, t0: float) -> str:
     return f"{name} (contact-free after {(end - t0) * 1e3:.1f} ms)"
 
 
+def _offset_from_ring_mm(run: SimResult, tdb: str) -> np.ndarray:
+    """The rotor's radial offset from the TDB ring's centre at the TDB (mm): contact at the clearance."""
+    c = run.channels
+    dx = c[f"tdb_{tdb}_rotor_x_m"] - c[f"tdb_{tdb}_bearing_x_m"]
+    dy = c[f"tdb_{tdb}_rotor_y_m"] - c[f"tdb_{tdb}_bearing_y_m"]
+    return np.hypot(dx, dy) * 1e3
+
+
 def time_span_s(rec: Recovery) -> float:
     """Time after the OCP start that shows every run until it is contact-free (or ends)."""
     t0, span = rec.t0, rec.case.horizon_s
@@ -75,14 +83,16 @@ def recovery_figure(rec: Recovery) -> Figure:
     window_ms = max(case.contact_revolutions, 1) * case.revolution_s * 1e3 * 1.5
     clearance_mm = om.rig.tdb.clearance_m * 1e3
     for j, name in enumerate(om.tdb_names):
-        r_pred = np.hypot(*(om.tdb_rotor[2 * j : 2 * j + 2] @ sol.x)) * 1e3
+        # the gap is the rotor's offset from the ring, which the pistons move
+        rel = (om.tdb_rotor[2 * j : 2 * j + 2] - om.tdb_mass[2 * j : 2 * j + 2]) @ sol.x
+        r_pred = np.hypot(*rel) * 1e3
         for row, values in ((0, sol.lam_n[j] / 1e3), (1, sol.lam_n[j] / 1e3), (2, r_pred), (3, r_pred)):
             ax[row, j].plot(t_ms, values, "o-", ms=2.5, lw=0.9, color="k", zorder=6, label="OCP prediction")
         for label, run in _runs(rec):
             color, ls, lw, z = STYLES.get(label, ("0.4", "-", 0.8, 2))
             tt = (run.time_s - t0) * 1e3
             force = run.channels[f"tdb_{name}_contact_force_N"] / 1e3
-            radius = run.channels[f"tdb_{name}_rotor_radius_m"] * 1e3
+            radius = _offset_from_ring_mm(run, name)
             text = _label(label, run, t0)
             for row, values in ((0, force), (1, force), (2, radius), (3, radius)):
                 ax[row, j].plot(tt, values, ls=ls, lw=lw, color=color, zorder=z, label=text)
@@ -93,12 +103,12 @@ def recovery_figure(rec: Recovery) -> Figure:
                     ax[row, j].plot(tt[k], peak / 1e3, marker="v", color=color, ms=6, ls="none", zorder=7)
         ax[0, j].set_title(f"TDB-{name}: contact force (markers: per-step peaks)", fontsize=9)
         ax[1, j].set_title(f"TDB-{name}: contact force in the OCP's contact window", fontsize=9)
-        ax[2, j].set_title(f"TDB-{name}: rotor radius in the contact window", fontsize=9)
-        ax[3, j].set_title(f"TDB-{name}: rotor radius", fontsize=9)
+        ax[2, j].set_title(f"TDB-{name}: rotor offset from the ring in the contact window", fontsize=9)
+        ax[3, j].set_title(f"TDB-{name}: rotor offset from the ring", fontsize=9)
         for row in (0, 1):
             ax[row, j].set_ylabel("contact force (kN)")
         for row in (2, 3):
-            ax[row, j].set_ylabel("rotor radius at the TDB (mm)")
+            ax[row, j].set_ylabel("rotor offset from the ring (mm)")
             ax[row, j].axhline(clearance_mm, color="k", ls="--", lw=0.6, label="TDB clearance")
         for row, (lo, hi) in ((0, (-2, span_ms)), (1, (-0.2, window_ms)), (2, (-0.2, window_ms)), (3, (-2, span_ms))):
             a = ax[row, j]
