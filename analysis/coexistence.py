@@ -236,7 +236,7 @@ def coexistence_map(
     jobs = [(float(w), float(m)) for m in masses for w in speeds]
     prog = Progress("coexistence map", len(jobs), "points", progress)
     points = []
-    n_workers = workers or os.cpu_count() or 1
+    n_workers = (os.cpu_count() or 1) if workers is None else workers
     if n_workers <= 1:
         for k, (w, m) in enumerate(jobs):
             points.append(run_point(rig_path, w, m, disturbance, observe_s, opt, phases_deg=phases_deg))
@@ -244,8 +244,14 @@ def coexistence_map(
     else:
         with ProcessPoolExecutor(n_workers) as ex:
             futs = [ex.submit(run_point, rig_path, w, m, disturbance, observe_s, opt, None, phases_deg) for w, m in jobs]
-            for k, f in enumerate(futs):
-                points.append(f.result())
-                prog.update(k + 1)
+            try:
+                for k, f in enumerate(futs):
+                    # a worker's exception (a ConfigError among them) is raised here as it was
+                    points.append(f.result())
+                    prog.update(k + 1)
+            except BaseException:
+                # the points not yet started are dropped, not run before the error surfaces
+                ex.shutdown(wait=False, cancel_futures=True)
+                raise
     prog.close()
     return CoexistenceMap(speeds, masses, points, disturbance, observe_s, tuple(phases_deg))

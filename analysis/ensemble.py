@@ -130,7 +130,7 @@ def run_members(
     outcomes = [nominal]
     if not rest:
         return EnsembleResult(outcomes, options)
-    workers = max(1, min(options.workers or os.cpu_count() or 1, len(rest)))
+    workers = max(1, min((os.cpu_count() or 1) if options.workers is None else options.workers, len(rest)))
     bar = Progress(f"{label} ensemble", len(rest), "runs", enabled=progress)
     if workers == 1:
         for k in rest:

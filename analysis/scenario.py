@@ -153,20 +153,28 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
     sp.finish()
 
     unbalance = read_unbalance(root.table("unbalance"))
-    dists = [read_disturbance(d) for d in root.tables("disturbance", optional=True)]
+    dists = []
+    for d in root.tables("disturbance", optional=True):
+        dists.append(read_disturbance(d))
+        # a disturbance after the end would never act: the file means another run
+        if dists[-1].start_s >= duration:
+            raise d.error("start_s", f"must be before the end of the run (scenario.duration_s = {duration:g} s)")
 
     follow, sync = [], []
     for st in root.tables("strategy", optional=True):
         kind = st.string("kind", choices=("tdb_follow", "amb_synchronous"))
+        start = st.nonnegative("start_s")
+        if start >= duration:
+            raise st.error("start_s", f"must be before the end of the run (scenario.duration_s = {duration:g} s)")
         if kind == "tdb_follow":
-            start = st.nonnegative("start_s")
             stop = st.positive("stop_s", float("inf"))
+            if stop <= start:
+                raise st.error("stop_s", f"must be after start_s ({start:g} s)")
             follow.append(tdb_follow(st.string("tdb"), start, stop, st.positive("gain", 1.0)))
         else:
-            start = st.nonnegative("start_s")
             stop = st.positive("stop_s")
             if stop <= start:
-                raise st.error("stop_s", "must be after start_s")
+                raise st.error("stop_s", f"must be after start_s ({start:g} s)")
             sync.append(SyncSpec(tuple(st.strings("disks")), start, stop, st.nonnegative("ramp_s", 0.0)))
         st.finish()
 
@@ -176,6 +184,9 @@ def load_scenario(name_or_path: str | Path, rig: Rig | None = None) -> Scenario:
         a, b = wt.numbers(k, length=2)
         if b <= a:
             raise wt.error(k, "a window is [start_s, end_s] with end after start")
+        # a window summarises the run: one outside it would summarise nothing
+        if a < 0.0 or b > duration * (1 + 1e-12):
+            raise wt.error(k, f"[{a:g}, {b:g}] s lies outside the run [0, {duration:g}] s (scenario.duration_s)")
         windows[k] = (a, b)
     wt.finish()
 

@@ -155,11 +155,12 @@ class ScenarioMember:
     options: SimOptions
     ensemble: EnsembleOptions
     inputs_path: str | None = None
+    allow_other_rig: bool = False
 
     def __call__(self, member: int) -> str:
         rig, rotor, sm = load_models(self.rig_path)
         sc = load_scenario(self.scenario_path, rig)
-        extra = [InputTrajectory.read(self.inputs_path, rig).to_table()] if self.inputs_path else []
+        extra = [InputTrajectory.read(self.inputs_path, rig, self.allow_other_rig).to_table()] if self.inputs_path else []
         setup = sc.setup(rotor, rig, extra)
         state = perturbed(initial_state(sm, setup), member, self.ensemble)
         res = simulate(sm, setup, replace(self.options, progress=False), state=state)
@@ -172,9 +173,10 @@ def scenario_ensemble(
     options: SimOptions,
     ensemble: EnsembleOptions,
     inputs_path: str | None = None,
+    allow_other_rig: bool = False,
 ) -> EnsembleResult:
     """The other members of ``nominal``'s ensemble (``nominal`` is member 0)."""
-    member = ScenarioMember(nominal.scenario.path, rig_path, options, ensemble, inputs_path)
+    member = ScenarioMember(nominal.scenario.path, rig_path, options, ensemble, inputs_path, allow_other_rig)
     return run_members(member, nominal.outcome, ensemble, nominal.scenario.name, options.progress)
 
 

@@ -14,11 +14,15 @@ Examples
 Traceback (most recent call last):
 ...
 relev.model.config.ConfigError: rig.toml: tdb.x: unknown key
+>>> Table({"clearance_mm": 0.4}, "rig.toml", "tdb").positive("clearance_m")
+Traceback (most recent call last):
+...
+relev.model.config.ConfigError: rig.toml: tdb.clearance_mm: unknown key; did you mean clearance_m?
 """
 
 from __future__ import annotations
 
-import math
+import difflib
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -33,15 +37,26 @@ class ConfigError(ValueError):
         self.problem = problem
         super().__init__(f"{self.path}: {key}: {problem}" if key else f"{self.path}: {problem}")
 
+    def __reduce__(self) -> tuple[type[ConfigError], tuple[str, str, str]]:
+        # rebuilt from its three parts: the default pickling passes the message
+        # alone, and a worker's error could then not be unpickled in the parent
+        return (type(self), (self.path, self.key, self.problem))
+
 
 def read_toml(path: str | Path) -> dict[str, Any]:
-    """Parse a TOML file, turning I/O and syntax errors into ConfigError."""
+    """Parse a TOML file, turning I/O, encoding and syntax errors into ConfigError.
+
+    A file that is not UTF-8 text (a binary file, another encoding) is
+    refused with the offset of its first bad byte: TOML is UTF-8 by definition.
+    """
     p = Path(path)
     try:
         with p.open("rb") as f:
             return tomllib.load(f)
     except FileNotFoundError:
         raise ConfigError(p, "", "file not found") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(p, "", f"not a UTF-8 text file (byte {exc.start} is 0x{exc.object[exc.start]:02x})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(p, "", f"not valid TOML ({exc})") from None
     except OSError as exc:
@@ -77,6 +92,11 @@ class Table:
         self._used.add(name)
         if name not in self.data:
             if default is _REQUIRED:
+                # a required key spelt wrongly (clearance_mm for clearance_m) is
+                # the other key's mistake: name that one, with the suggestion
+                close = _misspelt(name, [k for k in self.data if k not in self._used])
+                if close:
+                    raise self.error(close, f"unknown key; did you mean {name}?")
                 raise self.error(name, "missing key")
             return default
         return self.data[name]
@@ -88,7 +108,7 @@ class Table:
         v = self._get(name, _REQUIRED if default is None else default)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise self.error(name, f"expected a number, got {v!r}")
-        if not math.isfinite(v):
+        if not _finite(v):
             raise self.error(name, f"must be finite, got {v!r}")
         return float(v)
 
@@ -140,7 +160,7 @@ class Table:
             raise self.error(name, f"expected a list of numbers, got {v!r}")
         if length is not None and len(v) != length:
             raise self.error(name, f"expected {length} numbers, got {len(v)}")
-        if not all(math.isfinite(x) for x in v):
+        if not all(_finite(x) for x in v):
             raise self.error(name, "numbers must be finite")
         return [float(x) for x in v]
 
@@ -164,10 +184,33 @@ class Table:
         return self._get(name, _REQUIRED if default is None else default)
 
     def finish(self) -> None:
-        """Refuse keys that were never read."""
+        """Refuse keys that were never read, suggesting the closest key that
+        was asked for but not given (a misspelt name or unit suffix)."""
+        expected = [k for k in self._used if k not in self.data]
         for k in self.data:
             if k not in self._used:
-                raise self.error(k, "unknown key")
+                close = difflib.get_close_matches(k, expected, n=1)
+                raise self.error(k, f"unknown key; did you mean {close[0]}?" if close else "unknown key")
+
+
+def _misspelt(name: str, unread: list[str]) -> str | None:
+    """The key of ``unread`` that is most likely ``name`` misspelt, if any.
+
+    The keys not read yet include keys read later, so a likeness alone
+    (``disturbance`` for ``unbalance``) is not enough: the key must be very
+    close, or begin with the same word and differ in the rest (a unit
+    suffix: ``clearance_mm``, ``mass_g`` for ``mass_kg``)."""
+    for k in difflib.get_close_matches(name, unread, n=3, cutoff=0.6):
+        if k.split("_")[0] == name.split("_")[0] or difflib.SequenceMatcher(None, k, name).ratio() >= 0.8:
+            return k
+    return None
 
 
 _REQUIRED = object()
+_FLOAT_MAX_INT = int(1.7976931348623157e308)
+
+
+def _finite(v: float) -> bool:
+    """Whether a TOML number is finite as a float: not NaN nor infinite, and
+    no integer beyond the float range (``float()`` would raise on it)."""
+    return abs(v) <= _FLOAT_MAX_INT  # False for NaN as well

@@ -263,28 +263,45 @@ class Rig:
         }
 
 
-def _annulus_body(t: Table, kind: str, rho: float, mass_key: str | None) -> Body:
-    """A body given by its annulus; with ``mass_key`` the mass is given and the length derived."""
+def _annulus_body(t: Table, kind: str, rho: float, mass_key: str | None, shaft_m: float, assembly_kg: float) -> Body:
+    """A body given by its annulus; with ``mass_key`` the mass is given and the length derived.
+
+    A body longer than the shaft (``shaft_m``) or heavier than the whole
+    assembly (``assembly_kg``) is refused under the key the file gives
+    (its mass or length), not under a quantity derived from it."""
     name = t.string("name")
     pos = t.number("position_m")
     ro = t.positive("outer_radius_m")
     ri = t.nonnegative("inner_radius_m")
     if ri >= ro:
         raise t.error("inner_radius_m", f"must be smaller than outer_radius_m ({ro} m)")
+    key = mass_key or "length_m"
     if mass_key is not None:
         mass = t.positive(mass_key)
+        if mass > assembly_kg:
+            raise t.error(mass_key, f"{mass:g} kg is more than the whole assembly (shaft.assembly_mass_kg = {assembly_kg:g} kg)")
         length = mass / (rho * math.pi * (ro**2 - ri**2))
     else:
         length = t.positive("length_m")
         rho = t.positive("density_kg_m3", rho)
+    if length > shaft_m:
+        how = f"with its radii and density gives a {length:.3g} m long {kind}" if mass_key else f"{length:g} m"
+        raise t.error(key, f"{how}, longer than the shaft ({shaft_m:g} m)")
     m, ip, idd = annulus_inertia(ro, ri, length, rho)
+    if m > assembly_kg:
+        raise t.error(key, f"gives {m:.3g} kg, more than the whole assembly (shaft.assembly_mass_kg = {assembly_kg:g} kg)")
     return Body(name, kind, pos, m, ip, idd, length, ro, ri)
 
 
 def _stations(t: Table, name: str) -> tuple[Station, ...]:
-    out = []
+    out: list[Station] = []
     for s in t.tables(name):
-        out.append(Station(s.string("name"), s.number("position_m")))
+        st = Station(s.string("name"), s.number("position_m"))
+        # channels, schedules and results are keyed by the station name
+        twin = next((j for j, o in enumerate(out) if o.name == st.name), None)
+        if twin is not None:
+            raise s.error("name", f"{st.name!r} already names {t.key(name)}[{twin}]")
+        out.append(st)
         s.finish()
     if not out:
         raise t.error(name, "at least one station is needed")
@@ -350,10 +367,16 @@ def load_rig(path: str | Path | None = None) -> Rig:
         if z - half_width < -1e-12 or z + half_width > length + 1e-12:
             raise t.error(key, f"station at {z} m (half-width {half_width} m) lies outside the shaft [0, {length}] m")
 
+    named: dict[str, str] = {}  # body name -> the key that gave it
+
     def bodies(key: str, kind: str, mass_key: str | None) -> tuple[Body, ...]:
         out = []
         for t in root.tables(key, optional=True):
-            b = _annulus_body(t, kind, rho, mass_key)
+            b = _annulus_body(t, kind, rho, mass_key, length, stated_mass)
+            # unbalance, disturbances and results name bodies: one name, one body
+            if b.name in named:
+                raise t.error("name", f"{b.name!r} already names {named[b.name]}")
+            named[b.name] = t.prefix
             on_shaft(t, "position_m", b.position_m, b.length_m / 2)
             t.finish()
             out.append(b)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,8 +62,38 @@ def matlab_names(names: list[str]) -> list[str]:
     return out
 
 
+INPUTS_FORMAT = "relev-inputs/1"
+"""The ``format`` of an input trajectory (:mod:`relev.model.trajectory`)."""
+KNOWN_FORMATS = (INPUTS_FORMAT,)
+"""The ``format`` metadata values relev reads; a series without one (a
+simulation's export, another tool's file) is read as plain channels."""
+
+
 class TimeSeriesError(ValueError):
     """A time-series file that cannot be read; the message names the file."""
+
+
+def check_series(series: TimeSeries, where: str) -> None:
+    """Refuse a series whose shape or metadata relev cannot use: channels
+    that are not 1-D arrays of one length, metadata or units that are not
+    tables, an unknown ``format``, a ``time_origin_s`` that is not a finite number."""
+    if not isinstance(series.metadata, dict):
+        raise TimeSeriesError(f"{where}: the metadata is not a table of keys, got {type(series.metadata).__name__}")
+    if not isinstance(series.units, dict) or not all(isinstance(u, str) for u in series.units.values()):
+        raise TimeSeriesError(f"{where}: the units are not a table of texts")
+    lengths = {n: np.shape(v) for n, v in series.channels.items()}
+    for name, shape in lengths.items():
+        if len(shape) != 1:
+            raise TimeSeriesError(f"{where}: channel {name!r} is not a 1-D series (shape {shape})")
+    if len({shape[0] for shape in lengths.values()}) > 1:
+        raise TimeSeriesError(f"{where}: the channels differ in length ({', '.join(f'{n} {s[0]}' for n, s in lengths.items())})")
+    fmt = series.metadata.get("format")
+    if fmt is not None and fmt not in KNOWN_FORMATS:
+        raise TimeSeriesError(f"{where}: metadata 'format' is {fmt!r}; relev reads {', '.join(KNOWN_FORMATS)} (or none)")
+    if "time_origin_s" in series.metadata:
+        t0 = series.metadata["time_origin_s"]
+        if isinstance(t0, bool) or not isinstance(t0, (int, float)) or not math.isfinite(t0):
+            raise TimeSeriesError(f"{where}: metadata 'time_origin_s' must be a finite number of seconds, got {t0!r}")
 
 
 @dataclass
@@ -112,18 +143,19 @@ class TimeSeries:
         p = Path(path)
         if not p.exists():
             raise TimeSeriesError(f"{p}: file not found")
+        if p.is_dir():
+            raise TimeSeriesError(f"{p}: is a directory, not a file")
+        readers = {".csv": cls._read_csv, ".npz": cls._read_npz, ".mat": cls._read_mat}
+        if p.suffix not in readers:
+            raise TimeSeriesError(f"{p}: unknown format {p.suffix!r}; use .csv, .mat or .npz")
         try:
-            if p.suffix == ".csv":
-                return cls._read_csv(p)
-            if p.suffix == ".npz":
-                return cls._read_npz(p)
-            if p.suffix == ".mat":
-                return cls._read_mat(p)
+            series = readers[p.suffix](p)
         except TimeSeriesError:
             raise
         except Exception as exc:  # a corrupt file of any kind gets one clear message
-            raise TimeSeriesError(f"{p}: cannot read ({exc})") from None
-        raise TimeSeriesError(f"{p}: unknown format {p.suffix!r}; use .csv, .mat or .npz")
+            raise TimeSeriesError(f"{p}: cannot read ({type(exc).__name__}: {exc})") from None
+        check_series(series, str(p))
+        return series
 
     @classmethod
     def _read_csv(cls, p: Path) -> TimeSeries:

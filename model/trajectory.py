@@ -19,9 +19,12 @@ channel is unused); other channels (for instance an OCP's predicted states)
 are carried along and ignored. Metadata keys: ``format`` (``relev-inputs/1``),
 ``rig_hash``, ``case``, ``solver_status``, ``relev_version`` and
 ``time_origin_s``, the simulation time at which the file's ``t = 0`` is
-applied. Inputs are zero outside the time base and linearly interpolated
-inside it. Currents must stay within the bias current, forces within the
-axis capacity, and each TDB's radial demand within the piston stroke.
+applied (a finite number). A file whose ``rig_hash`` names another rig is
+refused unless the reader allows it (``allow_other_rig``): its limits and
+channels may match while its inputs were computed for other dynamics.
+Inputs are zero outside the time base and linearly interpolated inside it.
+Currents must stay within the bias current, forces within the axis
+capacity, and each TDB's radial demand within the piston stroke.
 
 Examples
 --------
@@ -48,9 +51,9 @@ from relev.model.amb import linearisation
 from relev.model.output import package_version
 from relev.model.rig import Rig
 from relev.model.simulation.inputs import TimeTable
-from relev.model.timeseries import TimeSeries, TimeSeriesError
+from relev.model.timeseries import INPUTS_FORMAT, TimeSeries, TimeSeriesError
 
-FORMAT = "relev-inputs/1"
+FORMAT = INPUTS_FORMAT
 
 
 class TrajectoryError(ValueError):
@@ -108,13 +111,15 @@ class InputTrajectory:
         return self.timeseries(rig).write(path_stem, formats)
 
     @classmethod
-    def read(cls, path: str | Path, rig: Rig) -> InputTrajectory:
-        """Read and check a trajectory file against the rig's channels and limits."""
+    def read(cls, path: str | Path, rig: Rig, allow_other_rig: bool = False) -> InputTrajectory:
+        """Read and check a trajectory file against the rig's channels and limits,
+        and against its hash unless ``allow_other_rig``."""
         p = str(path)
         try:
             ts = TimeSeries.read(path)
         except TimeSeriesError as exc:
             raise TrajectoryError(str(exc)) from None
+        check_metadata(ts.metadata, rig, p, allow_other_rig)
         ch, un = ts.channels, ts.units
 
         def need(name: str, unit: str) -> np.ndarray:
@@ -145,6 +150,39 @@ class InputTrajectory:
         tr = cls(t, np.column_stack(amb), np.column_stack(tdb), dict(ts.metadata), extra, p)
         validate(tr, rig, p)
         return tr
+
+
+def check_metadata(meta: dict[str, Any], rig: Rig, where: str, allow_other_rig: bool = False) -> None:
+    """Refuse a trajectory's metadata of another format or, unless
+    ``allow_other_rig``, of another rig (``rig_hash``)."""
+    fmt = meta.get("format")
+    if fmt is not None and fmt != FORMAT:
+        raise TrajectoryError(f"{where}: metadata 'format' is {fmt!r}, not an input trajectory ({FORMAT})")
+    other = meta.get("rig_hash")
+    if other is not None and str(other) != rig.hash and not allow_other_rig:
+        raise TrajectoryError(
+            f"{where}: metadata 'rig_hash' is {other!r}, written for another rig than {rig.name!r} ({rig.hash}); "
+            "--allow-other-rig replays it anyway"
+        )
+
+
+def check_span(tr: InputTrajectory, start_s: float, end_s: float, where: str | None = None) -> None:
+    """Refuse a trajectory that acts nowhere in a run from ``start_s`` to
+    ``end_s`` (simulation time): inputs are zero outside their time base, so
+    such a file would replay as no inputs at all."""
+    name = where or tr.source or "the trajectory"
+    origin = float(tr.metadata.get("time_origin_s", 0.0))
+    first, last = origin + float(tr.times_s[0]), origin + float(tr.times_s[-1])
+    if last <= start_s:
+        raise TrajectoryError(
+            f"{name}: metadata 'time_origin_s' = {origin:g} s puts its inputs at {first:g}-{last:g} s, "
+            f"before the run starts at {start_s:g} s"
+        )
+    if first >= end_s:
+        raise TrajectoryError(
+            f"{name}: metadata 'time_origin_s' = {origin:g} s puts its inputs at {first:g}-{last:g} s, "
+            f"after the run ends at {end_s:g} s"
+        )
 
 
 def validate(tr: InputTrajectory, rig: Rig, where: str) -> None:

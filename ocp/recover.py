@@ -36,6 +36,7 @@ from relev.model.simulation.runner import SimOptions, SimState, simulate
 from relev.model.trajectory import InputTrajectory, TrajectoryError
 from relev.ocp.case import Case
 from relev.ocp.dynamics import OcpModel
+from relev.ocp.interrupts import interrupt_guard
 from relev.ocp.problem import RecoveryNlp, build_nlp
 from relev.ocp.solver import OcpSolution, SolverOptions, options_for, solve
 from relev.ocp.start import OcpSetup, prepare
@@ -230,14 +231,16 @@ def solve_setup(
     converges (the recovery then holds the last solution); ``warm_start``
     when the setup's guess is a solved trajectory's simulation."""
     case = su.case
-    with ticking(f"recover {case.name}: building the NLP", enabled=progress):
-        nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
-    z0 = initial_guess(nlp, su)
     solutions = []
-    for options in attempts or [options_for(case, progress)]:
-        solutions.append(solve(nlp, z0, options, warm_start))
-        if solutions[-1].success:
-            break
+    # the NLP's construction runs long stretches of compiled code, as the solve does
+    with interrupt_guard():
+        with ticking(f"recover {case.name}: building the NLP", enabled=progress):
+            nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+        z0 = initial_guess(nlp, su)
+        for options in attempts or [options_for(case, progress)]:
+            solutions.append(solve(nlp, z0, options, warm_start))
+            if solutions[-1].success:
+                break
     return Recovery(case, su, nlp, solutions[-1], attempts=solutions)
 
 

@@ -126,6 +126,8 @@ class Job:
     trajectory_path: str
     step_s: float
     replan_samples: int = 0
+    allow_other_rig: bool = False
+    """Replay a trajectory whose metadata name another rig (checked by the caller)."""
 
 
 def keyphasor_start_s(t_request_s: float, t_reference_s: float, revolution_s: float) -> float:
@@ -178,7 +180,7 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     row["rub"] = True
     first = into.loaded_tdb
     row["rub_tdb"] = first
-    tr = InputTrajectory.read(job.trajectory_path, rig)
+    tr = InputTrajectory.read(job.trajectory_path, rig, job.allow_other_rig)
     table = tr.to_table()
     t_ref = table.offset_s
     start = t0 + p.start_shift_s
@@ -367,8 +369,11 @@ def robustness(
     # the number of re-planned samples is not in the key: a stored row serves
     # if it has the arms the job asks of it (and loses those it does not)
     traj = Path(job.trajectory_path)
+    # nor is the permission to use another rig's file: the rows depend on the file, not on it
+    job_key = dataclasses.asdict(dataclasses.replace(job, replan_samples=0))
+    job_key.pop("allow_other_rig")
     key = {
-        "job": dataclasses.asdict(dataclasses.replace(job, replan_samples=0)),
+        "job": job_key,
         "seed": seed,
         # a trajectory solved again under the same name must not reuse old rows
         "trajectory_sha256": hashlib.sha256(traj.read_bytes()).hexdigest() if traj.exists() else None,

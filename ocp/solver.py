@@ -27,6 +27,8 @@ import casadi as ca
 import numpy as np
 
 from relev.model.progress import log, ticking
+from relev.ocp.interrupts import check as check_interrupt
+from relev.ocp.interrupts import interrupt_guard
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
 
@@ -334,7 +336,17 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
     OcpSolution
         Every stage run. A stage that fails ends the homotopy, and the
         solution is then unconverged: never exported.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C, as soon as the solver returns (:mod:`relev.ocp.interrupts`).
     """
+    with interrupt_guard():
+        return _solve(nlp, z0, opts, warm_start)
+
+
+def _solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool) -> OcpSolution:
     held_opts = replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start)
     if warm_start:
         return _homotopy(nlp, z0, held_opts, held=nlp.holds)
@@ -407,6 +419,8 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             ts = time.perf_counter()
             with IterationWatch(f"{label} {k + 1} ({kind})", opts.progress_every_s, _watched(opts)):
                 res = solver(**args)
+            # a stage stopped by Ctrl-C returns like a failed one: stop the run, not the stage
+            check_interrupt()
             dt = time.perf_counter() - ts
             solve_time += dt
             stage_time += dt

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.coexistence import cell_edges
+from relev.analysis.sweep.table import TableError, read_table
 from relev.model.output import save_figure
 
 OUTCOMES = ("no-free-orbit", "no-rub", "recovered", "not-recovered", "amb-contact", "n/a", "error")
@@ -42,6 +43,26 @@ GROUP_COLUMNS = (
     "disturbance_station",
     "disturbance_direction_deg",
 )
+
+
+NUMBER_COLUMNS = ("speed_rad_s", "mass_kg", "disturbance_force_n", "disturbance_duration_s", "disturbance_direction_deg")
+COLUMNS = ("speed_rad_s", "mass_kg", "strategy", "outcome", *GROUP_COLUMNS)
+"""The columns an atlas is drawn from."""
+
+
+def load_atlas(path: str | Path) -> Atlas:
+    """The atlas of a stored sweep table, refused (:class:`TableError`, naming
+    the file, the row and the column) without rows, without the columns
+    :data:`COLUMNS`, or with a number column that is not a finite number."""
+    rows = read_table(path, COLUMNS)
+    if not rows:
+        raise TableError(f"{path}: no rows, nothing to draw")
+    for n, r in enumerate(rows, start=1):
+        for c in NUMBER_COLUMNS:
+            v = r[c]
+            if not isinstance(v, float) or not np.isfinite(v):
+                raise TableError(f"{path}: row {n}: column {c!r} is {v!r}, not a finite number")
+    return Atlas(rows)
 
 
 class Atlas:

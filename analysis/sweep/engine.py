@@ -45,7 +45,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None, timeou
             return Client(scheduler, timeout=f"{timeout_s}s")
         except (OSError, TimeoutError) as exc:
             raise SchedulerUnreachable(f"no Dask scheduler answered at {scheduler} within {timeout_s:g} s ({exc})") from None
-    n = workers or os.cpu_count() or 1
+    n = (os.cpu_count() or 1) if workers is None else workers
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster)
 
@@ -88,16 +88,30 @@ class SweepReport:
         }
 
 
-def run_sweep(
-    spec: SweepSpec,
-    rig: Rig,
-    table: str | Path,
-    client: Any,
-    progress: bool = True,
-    on_stored: Callable[[int], None] | None = None,
-) -> SweepReport:
-    """Run the points of ``spec`` not yet in ``table`` on ``client``."""
-    t_start = time.perf_counter()
+@dataclass
+class SweepStart:
+    """What a sweep resumes from, read and checked before any worker starts:
+    the rows already stored and the optimal trajectories of the SPEC."""
+
+    table: Path
+    meta: dict[str, Any]
+    rows: list[dict[str, Any]]
+    optimal: tuple[OptimalRef, ...]
+
+
+def prepare_sweep(spec: SweepSpec, rig: Rig, table: str | Path) -> SweepStart:
+    """Check that ``table`` (if it exists) belongs to ``spec`` and ``rig`` and
+    read it, and read the SPEC's optimal trajectories; writes nothing.
+
+    Raises
+    ------
+    TableMismatch
+        The table was made by another SPEC or rig.
+    relev.analysis.sweep.table.TableError
+        The table cannot be read.
+    relev.model.trajectory.TrajectoryError
+        An optimal trajectory is refused.
+    """
     table = Path(table)
     meta = {"spec": portable_path(spec.path), "spec_hash": spec.text_hash, "rig": rig.name, "rig_hash": rig.hash}
     rows: list[dict[str, Any]] = []
@@ -109,11 +123,30 @@ def run_sweep(
                 "use another --out or remove it"
             )
         rows = read_table(table)
-    write_meta(table, meta)
+    optimal = tuple(OptimalRef.read(p, rig) for p in spec.run.optimal_trajectories)
+    return SweepStart(table, meta, rows, optimal)
+
+
+def run_sweep(
+    spec: SweepSpec,
+    rig: Rig,
+    table: str | Path | SweepStart,
+    client: Any,
+    progress: bool = True,
+    on_stored: Callable[[int], None] | None = None,
+) -> SweepReport:
+    """Run the points of ``spec`` not yet in ``table`` on ``client``
+    (``table``: a path, or its :func:`prepare_sweep` already done)."""
+    t_start = time.perf_counter()
+    start = table if isinstance(table, SweepStart) else prepare_sweep(spec, rig, table)
+    table, rows = start.table, list(start.rows)
+    # the side file is written once the sweep is certain to start: a refused
+    # SPEC or table leaves nothing behind
+    write_meta(table, start.meta)
     done = {r["point_key"] for r in rows}
     pending = [p for p in spec.points if p.key not in done]
     report = SweepReport(str(table), len(spec.points), len(done))
-    optimal = tuple(OptimalRef.read(p, rig) for p in spec.run.optimal_trajectories)
+    optimal = start.optimal
     prog = Progress(f"sweep {spec.name}", len(pending), "points", progress)
     prog.update(0, f"{len(done)} already stored")
     for k, (_, new) in enumerate(dask_map(client, evaluate, pending, spec.run, rig.path, optimal)):

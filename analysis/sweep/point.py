@@ -44,7 +44,7 @@ from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
 from relev.model.simulation.result import SimResult
 from relev.model.simulation.rub import Outcome, bring_into_rub
 from relev.model.simulation.runner import SimOptions, simulate
-from relev.model.trajectory import InputTrajectory
+from relev.model.trajectory import InputTrajectory, TrajectoryError
 from relev.model.unbalance import Unbalance
 
 SPEED_MATCH_RAD_S = 0.5
@@ -64,9 +64,28 @@ class OptimalRef:
 
     @classmethod
     def read(cls, path: str, rig: Rig) -> OptimalRef:
+        """The trajectory at ``path`` and the case its metadata name (the keys
+        :func:`relev.ocp.recover.trajectory_of` writes); a missing or bad key
+        is a :class:`~relev.model.trajectory.TrajectoryError` naming it."""
         m = InputTrajectory.read(path, rig).metadata
-        phases = tuple(float(x) for x in m.get("unbalance_phases_deg", [0.0] * len(str(m["unbalance_disks"]).split("+"))))
-        return cls(path, float(m["speed_rad_s"]), float(m["unbalance_mass_kg"]), str(m["unbalance_disks"]), phases)
+        key = ""
+        try:
+            key = "unbalance_disks"
+            disks = str(m[key])
+            key = "unbalance_phases_deg"
+            phases = tuple(float(x) for x in m.get(key, [0.0] * len(disks.split("+"))))
+            key = "speed_rad_s"
+            speed = float(m[key])
+            key = "unbalance_mass_kg"
+            mass = float(m[key])
+        except KeyError:
+            raise TrajectoryError(f"{path}: metadata {key!r} missing: an optimal trajectory names its case") from None
+        except (TypeError, ValueError):
+            raise TrajectoryError(f"{path}: metadata {key!r} is {m[key]!r}, not a number (or list of numbers)") from None
+        for key, values in (("speed_rad_s", (speed,)), ("unbalance_mass_kg", (mass,)), ("unbalance_phases_deg", phases)):
+            if not all(math.isfinite(v) for v in values):
+                raise TrajectoryError(f"{path}: metadata {key!r} must be finite, got {m.get(key)!r}")
+        return cls(path, speed, mass, disks, phases)
 
     def applies_to(self, p: SweepPoint) -> bool:
         return (

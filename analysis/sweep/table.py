@@ -73,9 +73,63 @@ def _parse(col: str, text: str) -> Any:
         return text
 
 
-def read_table(path: str | Path) -> list[dict[str, Any]]:
-    with Path(path).open(newline="") as f:
-        return [{k: _parse(k, v) for k, v in r.items()} for r in csv.DictReader(f)]
+class TableError(ValueError):
+    """A table that cannot be read as a sweep table; the message names the
+    file and the row or column."""
+
+
+def read_table(path: str | Path, required: tuple[str, ...] = ()) -> list[dict[str, Any]]:
+    """The rows of a table written by :func:`write_table`, with the columns
+    ``required`` present in the header.
+
+    Raises
+    ------
+    TableError
+        For a missing file, a directory, a file that is not UTF-8 CSV text,
+        a missing column, or a row with fewer or more cells than the header
+        (a table cut short, say): one message naming the file.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise TableError(f"{p}: is a directory, not a table")
+    try:
+        with p.open(newline="", encoding="utf-8") as f:
+            lines = list(csv.reader(f))
+    except FileNotFoundError:
+        raise TableError(f"{p}: no such table") from None
+    except UnicodeDecodeError as exc:
+        raise TableError(f"{p}: not a UTF-8 text file (byte {exc.start})") from None
+    except csv.Error as exc:
+        raise TableError(f"{p}: not a CSV table ({exc})") from None
+    except OSError as exc:
+        raise TableError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    if not lines:
+        raise TableError(f"{p}: empty, not a sweep table (no header row)")
+    header, body = lines[0], lines[1:]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise TableError(f"{p}: not a sweep table: missing column(s) {', '.join(missing)}")
+    rows = []
+    for line_no, cells in enumerate(body, start=2):
+        if not cells:
+            continue  # a blank line
+        if len(cells) != len(header):
+            how = "cut short" if len(cells) < len(header) else "too long"
+            raise TableError(f"{p}: line {line_no} is {how}: {len(cells)} cells for {len(header)} columns")
+        try:
+            rows.append({k: _parse(k, v) for k, v in zip(header, cells)})
+        except ValueError:
+            bad = next(k for k, v in zip(header, cells) if k in INT_COLUMNS and not _is_int(v))
+            raise TableError(f"{p}: line {line_no}: column {bad!r} is not an integer") from None
+    return rows
+
+
+def _is_int(text: str) -> bool:
+    try:
+        int(text)
+    except ValueError:
+        return False
+    return True
 
 
 def meta_path(table: str | Path) -> Path:
@@ -88,5 +142,14 @@ def write_meta(table: str | Path, meta: dict[str, Any]) -> Path:
 
 
 def read_meta(table: str | Path) -> dict[str, Any] | None:
+    """The side file of ``table`` (None without one); an unreadable one is a :class:`TableError`."""
     p = meta_path(table)
-    return json.loads(p.read_text()) if p.exists() else None
+    if not p.exists():
+        return None
+    try:
+        meta = json.loads(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise TableError(f"{p}: cannot read the table's side file ({exc})") from None
+    if not isinstance(meta, dict):
+        raise TableError(f"{p}: the table's side file is not a JSON object")
+    return meta

@@ -3,7 +3,9 @@
 Every subcommand takes ``--rig FILE`` (default: the embedded Bath rig),
 ``--out DIR`` and ``--json``. With ``--json`` the machine-readable summary is
 the only thing on stdout; progress and messages go to stderr. A bad input
-file gives one message naming the file and the key, and exit code 2.
+file gives one message naming the file and the key, a bad option one
+naming the option (:mod:`relev.options`), and exit code 2, before any work;
+Ctrl-C gives ``relev: interrupted`` and exit code 130.
 
 This module only builds the parser and dispatches: :data:`SUBCOMMANDS` names
 each subcommand's options and its implementation (``module:function``),
@@ -31,27 +33,7 @@ from relev.command import (
     bad_input_errors,
     names_help,
 )
-
-
-class HelpFormatter(argparse.HelpFormatter):
-    """Every option's help ends with its default: numbers lists space-separated,
-    flags as ``off``. An option whose help already states its default (``(default``)
-    or whose default is None (the help says what None means) is left as written."""
-
-    def _get_help_string(self, action: argparse.Action) -> str:
-        text = action.help or ""
-        d = action.default
-        if not action.option_strings or "(default" in text or d is None or d is argparse.SUPPRESS:
-            return text
-        if action.nargs == 0:
-            return f"{text} (default: {'on' if d else 'off'})"
-        shown = " ".join(_shown(x) for x in d) if isinstance(d, (list, tuple)) else _shown(d)
-        return f"{text} (default: {shown.replace('%', '%%')})"
-
-
-def _shown(x: Any) -> str:
-    return f"{x:g}" if isinstance(x, float) else str(x)
-
+from relev.options import HelpFormatter, Parser, nonnegative_int, positive_float, positive_int
 
 # --- options -----------------------------------------------------------------
 
@@ -69,11 +51,20 @@ def _case(p: argparse.ArgumentParser) -> None:
 
 def _dask(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=int, metavar="N", help="local cluster workers (default: one per core)")
+    p.add_argument("--workers", type=positive_int, metavar="N", help="local cluster workers (default: one per core)")
 
 
 def _no_options(p: argparse.ArgumentParser) -> None:
     pass
+
+
+def _allow_other_rig(p: argparse.ArgumentParser, option: str) -> None:
+    p.add_argument(
+        "--allow-other-rig",
+        action="store_true",
+        help=f"accept a {option} file whose metadata 'rig_hash' names another rig than --rig "
+        "(its inputs are replayed as they are)",
+    )
 
 
 def _amb(p: argparse.ArgumentParser) -> None:
@@ -81,7 +72,9 @@ def _amb(p: argparse.ArgumentParser) -> None:
 
 
 def _campbell(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--max-speed", type=float, metavar="RAD_S", default=D.CAMPBELL_MAX_SPEED_RAD_S, help="highest speed, rad/s")
+    p.add_argument(
+        "--max-speed", type=positive_float, metavar="RAD_S", default=D.CAMPBELL_MAX_SPEED_RAD_S, help="highest speed, rad/s"
+    )
 
 
 def _bode(p: argparse.ArgumentParser) -> None:
@@ -94,13 +87,14 @@ def _bode(p: argparse.ArgumentParser) -> None:
 
 
 def _reduce(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--cutoff", type=float, metavar="RAD_S", default=D.REDUCE_CUTOFF_RAD_S, help="mode cutoff, rad/s")
+    p.add_argument("--cutoff", type=positive_float, metavar="RAD_S", default=D.REDUCE_CUTOFF_RAD_S, help="mode cutoff, rad/s")
 
 
 def _simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help=f"scenario: {names_help('scenario')} (analysis/scenarios), or a TOML file")
     p.add_argument("--inputs", metavar="FILE", help="replay AMB/TDB input trajectories (CSV, MAT or NPZ) (default: none)")
-    p.add_argument("--step", type=float, metavar="S", help="Newmark step, s (default: the simulator default)")
+    _allow_other_rig(p, "--inputs")
+    p.add_argument("--step", type=positive_float, metavar="S", help="Newmark step, s (default: the simulator default)")
     p.add_argument(
         "--contact-form",
         choices=("standard", "paper"),
@@ -110,7 +104,7 @@ def _simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--reduced", action="store_true", help="use the modally reduced rotor")
     p.add_argument(
         "--ensemble",
-        type=int,
+        type=positive_int,
         default=1,
         metavar="N",
         help="also run N-1 copies from initial states perturbed by 1e-12 (relative) and report each outcome's share; "
@@ -121,13 +115,27 @@ def _simulate(p: argparse.ArgumentParser) -> None:
 
 def _map(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--speeds", type=float, nargs=3, metavar=("FROM", "TO", "STEP"), default=D.MAP_SPEEDS_RAD_S, help="speed grid, rad/s"
+        "--speeds",
+        type=positive_float,
+        nargs=3,
+        metavar=("FROM", "TO", "STEP"),
+        default=D.MAP_SPEEDS_RAD_S,
+        help="speed grid, rad/s",
     )
-    p.add_argument("--masses-g", type=float, nargs="+", metavar="G", default=D.MAP_MASSES_G, help="unbalance mass per disk, g")
-    p.add_argument("--force", type=float, metavar="N", default=D.MAP_FORCE_N, help="disturbance force on Disk 2, N")
-    p.add_argument("--duration", type=float, metavar="S", default=D.MAP_DURATION_S, help="disturbance duration, s")
-    p.add_argument("--observe", type=float, metavar="S", default=D.MAP_OBSERVE_S, help="time watched after the disturbance, s")
-    p.add_argument("--workers", type=int, metavar="N", help="worker processes (default: one per core)")
+    p.add_argument(
+        "--masses-g",
+        type=positive_float,
+        nargs="+",
+        metavar="G",
+        default=D.MAP_MASSES_G,
+        help="unbalance mass per disk, g, increasing",
+    )
+    p.add_argument("--force", type=positive_float, metavar="N", default=D.MAP_FORCE_N, help="disturbance force on Disk 2, N")
+    p.add_argument("--duration", type=positive_float, metavar="S", default=D.MAP_DURATION_S, help="disturbance duration, s")
+    p.add_argument(
+        "--observe", type=positive_float, metavar="S", default=D.MAP_OBSERVE_S, help="time watched after the disturbance, s"
+    )
+    p.add_argument("--workers", type=positive_int, metavar="N", help="worker processes (default: one per core)")
 
 
 def _recover(p: argparse.ArgumentParser) -> None:
@@ -145,13 +153,14 @@ def _recover(p: argparse.ArgumentParser) -> None:
         "simulation and one IPOPT homotopy runs from sigma = 1e-2 with every condition in place "
         "(default: the case's heuristic guess, the TDBs following the rotor)",
     )
+    _allow_other_rig(p, "--guess")
 
 
 def _schedules(p: argparse.ArgumentParser) -> None:
     _case(p)
     p.add_argument(
         "--strokes-mm",
-        type=float,
+        type=positive_float,
         nargs="+",
         metavar="MM",
         default=D.STROKE_SCAN_MM,
@@ -164,9 +173,10 @@ def _reduction_replay(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--trajectory", required=True, metavar="FILE", help="input trajectory from the case's OCP start (CSV, MAT or NPZ)"
     )
+    _allow_other_rig(p, "--trajectory")
     p.add_argument(
         "--cutoffs-rad-s",
-        type=float,
+        type=positive_float,
         nargs="+",
         metavar="RAD_S",
         default=D.REDUCTION_CUTOFFS_RAD_S,
@@ -192,16 +202,17 @@ def _convert(p: argparse.ArgumentParser) -> None:
 
 def _robustness(p: argparse.ArgumentParser) -> None:
     _case(p)
-    p.add_argument("--samples", type=int, metavar="N", default=D.ROBUSTNESS_SAMPLES, help="number of perturbed samples")
-    p.add_argument("--seed", type=int, default=D.ROBUSTNESS_SEED, help="random seed")
+    p.add_argument("--samples", type=positive_int, metavar="N", default=D.ROBUSTNESS_SAMPLES, help="number of perturbed samples")
+    p.add_argument("--seed", type=nonnegative_int, default=D.ROBUSTNESS_SEED, help="random seed")
     p.add_argument("--trajectory", metavar="FILE", help="the exported optimal inputs (default: from --recovery-dir)")
+    _allow_other_rig(p, "--trajectory")
     p.add_argument(
         "--recovery-dir", metavar="DIR", default=D.ROBUSTNESS_RECOVERY_DIR, help="where 'relev recover' wrote the case"
     )
-    p.add_argument("--step", type=float, metavar="S", default=D.ROBUSTNESS_STEP_S, help="simulator step, s")
+    p.add_argument("--step", type=positive_float, metavar="S", default=D.ROBUSTNESS_STEP_S, help="simulator step, s")
     p.add_argument(
         "--replan-samples",
-        type=int,
+        type=nonnegative_int,
         default=0,
         metavar="N",
         help="also re-solve the OCP from the measured state on the first N samples (an OCP solve each, 10+ min)",
@@ -335,11 +346,11 @@ SUBCOMMANDS = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="relev",
         description="Re-levitation of flexible AMB rotors from persistent touchdown-bearing contact.",
         epilog="'relev COMMAND --help' lists a command's options. Exit codes: 0 done, 1 the run did not achieve "
-        "its goal, 2 bad input.",
+        "its goal, 2 bad input, 130 interrupted.",
         formatter_class=HelpFormatter,
     )
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")

@@ -9,8 +9,10 @@ and nothing from the command modules (they import it).
 from __future__ import annotations
 
 import importlib.util
+import itertools
+import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -51,11 +53,40 @@ def emit(as_json: bool, summary: Any, text: Callable[[], str] | None = None) -> 
         sys.stdout.write(text() + "\n")
 
 
-def out_dir(path: str | Path) -> Path:
-    """The output directory ``path``, created if missing."""
+def out_dir(path: str | Path, option: str = "--out", create: bool = True) -> Path:
+    """The output directory ``path``, created if missing (``create``; else only checked).
+
+    A command calls it once its input files are read and before any work,
+    so a path that cannot hold the results (an existing file, a folder
+    below a file, one without write permission) is a bad input named after
+    ``option`` rather than a failure after minutes of computation. Without
+    ``create`` nothing is made: a command that must start a cluster before
+    it writes checks first and creates once the cluster is up.
+    """
     p = Path(path)
-    p.mkdir(parents=True, exist_ok=True)
+    if p.exists() and not p.is_dir():
+        raise BadInput(f"{option}: {p} exists and is not a directory")
+    if not create:
+        # the nearest existing folder must be one that can take the new ones
+        base = next((a for a in (p, *p.parents) if a.exists()), Path("."))
+        if not base.is_dir():
+            raise BadInput(f"{option}: cannot create the directory {p} ({base} is not a directory)")
+        if not os.access(base, os.W_OK | os.X_OK):
+            raise BadInput(f"{option}: cannot create the directory {p} ({base} is not writable)")
+        return p
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BadInput(f"{option}: cannot create the directory {p} ({exc.strerror or exc})") from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise BadInput(f"{option}: the directory {p} is not writable")
     return p
+
+
+def strictly_increasing(option: str, values: Sequence[float]) -> None:
+    """Refuse ``values`` of ``option`` unless each is above the one before."""
+    if any(b <= a for a, b in itertools.pairwise(values)):
+        raise BadInput(f"{option}: must be strictly increasing, got {' '.join(f'{v:g}' for v in values)}")
 
 
 # --- the shipped input files, by name --------------------------------------

@@ -72,10 +72,10 @@ def run_amb_design(rig: str | None) -> dict[str, Any]:
 def run_amb(rig: str | None, out: str | Path, *, pdf: bool = False) -> dict[str, Any]:
     """AMB loop: gains, equivalent coefficients, margins, sensitivity, stability (``out/amb.json`` and figures)."""
     r = load_rig(rig)
+    o = out_dir(out)
     rotor = build_rotor(r)
     log("amb: margins, sensitivities and closed-loop eigenvalues over 0-3000 rad/s ...")
     res = analyse_amb_loop(r, rotor)
-    o = out_dir(out)
     d = res.to_dict()
     d["figures"] = [str(p) for p in res.plot(o, pdf)]
     write_json(o / "amb.json", d)
@@ -114,6 +114,7 @@ def run_campbell(
 ) -> dict[str, Any]:
     """Campbell diagram and critical speeds up to ``max_speed`` rad/s (``out/campbell.json`` and figures)."""
     r = load_rig(rig)
+    o = out_dir(out)
     rotor = build_rotor(r)
     speeds = np.linspace(0.0, max_speed, 61)
     log("campbell: tracking modes with k_me/c_me and with the designed loop ...")
@@ -121,7 +122,6 @@ def run_campbell(
         campbell(closed_loop_over_speed(rotor, r, "equivalent"), rotor.nodes_m, speeds, label="k_me, c_me (paper)"),
         campbell(closed_loop_over_speed(rotor, r, "controller"), rotor.nodes_m, speeds, label="designed AMB loop"),
     ]
-    o = out_dir(out)
     figs = plot_campbell(res, o / "campbell", pdf)
     d = {
         "rig_hash": r.hash,
@@ -153,10 +153,10 @@ def campbell_text(d: dict[str, Any]) -> str:
 def run_bode(rig: str | None, out: str | Path, *, bearing: str = "equivalent", pdf: bool = False) -> dict[str, Any]:
     """Steady unbalance response at the TDBs, the paper's Figure 2 (``out/figure2_<bearing>.json`` and figures)."""
     r = load_rig(rig)
+    o = out_dir(out)
     rotor = build_rotor(r)
     speeds = np.linspace(1.0, 3000.0, 3000)
     res = unbalance_response(rotor, r, figure2_cases(r), speeds, bearing)
-    o = out_dir(out)
     d = res.to_dict()
     d["rig_hash"] = r.hash
     d["paper"] = {"band_above_clearance_rad_s": [740.0, 940.0], "case": "disk1-3"}
@@ -186,11 +186,12 @@ def bode_text(d: dict[str, Any]) -> str:
 def run_reduce(rig: str | None, out: str | Path, *, cutoff: float = REDUCE_CUTOFF_RAD_S) -> dict[str, Any]:
     """Modal reduction at ``cutoff`` rad/s against the full model (``out/reduction.json``)."""
     r = load_rig(rig)
+    o = out_dir(out)
     rotor = build_rotor(r)
     log("reduce: comparing reduced and full models ...")
     d = reduction_report(rotor, r, cutoff_rad_s=cutoff)
     d["rig_hash"] = r.hash
-    write_json(out_dir(out) / "reduction.json", d)
+    write_json(o / "reduction.json", d)
     return d
 
 

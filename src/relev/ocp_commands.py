@@ -49,25 +49,30 @@ def run_recover(
     inputs: str | None = None,
     objective: str | None = None,
     guess: str | None = None,
+    allow_other_rig: bool = False,
     pdf: bool = False,
 ) -> dict[str, Any]:
     """Optimal recovery of a case (OCP, export, high-fidelity replay, paper strategies) into
     ``out/<case>/``. ``inputs`` and ``objective`` (None: the case's) override the case
-    file; ``guess`` warm-starts from a trajectory file.
+    file; ``guess`` warm-starts from a trajectory file (of another rig only with
+    ``allow_other_rig``), which must start where the case's OCP starts.
 
     Raises :class:`NothingToFree` when the case does not rub, and
     :class:`NotConverged` (after writing the summary) when the OCP does not converge.
     """
+    # every input first, then the output folder, then the work
     r = load_rig(rig)
     c = load_case(case, r)
     if inputs:
         c = c.with_inputs(inputs)
     if objective:
         c = dataclasses.replace(c, objective=objective)
+    g = InputTrajectory.read(guess, r, allow_other_rig) if guess else None
+    if g is not None:
+        check_origin(c, g)
+    o = out_dir(out)
     rotor = build_rotor(r)
     sm = build_sim_model(r, rotor)
-    o = out_dir(out)
-    g = InputTrajectory.read(guess, r) if guess else None
     try:
         rec = recover(c, r, rotor, sm, o, pdf, progress=True, guess=g)
     except NothingToRecover as exc:
@@ -83,7 +88,14 @@ def cmd_recover(args: argparse.Namespace) -> dict[str, Any]:
     check_name("case", args.case, "--case")
     try:
         s = run_recover(
-            args.rig, args.case, args.out, inputs=args.inputs, objective=args.objective, guess=args.guess, pdf=args.pdf
+            args.rig,
+            args.case,
+            args.out,
+            inputs=args.inputs,
+            objective=args.objective,
+            guess=args.guess,
+            allow_other_rig=args.allow_other_rig,
+            pdf=args.pdf,
         )
     except NothingToFree as exc:
         msg = str(exc)
@@ -138,21 +150,23 @@ def run_reduction_replay(
     out: str | Path,
     *,
     cutoffs_rad_s: list[float] = REDUCTION_CUTOFFS_RAD_S,
+    allow_other_rig: bool = False,
     pdf: bool = False,
 ) -> dict[str, Any]:
     """A trajectory of the case replayed from its OCP start on the full
     rotor and on the rotor reduced at each cutoff
-    (:mod:`relev.analysis.reduction_replay`), into ``out/<case>/``."""
+    (:mod:`relev.analysis.reduction_replay`), into ``out/<case>/``; a
+    trajectory of another rig only with ``allow_other_rig``."""
     from relev.analysis.reduction_replay import replay_on_reductions
 
     r = load_rig(rig)
     c = load_case(case, r)
-    tr = InputTrajectory.read(trajectory, r)
+    tr = InputTrajectory.read(trajectory, r, allow_other_rig)
     check_origin(c, tr)
+    o = out_dir(out) / c.name
     rotor = build_rotor(r)
     sm = build_sim_model(r, rotor)
     study = replay_on_reductions(r, rotor, sm, case_rub(c, r, sm).state, replay_setup(c, r, tr), cutoffs_rad_s, progress=True)
-    o = out_dir(out) / c.name
     s = {"case": c.name, "rig_hash": r.hash, "trajectory": trajectory, "ocp_cutoff_rad_s": c.reduction_cutoff_rad_s}
     s.update(study.summary())
     s["figures"] = [str(p) for p in study.plot(o / "reduction_replay", pdf)]
@@ -162,10 +176,15 @@ def run_reduction_replay(
 
 def cmd_reduction_replay(args: argparse.Namespace) -> dict[str, Any]:
     check_name("case", args.case, "--case")
-    bad = [c for c in args.cutoffs_rad_s if c <= 0.0]
-    if bad:
-        raise BadInput(f"--cutoffs-rad-s: {bad} are not positive")
-    s = run_reduction_replay(args.rig, args.case, args.trajectory, args.out, cutoffs_rad_s=args.cutoffs_rad_s, pdf=args.pdf)
+    s = run_reduction_replay(
+        args.rig,
+        args.case,
+        args.trajectory,
+        args.out,
+        cutoffs_rad_s=args.cutoffs_rad_s,
+        allow_other_rig=args.allow_other_rig,
+        pdf=args.pdf,
+    )
     emit(args.json, s, lambda: reduction_replay_text(s))
     return s
 
@@ -203,6 +222,7 @@ def run_schedules(
     bad = [mm for mm in strokes_mm if not 0.0 < mm * 1e-3 < r.tdb.clearance_m]
     if bad:
         raise BadInput(f"--strokes-mm: {bad} outside (0, {r.tdb.clearance_m * 1e3:g}) mm, the TDB clearance")
+    o = out_dir(out) / c.name
     rotor = build_rotor(r)
     sm = build_sim_model(r, rotor)
     rub = case_rub(c, r, sm)
@@ -216,7 +236,6 @@ def run_schedules(
     follow = [s for s in family if s.kind == "follow"]
     strokes = [mm * 1e-3 for mm in strokes_mm]
     scan = stroke_scan(r, sm, state, ub, c.speed_rad_s, strokes, follow, base=study)
-    o = out_dir(out) / c.name
     s = {
         "case": c.name,
         "rig_hash": r.hash,

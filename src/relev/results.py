@@ -20,7 +20,7 @@ from relev import sim_commands as sc
 from relev.analysis.ensemble import EnsembleOptions
 from relev.analysis.scenario import load_scenario
 from relev.analysis.scenario_run import run_scenario, scenario_ensemble
-from relev.command import BadInput, emit
+from relev.command import BadInput, emit, out_dir
 from relev.defaults import (
     CAMPBELL_MAX_SPEED_RAD_S,
     MAP_DURATION_S,
@@ -237,6 +237,9 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
         bad = [c for c in args.cases if c not in known]
         if bad:
             raise BadInput(f"--cases: no case {', '.join(bad)}; the cases are {', '.join(known)}")
+    # the rig and the output folder are checked before the first part starts
+    load_rig(args.rig)
+    out_dir(args.out)
     done = run_results(args.rig, args.out, only=args.only, cases=args.cases, pdf=args.pdf, echo=not args.json)
     root = Path(args.out)
     emit(args.json, {"written": sorted(done)}, lambda: f"results regenerated in {root}: {', '.join(sorted(done))}")

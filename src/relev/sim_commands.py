@@ -8,6 +8,7 @@ subcommand around it. ``relev results`` lives in :mod:`relev.results`.
 from __future__ import annotations
 
 import argparse
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -17,7 +18,7 @@ from relev.analysis.coexistence import coexistence_map
 from relev.analysis.ensemble import EnsembleOptions
 from relev.analysis.scenario import load_scenario
 from relev.analysis.scenario_run import run_scenario, scenario_ensemble
-from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
+from relev.command import BadInput, CommandFailed, check_name, emit, out_dir, strictly_increasing
 from relev.defaults import MAP_DURATION_S, MAP_FORCE_N, MAP_MASSES_G, MAP_OBSERVE_S, MAP_SPEEDS_RAD_S
 from relev.marks import scenario_marks
 from relev.model.output import write_json
@@ -26,14 +27,18 @@ from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.inputs import Disturbance
 from relev.model.simulation.runner import SimOptions
-from relev.model.trajectory import InputTrajectory
+from relev.model.trajectory import InputTrajectory, check_span
+
+MAP_MAX_POINTS = 10_000
+"""The largest ``relev map`` grid: beyond it a STEP is a typo, not a study (each point is a simulation)."""
 
 
 def sim_options(step: float | None, contact_form: str, progress: bool, label: str) -> SimOptions:
     """The simulator options of a command (``step`` None: the simulator default)."""
     base = SimOptions()
     return SimOptions(
-        step_s=step or base.step_s,
+        # "is None", not "or": a step of 0 is refused by the parser, never replaced by the default
+        step_s=base.step_s if step is None else step,
         contact_form=contact_form,
         progress=progress,
         progress_label=label,
@@ -54,6 +59,7 @@ def run_simulate(
     out: str | Path,
     *,
     inputs: str | None = None,
+    allow_other_rig: bool = False,
     step: float | None = None,
     contact_form: str = "standard",
     reduced: bool = False,
@@ -63,28 +69,32 @@ def run_simulate(
 ) -> dict[str, Any]:
     """High-fidelity simulation of a scenario (name or file) into ``out/<scenario>/``.
 
-    ``ensemble`` > 1 adds the runs from perturbed initial states (full rotor only).
-    A run that stops early raises :class:`PartialRun` after writing what it has.
+    ``inputs`` (a trajectory file, of another rig only with ``allow_other_rig``)
+    must act within the run. ``ensemble`` > 1 adds the runs from perturbed
+    initial states (full rotor only). A run that stops early raises
+    :class:`PartialRun` after writing what it has.
     """
+    # every input first, then the output folder, then the work
     r = load_rig(rig)
     sc = load_scenario(scenario, r)
-    rotor = build_rotor(r)
-    if reduced:
-        rotor = reduce_rotor(rotor, r)
     extra = []
     meta: dict[str, Any] = {"contact_form": contact_form}
     if inputs:
-        tr = InputTrajectory.read(inputs, r)
+        tr = InputTrajectory.read(inputs, r, allow_other_rig)
+        check_span(tr, 0.0, sc.duration_s)
         extra.append(tr.to_table())
         meta["inputs_file"] = str(inputs)
         meta["inputs_metadata"] = tr.metadata
     opts = sim_options(step, contact_form, progress, f"simulate {sc.name}")
-    run = run_scenario(sc, r, rotor, opts, extra, meta)
     o = out_dir(out) / sc.name
+    rotor = build_rotor(r)
+    if reduced:
+        rotor = reduce_rotor(rotor, r)
+    run = run_scenario(sc, r, rotor, opts, extra, meta)
     o.mkdir(parents=True, exist_ok=True)
     s = run.summary()
     if ensemble > 1:
-        ens = scenario_ensemble(run, rig, opts, EnsembleOptions(runs=ensemble), inputs)
+        ens = scenario_ensemble(run, rig, opts, EnsembleOptions(runs=ensemble), inputs, allow_other_rig)
         s["ensemble"] = ens.to_dict()
     s["figures"] = [str(p) for p in run.plot(o / f"{sc.name}", pdf)]
     s["timeseries"] = [str(p) for p in run.result.export(o / f"{sc.name}_timeseries")]
@@ -96,8 +106,6 @@ def run_simulate(
 
 def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     check_name("scenario", args.scenario)
-    if args.ensemble < 1:
-        raise BadInput(f"--ensemble: needs at least 1 run, got {args.ensemble}")
     if args.ensemble > 1 and args.reduced:
         raise BadInput("--ensemble: runs on the full FE rotor only, not with --reduced")
     try:
@@ -106,6 +114,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
             args.scenario,
             args.out,
             inputs=args.inputs,
+            allow_other_rig=args.allow_other_rig,
             step=args.step,
             contact_form=args.contact_form,
             reduced=args.reduced,
@@ -156,21 +165,38 @@ def run_map(
     pdf: bool = False,
 ) -> dict[str, Any]:
     """Speed (FROM, TO, STEP rad/s) x unbalance (g per disk) map of persistent rub after a
-    ``force`` N, ``duration`` s disturbance on Disk 2 (``out/coexistence.json`` and figures)."""
+    ``force`` N, ``duration`` s disturbance on Disk 2 (``out/coexistence.json`` and figures).
+
+    The grid, the rig and the output folder are checked here, before the
+    worker processes start, so a bad input is one message, not an error in
+    each worker."""
     a, b, step = speeds
+    if b < a:
+        raise BadInput(f"--speeds: TO ({b:g}) is below FROM ({a:g})")
+    n_speeds = int(np.floor((b - a) / step + 0.5)) + 1
+    if n_speeds * len(masses_g) > MAP_MAX_POINTS:
+        raise BadInput(
+            f"--speeds: STEP {step:g} gives {n_speeds} speeds x {len(masses_g)} masses, "
+            f"more than the {MAP_MAX_POINTS} points of a map"
+        )
+    strictly_increasing("--masses-g", masses_g)
     grid = np.arange(a, b + 0.5 * step, step)
     masses = np.array(masses_g) * 1e-3
-    m = coexistence_map(
-        grid,
-        masses,
-        Disturbance("disk2", force, 0.5, duration, 90.0),
-        observe,
-        rig_path=rig,
-        workers=workers,
-    )
+    marks = scenario_marks(rig)  # loads (and so checks) the rig in this process
     o = out_dir(out)
+    try:
+        m = coexistence_map(
+            grid,
+            masses,
+            Disturbance("disk2", force, 0.5, duration, 90.0),
+            observe,
+            rig_path=rig,
+            workers=workers,
+        )
+    except BrokenProcessPool as exc:
+        raise CommandFailed(f"a worker process of the map died ({exc}); nothing written") from None
     d = m.to_dict()
-    d["figures"] = [str(p) for p in m.plot(o / "coexistence", pdf, marks=scenario_marks(rig))]
+    d["figures"] = [str(p) for p in m.plot(o / "coexistence", pdf, marks=marks)]
     write_json(o / "coexistence.json", d)
     return d
 

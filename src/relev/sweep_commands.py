@@ -12,18 +12,27 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from relev.analysis.sweep.atlas import Atlas
-from relev.analysis.sweep.engine import SchedulerUnreachable, TableMismatch, close_client, dask_map, open_client
+from relev.analysis.sweep.atlas import Atlas, load_atlas
+from relev.analysis.sweep.engine import (
+    SchedulerUnreachable,
+    TableMismatch,
+    close_client,
+    dask_map,
+    open_client,
+    prepare_sweep,
+)
 from relev.analysis.sweep.engine import run_sweep as sweep_points
 from relev.analysis.sweep.spec import load_spec
-from relev.analysis.sweep.table import read_table
+from relev.analysis.sweep.table import TableError, read_table
 from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
 from relev.defaults import ROBUSTNESS_RECOVERY_DIR, ROBUSTNESS_SAMPLES, ROBUSTNESS_SEED, ROBUSTNESS_STEP_S
 from relev.marks import scenario_and_case_marks
-from relev.model.output import write_json
+from relev.model.output import portable_path, write_json
 from relev.model.progress import log
 from relev.model.rig import load_rig
+from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import case_path, load_case
+from relev.ocp.recover import check_origin
 from relev.ocp.robustness import Job, robustness
 
 
@@ -43,20 +52,27 @@ def run_sweep(
     workers: int | None = None,
     pdf: bool = False,
 ) -> dict[str, Any]:
-    """The sweep SPEC (name or file) on Dask, resumed from ``out/<spec>.csv``, and its atlas."""
+    """The sweep SPEC (name or file) on Dask, resumed from ``out/<spec>.csv``, and its atlas.
+
+    The rig, the SPEC, its optimal trajectories and a stored table are read
+    and checked before the Dask cluster starts; a refused one leaves no file."""
     r = load_rig(rig)
     sp = load_spec(spec, r)
-    o = out_dir(out)
-    table = o / f"{sp.name}.csv"
+    table = Path(out) / f"{sp.name}.csv"
+    try:
+        start = prepare_sweep(sp, r, table)
+    except (TableMismatch, TableError) as exc:
+        raise BadInput(str(exc)) from None
+    out_dir(out, create=False)
     client = _client(scheduler, workers)
     try:
+        out_dir(out)  # once the scheduler answered: a bad address leaves no folder
         log(f"sweep {sp.name}: {len(sp.points)} points x {len(sp.run.strategies)} strategies on {client}")
-        rep = sweep_points(sp, r, table, client, progress=True)
-    except TableMismatch as exc:
-        raise BadInput(str(exc)) from None
+        rep = sweep_points(sp, r, start, client, progress=True)
     finally:
         close_client(client)
-    s = {**rep.summary(), "spec": sp.path}
+    o = Path(out)
+    s = {**rep.summary(), "spec": portable_path(sp.path)}
     atlas = Atlas(read_table(table))
     s["atlas"] = atlas.summary()
     s["figures"] = [str(p) for p in atlas.plot(o / sp.name, pdf, scenario_and_case_marks(rig))]
@@ -78,16 +94,11 @@ def sweep_text(s: dict[str, Any]) -> str:
 def run_atlas(rig: str | None, table: str | Path, out: str | Path, *, pdf: bool = False) -> dict[str, Any]:
     """The recoverability atlas drawn from a stored sweep table (CSV)."""
     p = Path(table)
-    if not p.exists():
-        raise BadInput(f"{p}: no such table")
     try:
-        rows = read_table(p)
-    except (KeyError, ValueError) as exc:
-        raise BadInput(f"{p}: not a sweep table ({exc})") from None
-    if not rows or "strategy" not in rows[0]:
-        raise BadInput(f"{p}: not a sweep table (no rows or no 'strategy' column)")
+        atlas = load_atlas(p)
+    except TableError as exc:
+        raise BadInput(str(exc)) from None
     o = out_dir(out)
-    atlas = Atlas(rows)
     s = atlas.summary()
     s["figures"] = [str(f) for f in atlas.plot(o / p.stem, pdf, scenario_and_case_marks(rig))]
     return s
@@ -111,6 +122,7 @@ def run_robustness(
     samples: int = ROBUSTNESS_SAMPLES,
     seed: int = ROBUSTNESS_SEED,
     trajectory: str | None = None,
+    allow_other_rig: bool = False,
     recovery_dir: str | Path = ROBUSTNESS_RECOVERY_DIR,
     step: float = ROBUSTNESS_STEP_S,
     replan_samples: int = 0,
@@ -119,24 +131,33 @@ def run_robustness(
     pdf: bool = False,
 ) -> dict[str, Any]:
     """Success rate of the case's optimal trajectory (``trajectory``, default: the one
-    ``relev recover`` exported under ``recovery_dir``) under ``samples`` seeded
-    perturbations, the first ``replan_samples`` also re-planned; resumes from its checkpoint."""
+    ``relev recover`` exported under ``recovery_dir``; of another rig only with
+    ``allow_other_rig``) under ``samples`` seeded perturbations, the first
+    ``replan_samples`` also re-planned; resumes from its checkpoint.
+
+    The rig, the case and the trajectory are read and checked here, before
+    the Dask cluster starts, so a bad one is one message, not an error in
+    every worker."""
     r = load_rig(rig)
     c = load_case(case, r)
-    o = out_dir(out)
     traj = Path(trajectory) if trajectory else Path(recovery_dir) / c.name / "optimal_inputs.npz"
+    if trajectory and not traj.is_file():
+        raise BadInput(f"--trajectory: {traj}: {'is a directory' if traj.is_dir() else 'file not found'}")
     if not traj.exists():
         raise CommandFailed(
             f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' (it writes "
             f"out/recover/{c.name}/optimal_inputs.npz), or pass --trajectory FILE "
             f"(the committed one: results/recovery/{c.name}/optimal_inputs.npz)"
         )
-    job = Job(str(case_path(case)), rig, str(traj.resolve()), step, replan_samples)
+    check_origin(c, InputTrajectory.read(traj, r, allow_other_rig))
+    o = out_dir(out, create=False)
+    job = Job(str(case_path(case)), rig, str(traj.resolve()), step, replan_samples, allow_other_rig)
     stem = o / f"robustness_{c.name}"
     # finished samples survive a killed run: the same command resumes them
     partial = stem.with_suffix(".partial.json")
     client = _client(scheduler, workers)
     try:
+        out_dir(out)  # once the scheduler answered: a bad address leaves no folder
         res = robustness(job, samples, seed, lambda fn, items, *a: dask_map(client, fn, items, *a), checkpoint=partial)
     finally:
         close_client(client)
@@ -148,8 +169,6 @@ def run_robustness(
 
 
 def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
-    if args.replan_samples < 0 or args.samples < 1:
-        raise BadInput("--samples must be at least 1 and --replan-samples at least 0")
     check_name("case", args.case, "--case")
     s = run_robustness(
         args.rig,
@@ -158,6 +177,7 @@ def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
         samples=args.samples,
         seed=args.seed,
         trajectory=args.trajectory,
+        allow_other_rig=args.allow_other_rig,
         recovery_dir=args.recovery_dir,
         step=args.step,
         replan_samples=args.replan_samples,
