@@ -210,10 +210,17 @@ def reduction_replay_text(s: dict[str, Any]) -> str:
 
 
 def run_schedules(
-    rig: str | None, case: str | Path, out: str | Path, *, strokes_mm: list[float] = STROKE_SCAN_MM, pdf: bool = False
+    rig: str | None,
+    case: str | Path,
+    out: str | Path,
+    *,
+    strokes_mm: list[float] = STROKE_SCAN_MM,
+    pdf: bool = False,
+    formats: tuple[str, ...] = ("csv", "mat", "npz"),
 ) -> dict[str, Any]:
     """TDB-only schedules (:mod:`relev.analysis.tdb_schedules`) from the state where
-    the case's OCP starts, and the follow schedules at other TDB strokes, into ``out/<case>/``."""
+    the case's OCP starts, and the follow schedules at other TDB strokes, into ``out/<case>/``;
+    the fastest recovering stroke schedule as an input trajectory in each of ``formats``."""
     from relev.analysis.tdb_schedules import run_schedules as run_family
     from relev.analysis.tdb_schedules import schedule_family, stroke_scan
 
@@ -249,7 +256,7 @@ def run_schedules(
         # open-loop by construction, so it can seed an OCP from the same start (recover --guess)
         meta = {"case": c.name}
         traj = study.trajectory(fastest, sm, meta)
-        s["fastest_stroke_recovery_inputs"] = [str(p) for p in traj.write(o / "fastest_stroke_recovery", r)]
+        s["fastest_stroke_recovery_inputs"] = [str(p) for p in traj.write(o / "fastest_stroke_recovery", r, formats)]
     write_json(o / "summary.json", s)
     return s
 

@@ -180,7 +180,7 @@ def run_results(
 
         for name in [n for n in SCHEDULE_CASES if keep(n)]:
             log(f"results: TDB-only schedules {name}")
-            d = oc.run_schedules(rig, name, root / "schedules", strokes_mm=STROKE_SCAN_MM, pdf=pdf)
+            d = oc.run_schedules(rig, name, root / "schedules", strokes_mm=STROKE_SCAN_MM, pdf=pdf, formats=RESULT_FORMATS)
             part(f"schedules_{name}", d, oc.schedules_text)
     if "recover" in parts:
         done["recover"] = _recover(rig, root, pdf, cases)
