@@ -180,6 +180,10 @@ def bode_text(d: dict[str, Any]) -> str:
                 f"  {case:<8} {st}: peak {v['peak_amplitude_m'] * 1e3:.3f} mm at {v['peak_speed_rad_s']:.0f} rad/s; "
                 f"above clearance: {bands} rad/s"
             )
+    lines.append(
+        "  (the linear model, without contact: above the clearance the rotor would touch the TDBs; a peak of tens "
+        "of mm marks a nearly undamped mode (on the Bath rig the second flexural), not an orbit the rig could run)"
+    )
     return "\n".join(lines)
 
 
