@@ -52,7 +52,7 @@ RESULT_MAP_SPEEDS_RAD_S = (850.0, 1300.0, 25.0)
 RESULT_MAP_MASSES_G = [7.5, 10, 12.5, 15, 17.5, 20, 22.5, 25]
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few
-ROBUSTNESS_CASES = {"m22g": 16}
+ROBUSTNESS_CASES = {"m22g": 4}
 # each with the inputs its case file gives (a TDB-only run is a case of its own)
 RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
 # the TDB-only cases: TDB schedules beyond the paper's from their OCP start
