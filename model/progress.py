@@ -21,7 +21,7 @@ from typing import TextIO
 class Progress:
     def __init__(self, label: str, total: float, unit: str = "s", enabled: bool = True, stream: TextIO | None = None) -> None:
         self.label = label
-        self.total = max(float(total), 1e-300)
+        self.total = float(total)
         self.unit = unit
         self.enabled = enabled
         self.stream = stream or sys.stderr
@@ -37,7 +37,8 @@ class Progress:
         self.note = note
         if not self.enabled:
             return
-        frac = min(1.0, self.done / self.total)
+        # nothing to do (a resumed sweep with every point stored) is all done
+        frac = min(1.0, self.done / self.total) if self.total > 0 else 1.0
         now = time.perf_counter()
         if self.tty:
             if now - self._last_draw < 0.1 and frac < 1.0:
