@@ -188,7 +188,8 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     assert by["run_sweep"][0][0] == (None, "atlas", tmp_path / "atlas")
     (args, kw) = by["run_robustness"][0]
     assert args == (None, "m22g", tmp_path / "robustness")
-    assert kw["recovery_dir"] == str(tmp_path / "recovery") and kw["replan_samples"] == 16 and kw["samples"] == 200
+    assert kw["recovery_dir"] == str(tmp_path / "recovery") and kw["samples"] == 200
+    assert kw["replan_samples"] == results.ROBUSTNESS_CASES["m22g"]
 
 
 def test_convert_writes_the_other_containers_with_units_and_metadata(tmp_path):

@@ -346,6 +346,7 @@ def test_a_misspelt_optional_key_gets_a_suggestion(refused):
 def test_a_guard_turns_ctrl_c_into_keyboard_interrupt():
     from relev.ocp.interrupts import check, interrupt_guard
 
+    before = signal.getsignal(signal.SIGINT)  # ignored when the suite runs in the background
     threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT)).start()
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt), interrupt_guard():
@@ -353,7 +354,13 @@ def test_a_guard_turns_ctrl_c_into_keyboard_interrupt():
             time.sleep(0.01)
     assert time.perf_counter() - t0 < 5.0
     check()  # outside a guard: nothing pending
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+def _ctrl_c_acts() -> None:
+    """In a child before it starts: Ctrl-C acts as on a terminal, even when the
+    suite runs in the background (where a shell starts it with SIGINT ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _ctrl_c_at_iteration(n_x: int, at: int = 3):
@@ -427,7 +434,9 @@ with interrupt_guard():
 
 
 def test_ctrl_c_ends_the_process_when_a_compiled_call_does_not_return():
-    p = subprocess.Popen([sys.executable, "-c", WATCHDOG], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-c", WATCHDOG], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_ctrl_c_acts
+    )
     assert p.stdout.readline().strip() == "ready"
     t0 = time.perf_counter()
     p.send_signal(signal.SIGINT)
@@ -442,7 +451,7 @@ def test_ctrl_c_during_the_ocp_stops_recover_with_exit_130(tmp_path):
     solver's construction, then the solve): exit 130 within 10 s, one line,
     no trajectory."""
     cmd = [sys.executable, "-m", "relev.cli", "recover", "--case", "m22g", "--out", str(tmp_path)]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_ctrl_c_acts)
     lines = []
     try:
         for line in p.stderr:
