@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 from typing import Any, NoReturn
 
 from relev.command import EXIT_BAD_INPUT
@@ -38,26 +39,25 @@ def finite_float(text: str) -> float:
     return v
 
 
-def positive_float(text: str) -> float:
-    """A finite number above zero (a step, a duration, a speed limit)."""
+def _finite_where(text: str, ok: Callable[[float], bool], what: str) -> float:
+    """A finite number for which ``ok`` holds; else an error saying it ``must be`` ``what``."""
     try:
         v = finite_float(text)
     except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}") from None
-    if v <= 0.0:
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+        v = math.nan
+    if math.isnan(v) or not ok(v):
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r}")
     return v
+
+
+def positive_float(text: str) -> float:
+    """A finite number above zero (a step, a duration, a speed limit)."""
+    return _finite_where(text, lambda v: v > 0.0, "a positive number")
 
 
 def nonnegative_float(text: str) -> float:
     """A finite number at or above zero."""
-    try:
-        v = finite_float(text)
-    except argparse.ArgumentTypeError:
-        raise argparse.ArgumentTypeError(f"must be a number at or above 0, got {text!r}") from None
-    if v < 0.0:
-        raise argparse.ArgumentTypeError(f"must be a number at or above 0, got {text!r}")
-    return v
+    return _finite_where(text, lambda v: v >= 0.0, "a number at or above 0")
 
 
 def _integer(text: str, minimum: int) -> int:
