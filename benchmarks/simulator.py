@@ -6,8 +6,8 @@ Reports, for the full FE model at the step of the convergence study (1e-5 s)
 and at twice that step, the median wall time per simulated second over
 ``--repeats`` runs in one process (the JIT compile is done first and timed
 apart), the number of steps, the cost per step, and the ratio to the 0.5 s/s
-target and to the 0.34 s/s of the compiled Newmark prototype quoted in the
-simulation issue. The energy audit is timed both on and off.
+target and to the 0.34 s/s of a compiled Newmark prototype of the same
+model. The energy audit is timed both on and off.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ and then played three ways:
 
 ``optimal``
     the trajectory computed for the nominal case, open-loop, from the
-    request on: what the issue asks for;
+    request on;
 ``optimal_keyphasor``
     the same trajectory, held back to the next instant in phase with the
     one it was computed for (a keyphasor trigger, at most one revolution);

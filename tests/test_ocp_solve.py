@@ -72,7 +72,7 @@ def test_prediction_is_converged_in_the_step(solved):
 
 
 def test_replay_agrees_with_the_prediction(solved, replayed):
-    """The issue's goal, on the 22 g case: the high-fidelity replay's peak
+    """What an optimal plan must do, on the 22 g case: the high-fidelity replay's peak
     contact force within 25 % of the predicted one, and the contact ending
     within one revolution of the predicted time."""
     import dataclasses
