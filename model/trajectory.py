@@ -153,11 +153,9 @@ class InputTrajectory:
 
 
 def check_metadata(meta: dict[str, Any], rig: Rig, where: str, allow_other_rig: bool = False) -> None:
-    """Refuse a trajectory's metadata of another format or, unless
-    ``allow_other_rig``, of another rig (``rig_hash``)."""
-    fmt = meta.get("format")
-    if fmt is not None and fmt != FORMAT:
-        raise TrajectoryError(f"{where}: metadata 'format' is {fmt!r}, not an input trajectory ({FORMAT})")
+    """Refuse a trajectory's metadata of another rig (``rig_hash``) unless
+    ``allow_other_rig``; its ``format`` is checked as the series is read
+    (:func:`relev.model.timeseries.check_series`)."""
     other = meta.get("rig_hash")
     if other is not None and str(other) != rig.hash and not allow_other_rig:
         raise TrajectoryError(

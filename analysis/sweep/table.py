@@ -116,20 +116,14 @@ def read_table(path: str | Path, required: tuple[str, ...] = ()) -> list[dict[st
         if len(cells) != len(header):
             how = "cut short" if len(cells) < len(header) else "too long"
             raise TableError(f"{p}: line {line_no} is {how}: {len(cells)} cells for {len(header)} columns")
-        try:
-            rows.append({k: _parse(k, v) for k, v in zip(header, cells)})
-        except ValueError:
-            bad = next(k for k, v in zip(header, cells) if k in INT_COLUMNS and not _is_int(v))
-            raise TableError(f"{p}: line {line_no}: column {bad!r} is not an integer") from None
+        row = {}
+        for k, v in zip(header, cells):
+            try:
+                row[k] = _parse(k, v)
+            except ValueError:  # only the integer columns refuse a text
+                raise TableError(f"{p}: line {line_no}: column {k!r} is not an integer") from None
+        rows.append(row)
     return rows
-
-
-def _is_int(text: str) -> bool:
-    try:
-        int(text)
-    except ValueError:
-        return False
-    return True
 
 
 def meta_path(table: str | Path) -> Path:

@@ -4,14 +4,17 @@ scenarios and the OCP cases, as (speed rad/s, unbalance kg per disk, label)."""
 from __future__ import annotations
 
 from relev.analysis.scenario import load_scenario
-from relev.model.rig import load_rig
+from relev.model.rig import Rig, load_rig
 
 Mark = tuple[float, float, str]
 
 
 def scenario_marks(rig_path: str | None) -> list[Mark]:
     """(speed, unbalance, name) of the constant-speed paper scenarios, for maps."""
-    rig = load_rig(rig_path)
+    return _scenario_marks(load_rig(rig_path))
+
+
+def _scenario_marks(rig: Rig) -> list[Mark]:
     marks = []
     for name in ("fig4", "fig5", "fig6", "fig7"):
         sc = load_scenario(name, rig)
@@ -25,7 +28,7 @@ def scenario_and_case_marks(rig_path: str | None) -> list[Mark]:
     from relev.ocp.case import CASE_DIR, load_case
 
     rig = load_rig(rig_path)
-    marks = scenario_marks(rig_path)
+    marks = _scenario_marks(rig)
     for p in sorted(CASE_DIR.glob("*.toml")):
         c = load_case(p, rig)
         marks.append((c.speed_rad_s, c.unbalance.mass_per_disk_kg, f"case {c.name}"))

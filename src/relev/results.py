@@ -20,7 +20,7 @@ from relev import sim_commands as sc
 from relev.analysis.ensemble import EnsembleOptions
 from relev.analysis.scenario import load_scenario
 from relev.analysis.scenario_run import run_scenario, scenario_ensemble
-from relev.command import BadInput, emit, out_dir
+from relev.command import BadInput, available, emit, out_dir
 from relev.defaults import (
     CAMPBELL_MAX_SPEED_RAD_S,
     MAP_DURATION_S,
@@ -98,11 +98,10 @@ def _recover(rig: str | None, root: Path, pdf: bool, cases: Sequence[str] | None
         path = root / RESULT_GUESSED_CASES[name] if name in RESULT_GUESSED_CASES else None
         log(f"results: recovery {name} ({case.inputs})" + (f" from {path}" if path else ""))
         guess = InputTrajectory.read(path, r) if path else None
-        key = name
         try:
-            out[key] = recover(case, r, rotor, sm, root / "recovery", pdf, guess=guess, formats=RESULT_FORMATS).summary()
+            out[name] = recover(case, r, rotor, sm, root / "recovery", pdf, guess=guess, formats=RESULT_FORMATS).summary()
         except NothingToRecover as exc:
-            out[key] = {"nothing_to_recover": str(exc)}
+            out[name] = {"nothing_to_recover": str(exc)}
     for name in [n for n in RESULT_MAYBE_NOTHING_CASES if keep(n)]:
         case = load_case(name, r)
         try:
@@ -231,9 +230,7 @@ def cmd_results(args: argparse.Namespace) -> dict[str, Any]:
     if unknown:
         raise BadInput(f"--only: unknown part(s) {', '.join(unknown)}; choose from {', '.join(RESULT_PARTS)} or index")
     if args.cases:
-        from relev.ocp.case import available_cases
-
-        known = available_cases()
+        known = available("case")
         bad = [c for c in args.cases if c not in known]
         if bad:
             raise BadInput(f"--cases: no case {', '.join(bad)}; the cases are {', '.join(known)}")

@@ -9,10 +9,12 @@ existing Dask scheduler (None: a local cluster of ``workers`` processes).
 from __future__ import annotations
 
 import argparse
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from relev.analysis.sweep.atlas import Atlas, load_atlas
+from relev.analysis.sweep.atlas import load_atlas
 from relev.analysis.sweep.engine import (
     SchedulerUnreachable,
     TableMismatch,
@@ -23,7 +25,7 @@ from relev.analysis.sweep.engine import (
 )
 from relev.analysis.sweep.engine import run_sweep as sweep_points
 from relev.analysis.sweep.spec import load_spec
-from relev.analysis.sweep.table import TableError, read_table
+from relev.analysis.sweep.table import TableError
 from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
 from relev.defaults import ROBUSTNESS_RECOVERY_DIR, ROBUSTNESS_SAMPLES, ROBUSTNESS_SEED, ROBUSTNESS_STEP_S
 from relev.marks import scenario_and_case_marks
@@ -36,11 +38,19 @@ from relev.ocp.recover import check_origin
 from relev.ocp.robustness import Job, robustness
 
 
-def _client(scheduler: str | None, workers: int | None) -> Any:
+@contextlib.contextmanager
+def _cluster(scheduler: str | None, workers: int | None, out: str | Path) -> Iterator[Any]:
+    """A Dask client for the work, and ``out`` created once the scheduler has
+    answered (a bad address leaves no folder); closed at the end."""
     try:
-        return open_client(scheduler, workers)
+        client = open_client(scheduler, workers)
     except SchedulerUnreachable as exc:
         raise BadInput(str(exc)) from None
+    try:
+        out_dir(out)
+        yield client
+    finally:
+        close_client(client)
 
 
 def run_sweep(
@@ -64,16 +74,12 @@ def run_sweep(
     except (TableMismatch, TableError) as exc:
         raise BadInput(str(exc)) from None
     out_dir(out, create=False)
-    client = _client(scheduler, workers)
-    try:
-        out_dir(out)  # once the scheduler answered: a bad address leaves no folder
+    with _cluster(scheduler, workers, out) as client:
         log(f"sweep {sp.name}: {len(sp.points)} points x {len(sp.run.strategies)} strategies on {client}")
         rep = sweep_points(sp, r, start, client, progress=True)
-    finally:
-        close_client(client)
     o = Path(out)
     s = {**rep.summary(), "spec": portable_path(sp.path)}
-    atlas = Atlas(read_table(table))
+    atlas = load_atlas(table)
     s["atlas"] = atlas.summary()
     s["figures"] = [str(p) for p in atlas.plot(o / sp.name, pdf, scenario_and_case_marks(rig))]
     write_json(o / f"{sp.name}_summary.json", s)
@@ -155,12 +161,8 @@ def run_robustness(
     stem = o / f"robustness_{c.name}"
     # finished samples survive a killed run: the same command resumes them
     partial = stem.with_suffix(".partial.json")
-    client = _client(scheduler, workers)
-    try:
-        out_dir(out)  # once the scheduler answered: a bad address leaves no folder
+    with _cluster(scheduler, workers, out) as client:
         res = robustness(job, samples, seed, lambda fn, items, *a: dask_map(client, fn, items, *a), checkpoint=partial)
-    finally:
-        close_client(client)
     s = {**res.summary(), "trajectory": str(traj)}
     s["figures"] = [str(f) for f in res.plot(stem, pdf)]
     write_json(stem.with_suffix(".json"), {**s, "samples_table": res.rows})
