@@ -4,11 +4,15 @@ Modes are the poles, over a speed grid, of the ``control`` system of a
 :class:`relev.analysis.closed_loop.ClosedLoop` (or the eigenvalues of a
 :class:`relev.model.linear_system.LinearSystem`, by ``numpy``), tracked from
 speed to speed by the modal assurance criterion of their rotor displacement
-shapes (eigenvectors of the system's state matrix). Each tracked mode gets a whirl direction (from the sense of
-rotation of its node orbits) and a kind: ``rigid`` when a straight line
-explains its translational shape (residual below 20 %), else ``flexural``.
-Critical speeds are the crossings of forward modes with the 1x line, refined
-by secant iteration on ``Im(lambda)(Omega) = Omega``.
+shapes (eigenvectors of the system's state matrix). The tracking runs on the
+system truncated to its rotor modes below ``TRACKING_CUTOFF_RAD_S`` (for the
+designed loop a dense eigen-solve of 88 states instead of 368 per speed); each critical speed it
+finds is refined on the whole system. Each tracked mode gets a whirl
+direction (from the sense of rotation of its node orbits) and a kind:
+``rigid`` when a straight line explains its translational shape (residual
+below 20 %), else ``flexural``. Critical speeds are the crossings of forward
+modes with the 1x line, refined by fixed-point iteration on
+``Im(lambda)(Omega) = Omega``.
 
 Examples
 --------
@@ -40,6 +44,10 @@ from relev.model.output import save_figure
 from relev.model.rotor import DOF_PER_NODE, U, V
 
 RIGID_RESIDUAL = 0.2
+# rotor modes to 50,000 rad/s (32 of 172 for the Bath rig) track the modes
+# below 4,000 rad/s within 2e-5 in frequency and 5e-4 in log decrement
+# (benchmarks/campbell.py)
+TRACKING_CUTOFF_RAD_S = 5.0e4
 
 
 def _eigenpairs(sys: LinearSystem | ClosedLoop, speed: float, w_max: float) -> tuple[np.ndarray, np.ndarray]:
@@ -216,12 +224,19 @@ def campbell(
     speeds_rad_s: np.ndarray | list[float] | None = None,
     w_max_rad_s: float = 4000.0,
     label: str = "",
+    tracking_cutoff_rad_s: float | None = TRACKING_CUTOFF_RAD_S,
 ) -> CampbellResult:
     """Track the modes of ``sys`` over speed (rad/s) and find its critical speeds.
 
-    Modes above ``w_max_rad_s`` at the first speed are not tracked.
+    Modes above ``w_max_rad_s`` at the first speed are not tracked. The
+    tracking runs on ``sys`` truncated to its rotor modes below
+    ``tracking_cutoff_rad_s`` (``None``: on ``sys`` itself); each critical
+    speed found there is refined on ``sys`` itself.
     """
     speeds = np.linspace(0.0, 3000.0, 61) if speeds_rad_s is None else np.asarray(speeds_rad_s, dtype=float)
+    full = sys
+    if tracking_cutoff_rad_s is not None:
+        sys = sys.truncated(tracking_cutoff_rad_s)
     lam0, shp0 = _modes(sys, speeds[0], w_max_rad_s * 1.5)
     n_modes = int(np.sum(lam0.imag < w_max_rad_s))
     lam0, shp0 = lam0[:n_modes], shp0[:, :n_modes]
@@ -251,7 +266,7 @@ def campbell(
     mid = len(speeds) // 2
     whirl = [whirl_of(shapes[mid][:, m]) for m in range(n_modes)]
     kind = ["rigid" if rigid_residual(shapes[0][:, m], nodes_m) < RIGID_RESIDUAL else "flexural" for m in range(n_modes)]
-    crit = _critical_speeds(sys, speeds, freqs, shapes, whirl, kind, w_max_rad_s)
+    crit = _critical_speeds(full, speeds, freqs, shapes, whirl, kind, w_max_rad_s)
     return CampbellResult(label or sys.kind, speeds, freqs, ld, whirl, kind, crit)
 
 

@@ -57,7 +57,7 @@ import numpy as np
 
 from relev.model.amb import linearisation
 from relev.model.controller import actuator_rate_rad_s, controller_ss
-from relev.model.linear_system import LinearSystem, equivalent_bearing_system
+from relev.model.linear_system import LinearSystem, equivalent_bearing_system, modal_truncation
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
 
@@ -277,6 +277,29 @@ class ClosedLoop:
             states=s.state_labels,
             name=s.name,
         )
+
+    def truncated(self, cutoff_rad_s: float) -> ClosedLoop:
+        """The loop on the rotor's modes below ``cutoff_rad_s`` (rad/s), signals named.
+
+        Its rotor states are modal (``eta[k]``, ``deta[k]``); every other
+        state, input and output is the loop's own. See
+        :func:`relev.model.linear_system.modal_truncation`.
+        """
+        s = self.system
+        t, left = modal_truncation(s.A, self.n_dof, cutoff_rad_s)
+        k = (t.shape[1] - (s.nstates - 2 * self.n_dof)) // 2
+        states = [f"rotor_eta[{i}]" for i in range(k)] + [f"rotor_deta[{i}]" for i in range(k)]
+        small = ct.ss(
+            left @ s.A @ t,
+            left @ s.B,
+            s.C @ t,
+            s.D,
+            inputs=s.input_labels,
+            outputs=s.output_labels,
+            states=states + s.state_labels[2 * self.n_dof :],
+            name=s.name,
+        )
+        return ClosedLoop(small, left @ self.A1 @ t, k, self.expansion @ t[: self.n_dof, :k], self.kind)
 
 
 def closed_loop_over_speed(rotor: Rotor, rig: Rig, bearing: str = "controller") -> ClosedLoop:

@@ -1,21 +1,24 @@
-"""Campbell diagram cost: the ``control`` path against the plain ``numpy`` eig path.
+"""Campbell diagram cost and accuracy: modal tracking against whole-system tracking.
 
-Run: ``python benchmarks/campbell.py [--speeds N] [--repeats N] [--models ...] [--json]``.
+Run: ``python benchmarks/campbell.py [--speeds N] [--repeats N] [--full-repeats N] [--models ...] [--json]``.
 
 For each bearing model (``equivalent``: k_me, c_me; ``controller``: the
-designed loop) the full Campbell analysis (mode tracking over ``--speeds``
-speeds from 0 to 3000 rad/s and the critical-speed refinement) is timed
-``--repeats`` times in this one process, alternating the two paths:
+designed loop) the whole Campbell analysis (mode tracking over ``--speeds``
+speeds from 0 to 3000 rad/s and the critical-speed refinement) is timed in
+this one process, the paths alternating:
 
 * control: :func:`relev.analysis.closed_loop.closed_loop_over_speed`, modes
-  from the poles of the ``control`` system at each speed;
-* numpy: the :class:`relev.model.linear_system.LinearSystem`, modes from
-  ``numpy.linalg.eig``.
+  from the poles of the ``control`` system, tracked on its truncation to the
+  rotor modes below ``TRACKING_CUTOFF_RAD_S`` (what ``relev campbell`` runs);
+* numpy: the same on the :class:`relev.model.linear_system.LinearSystem`,
+  modes from ``numpy.linalg.eig``;
+* whole: the ``control`` loop tracked on all its states (``--full-repeats``
+  times; it is the reference of the accuracy columns).
 
 Each time includes building the model. Reports the median, min and max
-seconds, the ratio of the medians (control over numpy), the ratio to the 2 s
-goal, and the largest relative difference of the critical speeds of the
-two paths.
+seconds, the ratio to the 2 s goal and to the whole-system path, and the
+largest differences to the whole-system path: relative in frequency, in log
+decrement (relative to max(|log dec|, 0.01)) and in critical speed.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from relev.analysis.campbell import CampbellResult, campbell
+from relev.analysis.campbell import TRACKING_CUTOFF_RAD_S, CampbellResult, campbell
 from relev.analysis.closed_loop import closed_loop_over_speed
 from relev.model.linear_system import controlled_system, equivalent_bearing_system
 from relev.model.rig import load_rig
@@ -36,21 +39,37 @@ from relev.model.rotor import build_rotor
 
 GOAL_S = 2.0
 LINEAR = {"equivalent": equivalent_bearing_system, "controller": controlled_system}
-PATHS = ("control", "numpy")
+PATHS = ("control", "numpy", "whole")
 
 
 def _timed(path: str, model: str, rotor: Any, rig: Any, speeds: np.ndarray) -> tuple[float, CampbellResult]:
     """Wall time of one Campbell analysis by one path, model build included."""
     t0 = time.perf_counter()
-    sys = closed_loop_over_speed(rotor, rig, model) if path == "control" else LINEAR[model](rotor, rig)
-    res = campbell(sys, rotor.nodes_m, speeds)
+    sys = LINEAR[model](rotor, rig) if path == "numpy" else closed_loop_over_speed(rotor, rig, model)
+    cutoff = None if path == "whole" else TRACKING_CUTOFF_RAD_S
+    res = campbell(sys, rotor.nodes_m, speeds, tracking_cutoff_rad_s=cutoff)
     return time.perf_counter() - t0, res
+
+
+def _differences(res: CampbellResult, ref: CampbellResult) -> dict[str, float]:
+    """Largest differences of ``res`` to ``ref`` (inf if the tracked modes differ)."""
+    if res.frequencies_rad_s.shape != ref.frequencies_rad_s.shape or res.whirl != ref.whirl or res.kind != ref.kind:
+        return {"frequency": np.inf, "log_dec": np.inf, "critical_speed": np.inf}
+    crit = [(a.speed_rad_s, b.speed_rad_s) for a, b in zip(res.critical_speeds, ref.critical_speeds)]
+    same = len(res.critical_speeds) == len(ref.critical_speeds)
+    ld_scale = np.maximum(np.abs(ref.log_dec), 1e-2)
+    return {
+        "frequency": float(np.nanmax(np.abs(res.frequencies_rad_s / ref.frequencies_rad_s - 1.0))),
+        "log_dec": float(np.nanmax(np.abs(res.log_dec - ref.log_dec) / ld_scale)),
+        "critical_speed": max(abs(a / b - 1.0) for a, b in crit) if same and crit else np.inf,
+    }
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speeds", type=int, default=300)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--full-repeats", type=int, default=1)
     ap.add_argument("--models", nargs="+", choices=list(LINEAR), default=list(LINEAR))
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -61,45 +80,51 @@ def main() -> None:
     for model in args.models:
         walls: dict[str, list[float]] = {p: [] for p in PATHS}
         last: dict[str, CampbellResult] = {}
-        for _ in range(args.repeats):
+        for k in range(max(args.repeats, args.full_repeats)):
             for p in PATHS:
-                wall, last[p] = _timed(p, model, rotor, rig, speeds)
-                walls[p].append(wall)
+                if k < (args.full_repeats if p == "whole" else args.repeats):
+                    wall, last[p] = _timed(p, model, rotor, rig, speeds)
+                    walls[p].append(wall)
         med = {p: statistics.median(w) for p, w in walls.items()}
-        crit = [(a.speed_rad_s, b.speed_rad_s) for a, b in zip(last["control"].critical_speeds, last["numpy"].critical_speeds)]
-        same = len(last["control"].critical_speeds) == len(last["numpy"].critical_speeds)
+        loop = closed_loop_over_speed(rotor, rig, model)
         rows.append(
             {
                 "model": model,
-                "n_states": closed_loop_over_speed(rotor, rig, model).n_states,
+                "n_states": loop.n_states,
+                "n_states_tracked": loop.truncated(TRACKING_CUTOFF_RAD_S).n_states,
                 "median_s": med,
                 "min_s": {p: min(w) for p, w in walls.items()},
                 "max_s": {p: max(w) for p, w in walls.items()},
-                "ratio_control_to_numpy": med["control"] / med["numpy"],
                 "ratio_to_goal": {p: m / GOAL_S for p, m in med.items()},
-                "critical_speeds_same_count": same,
-                "critical_speed_max_rel_diff": max(abs(a / b - 1.0) for a, b in crit) if crit else float("nan"),
+                "ratio_to_whole": {p: m / med["whole"] for p, m in med.items()},
+                "difference_to_whole": {p: _differences(last[p], last["whole"]) for p in PATHS},
             }
         )
     out = {
         "speeds": args.speeds,
         "repeats": args.repeats,
+        "full_repeats": args.full_repeats,
         "goal_s": GOAL_S,
+        "tracking_cutoff_rad_s": TRACKING_CUTOFF_RAD_S,
         "rotor_dof": rotor.n_dof,
         "rows": rows,
     }
     if args.json:
         print(json.dumps(out, indent=2))
         return
-    print(f"Campbell over {args.speeds} speeds, full rotor ({rotor.n_dof} DOF), {args.repeats} repeats, goal {GOAL_S:g} s")
-    print("model        states  path     median s  [min, max]        x goal   control/numpy  crit. speed diff")
+    print(
+        f"Campbell over {args.speeds} speeds, full rotor ({rotor.n_dof} DOF), tracking on rotor modes below "
+        f"{TRACKING_CUTOFF_RAD_S:g} rad/s, {args.repeats} repeats ({args.full_repeats} whole), goal {GOAL_S:g} s"
+    )
+    print("model        states  path     median s  [min, max]       x goal  x whole   d freq   d logdec  d crit")
     for r in rows:
         for p in PATHS:
-            ratio = f"{r['ratio_control_to_numpy']:13.3f}" if p == "control" else " " * 13
-            diff = f"{r['critical_speed_max_rel_diff']:.1e}" if p == "control" else ""
+            d = r["difference_to_whole"][p]
+            states = r["n_states"] if p == "whole" else r["n_states_tracked"]
             print(
-                f"{r['model']:<12} {r['n_states']:>6}  {p:<7} {r['median_s'][p]:9.2f}  "
-                f"[{r['min_s'][p]:.2f}, {r['max_s'][p]:.2f}]  {r['ratio_to_goal'][p]:7.1f}  {ratio}  {diff}"
+                f"{r['model']:<12} {states:>6}  {p:<7} {r['median_s'][p]:9.2f}  [{r['min_s'][p]:.2f}, {r['max_s'][p]:.2f}]"
+                f"  {r['ratio_to_goal'][p]:6.2f}  {r['ratio_to_whole'][p]:7.3f}  {d['frequency']:.1e}  {d['log_dec']:.1e}"
+                f"   {d['critical_speed']:.1e}"
             )
 
 

@@ -75,11 +75,73 @@ class LinearSystem:
         """Eigenvalues and right eigenvectors at a speed."""
         return np.linalg.eig(self.A(speed_rad_s))
 
+    def truncated(self, cutoff_rad_s: float) -> LinearSystem:
+        """The system on the rotor's modes below ``cutoff_rad_s`` (rad/s).
+
+        See :func:`modal_truncation`; every other state is kept.
+        """
+        t, left = modal_truncation(self.A0, self.n_dof, cutoff_rad_s)
+        k = (t.shape[1] - (self.n_states - 2 * self.n_dof)) // 2
+        return LinearSystem(
+            left @ self.A0 @ t,
+            left @ self.A1 @ t,
+            left @ self.B_force,
+            left @ self.B_current,
+            self.axis_sensors @ t,
+            k,
+            self.kind,
+            self.expansion @ t[: self.n_dof, :k],
+        )
+
     def displacement_response(self, speed_rad_s: float, w_rad_s: float, force: np.ndarray) -> np.ndarray:
         """Complex steady response of the rotor coordinates to ``force e^{jwt}``."""
         a = self.A(speed_rad_s)
         x = np.linalg.solve(1j * w_rad_s * np.eye(self.n_states) - a, self.B_force @ force)
         return x[: self.n_dof]
+
+
+def _real_span(vectors: np.ndarray) -> np.ndarray:
+    """Orthonormal real basis of the span of eigenvectors of real eigenvalues.
+
+    A repeated eigenvalue (the x and y planes of an isotropic rotor) can come
+    back with complex eigenvectors; their real and imaginary parts lie in the
+    same real eigenspace.
+    """
+    u, _, _ = np.linalg.svd(np.hstack([vectors.real, vectors.imag]), full_matrices=False)
+    return u[:, : vectors.shape[1]]
+
+
+def modal_truncation(a0: np.ndarray, n_dof: int, cutoff_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bases that keep the rotor's modes below a frequency, every other state kept.
+
+    The states are ``[q, q', others]``. The rotor modes are the eigenvectors
+    of the stiffness block ``-A0[q', q]`` (``M^-1 K`` with whatever stiffness
+    the bearings add); those with ``sqrt(|eigenvalue|)`` below
+    ``cutoff_rad_s`` (rad/s) span ``q`` and ``q'`` alike. The left basis takes
+    the same rows of the inverse of the whole modal basis, so the truncation
+    discards the high modes instead of projecting them orthogonally.
+
+    Returns
+    -------
+    t : ndarray, (n_states, 2 k + n_others)
+        Right basis: full states from the truncated ones.
+    left : ndarray, (2 k + n_others, n_states)
+        Left basis, ``left @ t = I``.
+    """
+    mu, phi = np.linalg.eig(-a0[n_dof : 2 * n_dof, :n_dof])
+    keep = np.abs(mu.real) < cutoff_rad_s**2
+    kept = _real_span(phi[:, keep])
+    whole = np.hstack([kept, _real_span(phi[:, ~keep])])
+    inv = np.linalg.inv(whole)[: kept.shape[1]]
+    k, n_other = kept.shape[1], a0.shape[0] - 2 * n_dof
+    t = np.zeros((a0.shape[0], 2 * k + n_other))
+    left = np.zeros((2 * k + n_other, a0.shape[0]))
+    for block in range(2):
+        t[block * n_dof : (block + 1) * n_dof, block * k : (block + 1) * k] = kept
+        left[block * k : (block + 1) * k, block * n_dof : (block + 1) * n_dof] = inv
+    t[2 * n_dof :, 2 * k :] = np.eye(n_other)
+    left[2 * k :, 2 * n_dof :] = np.eye(n_other)
+    return t, left
 
 
 def _mechanical(rotor: Rotor, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linear_sum_assignment
 
-from relev.analysis.campbell import _listing_order, campbell
+from relev.analysis.campbell import TRACKING_CUTOFF_RAD_S, _listing_order, campbell
 from relev.analysis.closed_loop import closed_loop, closed_loop_over_speed, force_inputs
 from relev.analysis.unbalance_response import bands_above, disk_forces, figure2_cases, unbalance_response
 from relev.model.linear_system import controlled_system, equivalent_bearing_system, orbit_semi_major
@@ -146,3 +146,30 @@ def test_figure2_peaks_and_bands_equal_a_numpy_solve(rig, rotor, bearing):
         np.testing.assert_allclose(np.ravel(new), np.ravel(old), rtol=1e-6)
     # the paper's case crosses the clearance inside the grid
     assert len(bands_above(speeds, res.amplitude_m["disk1-3"]["tdb_A"], clearance)) == 1
+
+
+@pytest.mark.parametrize("bearing", ["controller", "equivalent"])
+def test_a_truncation_above_every_mode_keeps_every_pole(rig, rotor, bearing):
+    loop = closed_loop_over_speed(rotor, rig, bearing)
+    whole = loop.truncated(np.inf)
+    assert whole.n_states == loop.n_states and whole.at(1500.0).input_labels == loop.at(1500.0).input_labels
+    # a similarity transform; a nearly defective real pair (-13.4 1/s) moves
+    # by about sqrt(eps) relative
+    assert _pole_mismatch(loop.at(1500.0).poles(), whole.at(1500.0).poles()) < 1e-7
+
+
+@pytest.mark.parametrize("bearing", ["controller", "equivalent"])
+def test_tracking_on_the_truncated_loop_finds_the_whole_loops_critical_speeds(rig, rotor, campbells, bearing):
+    """The default tracks on the rotor modes below 50,000 rad/s; the whole
+    loop tracked on all its states gives the same modes within 1e-4 and the
+    same critical speeds within 1e-6 (both are refined on the whole loop)."""
+    fast = campbells[bearing][0]
+    loop = closed_loop_over_speed(rotor, rig, bearing)
+    assert loop.truncated(TRACKING_CUTOFF_RAD_S).n_states < loop.n_states / 3
+    whole = campbell(loop, rotor.nodes_m, fast.speeds_rad_s, tracking_cutoff_rad_s=None)
+    assert (fast.whirl, fast.kind) == (whole.whirl, whole.kind)
+    np.testing.assert_allclose(fast.frequencies_rad_s, whole.frequencies_rad_s, rtol=1e-4)
+    np.testing.assert_allclose(fast.log_dec, whole.log_dec, rtol=2e-3, atol=1e-4)
+    assert len(fast.critical_speeds) == len(whole.critical_speeds)
+    for a, b in zip(fast.critical_speeds, whole.critical_speeds):
+        assert a.speed_rad_s == pytest.approx(b.speed_rad_s, rel=1e-6)
