@@ -102,6 +102,8 @@ def test_first_impact_peak_force_converges_in_step(rig, sim_model):
         on = np.nonzero(lam > 0)[0]
         end = on[0] + np.argmax(lam[on[0] :] == 0)
         peaks.append(lam[on[0] : end].max())
+        # the kernel's own first-episode peak is that of the per-step record
+        assert res.contact_stats["A"]["first_contact_peak_force_N"] == peaks[-1]
     assert peaks[0] == pytest.approx(peaks[1], rel=0.01)
 
 

@@ -34,6 +34,11 @@ N_PAR = 17
 E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
 N_ENERGY = 9
 
+# per-TDB slots of ``stats``: steps in contact, last and first contact time,
+# peak force, peak force of the first contact episode, that episode's state
+# (0 before it, 1 in it, 2 after it)
+N_TDB_STATS = 6
+
 # status codes
 OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED = 0, 1, 2, 3
 
@@ -354,8 +359,9 @@ def run_steps(
 
     Arrays ``q, v, a, ctrl_z, cur, usat, piston, demand, f_nl, lam`` hold the
     state and are updated in place. ``stats`` accumulates Newton iterations
-    (total, max) and, per TDB, steps in contact, last and first contact time
-    and peak contact force, resolved at every step. ``exo``, ``u_add``, ``p_ext`` and
+    (total, max) and, per TDB (:data:`N_TDB_STATS` slots), steps in contact,
+    last and first contact time, peak contact force and the peak of the first
+    contact episode, resolved at every step. ``exo``, ``u_add``, ``p_ext`` and
     ``follow`` are tabulated at ``n_steps + 1`` instants (start included).
     ``dia`` holds mass, damping and circulatory matrices in diagonal storage;
     ``blk_*`` are the block factors of ``S`` (empty to use ``sinv`` instead);
@@ -633,14 +639,20 @@ def run_steps(
             f_nl[c] = fnew[c]
         for j in range(n_tdb):
             lam[j] = lam_new[j]
+            b = 2 + N_TDB_STATS * j
             if lam[j] > 0.0:
-                b = 2 + 4 * j
                 stats[b] += 1.0
                 stats[b + 1] = t1
                 if stats[b + 2] < 0.0:
                     stats[b + 2] = t1
                 if lam[j] > stats[b + 3]:
                     stats[b + 3] = lam[j]
+                if stats[b + 5] == 0.0:
+                    stats[b + 5] = 1.0
+                if stats[b + 5] == 1.0 and lam[j] > stats[b + 4]:
+                    stats[b + 4] = lam[j]
+            elif stats[b + 5] == 1.0:
+                stats[b + 5] = 2.0
         for i in range(2 * n_tdb):
             piston[i] = pist_new[i]
             demand[i] = dem_new[i]

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -308,8 +309,8 @@ def simulate(
     n_cols = 1 + ny + sm.n_tdb + m + 3 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
     rec = np.zeros((n_rec_max, n_cols))
     acc = np.zeros(K.N_ENERGY)
-    stats = np.zeros(2 + 4 * sm.n_tdb)
-    stats[4::4] = -1.0
+    stats = np.zeros(2 + K.N_TDB_STATS * sm.n_tdb)
+    stats[4 :: K.N_TDB_STATS] = -1.0
     grav = sm.f_grav if setup.gravity else np.zeros(sm.n)
     law_e0 = float(K.hertz_energy(st.lam, law.a, law.b))
     e_start = _stored(sm, st) + law_e0
@@ -420,22 +421,29 @@ def simulate(
         steps=done,
         newton_iterations_mean=float(stats[0] / max(done, 1)),
         newton_iterations_max=int(stats[1]),
-        contact_stats={
-            name: {
-                "steps_in_contact": int(stats[2 + 4 * j]),
-                "contact_fraction": float(stats[2 + 4 * j] / max(done, 1)),
-                "last_contact_s": float(stats[3 + 4 * j]) if stats[4 + 4 * j] >= 0 else None,
-                "first_contact_s": float(stats[4 + 4 * j]) if stats[4 + 4 * j] >= 0 else None,
-                "peak_contact_force_N": float(stats[5 + 4 * j]),
-            }
-            for j, name in enumerate(sm.tdb_names)
-        },
+        contact_stats={name: _tdb_stats(stats, j, done) for j, name in enumerate(sm.tdb_names)},
         energy=energy,
         final_state=st,
         metadata=dict(metadata or {}),
         options=replace(opt),
         snapshots=snapshots,
     )
+
+
+def _tdb_stats(stats: np.ndarray, j: int, steps: int) -> dict[str, Any]:
+    """The kernel's per-step contact statistics of TDB ``j``, named."""
+    b = 2 + K.N_TDB_STATS * j
+    touched = stats[b + 2] >= 0
+    return {
+        "steps_in_contact": int(stats[b]),
+        "contact_fraction": float(stats[b] / max(steps, 1)),
+        "last_contact_s": float(stats[b + 1]) if touched else None,
+        "first_contact_s": float(stats[b + 2]) if touched else None,
+        "peak_contact_force_N": float(stats[b + 3]),
+        # the first impact when the run starts out of contact: later impacts
+        # of a bouncing or rubbing rotor are sensitive at rounding level
+        "first_contact_peak_force_N": float(stats[b + 4]),
+    }
 
 
 def _exo_groups(setup: SimSetup) -> np.ndarray:
