@@ -1,13 +1,23 @@
-"""Simulator performance: wall time per simulated second of the fig7 scenario.
+"""Simulator performance: wall time per simulated second of the fig7 scenario, lever by lever.
 
-Run: ``python benchmarks/simulator.py [--repeats N] [--json]``.
+Run: ``python benchmarks/simulator.py [--repeats N] [--scenario NAME] [--json]``.
 
-Reports, for the full FE model at the step of the convergence study (1e-5 s)
-and at twice that step, the median wall time per simulated second over
-``--repeats`` runs in one process (the JIT compile is done first and timed
-apart), the number of steps, the cost per step, and the ratio to the 0.5 s/s
-target and to the 0.34 s/s of a compiled Newmark prototype of the same
-model. The energy audit is timed both on and off.
+Reports, for the full FE model, the median wall time per simulated second
+over ``--repeats`` runs alternated in one process (the JIT compile is done
+first and timed apart), the number of steps, the cost per step, the ratio to
+the CLI default (a fixed 1e-5 s step, energy audit on) and to the 0.34 s/s
+of a compiled Newmark prototype of the same model, for each lever:
+
+* the step: fixed 1e-5 s and 2e-5 s;
+* the energy audit, on and off;
+* the free step (``SimOptions.free_step_s``): 4e-5 s while every TDB is
+  clear of contact, 1e-5 s or 5e-6 s in and near contact.
+
+What each lever costs in accuracy is measured by
+``benchmarks/simulator_accuracy.py``; the side-by-side comparison with ROSS
+by ``benchmarks/ross_rubbing.py``. The scenario's outcome is printed with
+each row: fig7 ends free or in rub at rounding level, and a rub run costs
+more steps at the contact step.
 """
 
 from __future__ import annotations
@@ -23,8 +33,17 @@ from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.runner import SimOptions
 
-TARGET_S_PER_S = 0.5
 PROTOTYPE_S_PER_S = 0.34
+# (step s, free step s or None, energy audit); the first is the CLI default
+CONFIGS = (
+    (1e-5, None, True),
+    (1e-5, None, False),
+    (2e-5, None, True),
+    (2e-5, None, False),
+    (1e-5, 4e-5, True),
+    (1e-5, 4e-5, False),
+    (5e-6, 4e-5, True),
+)
 
 
 def main() -> None:
@@ -40,50 +59,61 @@ def main() -> None:
     run_scenario(sc, rig, rotor, SimOptions(progress=False))
     first = time.perf_counter() - t0
     rows = []
-    for step in (1e-5, 2e-5):
-        for audit in (False, True):
-            walls, steps = [], 0
-            for _ in range(args.repeats):
-                r = run_scenario(sc, rig, rotor, SimOptions(step_s=step, energy_audit=audit, progress=False)).result
-                walls.append(r.wall_time_s / r.simulated_time_s)
-                steps = r.steps
-                sim_t = r.simulated_time_s
-                status = r.status
-            med = statistics.median(walls)
-            rows.append(
-                {
-                    "step_s": step,
-                    "energy_audit": audit,
-                    "median_wall_per_simulated_s": med,
-                    "min": min(walls),
-                    "max": max(walls),
-                    "steps_per_simulated_s": steps / sim_t,
-                    "cost_per_step_us": med / (steps / sim_t) * 1e6,
-                    "ratio_to_target": med / TARGET_S_PER_S,
-                    "ratio_to_prototype": med / PROTOTYPE_S_PER_S,
-                    "run_status": status,
-                    "simulated_s": sim_t,
-                }
-            )
+    walls: dict[tuple, list[float]] = {c: [] for c in CONFIGS}
+    last = {}
+    for _ in range(args.repeats):
+        for c in CONFIGS:
+            step, free, audit = c
+            every = 10 if free is None else 20
+            opt = SimOptions(step_s=step, free_step_s=free, record_every=every, energy_audit=audit, progress=False)
+            run = run_scenario(sc, rig, rotor, opt)
+            walls[c].append(run.result.wall_time_s / run.result.simulated_time_s)
+            last[c] = run
+    default = statistics.median(walls[CONFIGS[0]])
+    for c in CONFIGS:
+        step, free, audit = c
+        r = last[c].result
+        med = statistics.median(walls[c])
+        rows.append(
+            {
+                "step_s": step,
+                "free_step_s": free,
+                "energy_audit": audit,
+                "median_wall_per_simulated_s": med,
+                "min": min(walls[c]),
+                "max": max(walls[c]),
+                "steps_per_simulated_s": r.steps / r.simulated_time_s,
+                "cost_per_step_us": med / (r.steps / r.simulated_time_s) * 1e6,
+                "ratio_to_default": med / default,
+                "ratio_to_prototype": med / PROTOTYPE_S_PER_S,
+                "run_status": r.status,
+                "outcome": last[c].outcome,
+                "simulated_s": r.simulated_time_s,
+            }
+        )
+    fastest = min(rows, key=lambda r: r["median_wall_per_simulated_s"])
     out = {
         "scenario": sc.name,
         "model": f"full FE, {rotor.n_dof} rotor coordinates + 4 TDB",
         "first_run_including_jit_s": first,
         "repeats": args.repeats,
         "rows": rows,
+        "ratio_default_to_fastest": default / fastest["median_wall_per_simulated_s"],
     }
     if args.json:
         print(json.dumps(out, indent=2))
         return
     print(f"{sc.name} on the full model ({rotor.n_dof} rotor DOF); first run incl. JIT {first:.1f} s")
     print(f"run status: {rows[0]['run_status']} ({rows[0]['simulated_s']:.3f} s simulated)")
-    print("step (s)  audit  median s/s  [min, max]     steps/s   us/step  x target  x prototype")
+    print("step (s)  free (s)  audit  median s/s  [min, max]       steps/s  us/step  x default  x prototype  outcome")
     for r in rows:
+        free = f"{r['free_step_s']:.0e}" if r["free_step_s"] else "-    "
         print(
-            f"{r['step_s']:.0e}   {'on ' if r['energy_audit'] else 'off'}    {r['median_wall_per_simulated_s']:.3f}"
-            f"   [{r['min']:.3f}, {r['max']:.3f}]   {r['steps_per_simulated_s']:.0f}   {r['cost_per_step_us']:.2f}"
-            f"     {r['ratio_to_target']:.2f}      {r['ratio_to_prototype']:.2f}"
+            f"{r['step_s']:.0e}   {free}     {'on ' if r['energy_audit'] else 'off'}    {r['median_wall_per_simulated_s']:.3f}"
+            f"   [{r['min']:.3f}, {r['max']:.3f}]   {r['steps_per_simulated_s']:7.0f}  {r['cost_per_step_us']:6.2f}"
+            f"   {r['ratio_to_default']:7.2f}    {r['ratio_to_prototype']:7.2f}   {r['outcome']}"
         )
+    print(f"CLI default / fastest: {out['ratio_default_to_fastest']:.2f}")
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
 """Simulator accuracy against step size: the paper's scenarios and co-existence edge points.
 
-Run: ``python benchmarks/simulator_accuracy.py [--steps S ...] [--reference S] [--json]``.
+Run: ``python benchmarks/simulator_accuracy.py [--steps S[/F] ...] [--reference S] [--json]``.
 
 Each case runs at the reference step (default 2.5e-6 s) and at each
-candidate step, the energy audit on (as ``relev simulate`` runs), samples
-recorded every 0.1 ms at every step. Cases:
+candidate: ``S`` a fixed step, ``S/F`` the step ``S`` in and near contact
+and the free step ``F`` elsewhere (``SimOptions.free_step_s``); the energy
+audit on (as ``relev simulate`` runs), samples recorded every 0.1 ms (every
+0.12 ms where 0.1 ms is not a whole number of free steps). Cases:
 
 * the scenarios fig3 to fig7 (``analysis/scenarios``), judged by their
   outcome label;
@@ -69,8 +71,20 @@ def _steady(res: SimResult) -> tuple[str, float, float]:
     )
 
 
-def _run(case: str, step: float, rig: Any, rotor: Any, sm: Any) -> dict[str, Any]:
-    opt = SimOptions(step_s=step, record_every=max(1, round(RECORD_S / step)), progress=False)
+def options(spec: str) -> SimOptions:
+    """``"S"`` or ``"S/F"`` as simulator options (steps in s)."""
+    step, _, free = spec.partition("/")
+    h = float(step)
+    every = max(1, round(RECORD_S / h))
+    if not free:
+        return SimOptions(step_s=h, record_every=every, progress=False)
+    ratio = round(float(free) / h)
+    every = -(-every // ratio) * ratio
+    return SimOptions(step_s=h, free_step_s=float(free), record_every=every, progress=False)
+
+
+def _run(case: str, spec: str, rig: Any, rotor: Any, sm: Any) -> dict[str, Any]:
+    opt = options(spec)
     if case in SCENARIOS:
         run = run_scenario(load_scenario(case, rig), rig, rotor, opt)
         res, outcome = run.result, run.outcome
@@ -99,15 +113,15 @@ def _rel(a: float, b: float) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=float, nargs="+", default=[5e-6, 1e-5, 2e-5])
-    ap.add_argument("--reference", type=float, default=2.5e-6)
+    ap.add_argument("--steps", nargs="+", default=["5e-6", "1e-5", "2e-5", "1e-5/4e-5", "5e-6/4e-5"])
+    ap.add_argument("--reference", default="2.5e-6")
     ap.add_argument("--cases", nargs="+", default=[*SCENARIOS, *(f"{s:g}@{m:g}" for s, m in EDGE_POINTS)])
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     rig = load_rig()
     rotor = build_rotor(rig)
     sm = build_sim_model(rig, rotor)
-    _run("fig5", 1e-4, rig, rotor, sm)  # JIT compile outside the timings
+    _run("fig5", "1e-4", rig, rotor, sm)  # JIT compile outside the timings
     rows = []
     for case in args.cases:
         ref = _run(case, args.reference, rig, rotor, sm)
@@ -119,11 +133,11 @@ def main() -> None:
             r["steady_force_rel"] = _rel(r["steady_force_N"], ref["steady_force_N"])
             r["steady_radius_rel"] = _rel(r["steady_radius_m"], ref["steady_radius_m"])
             r["same_outcome"] = r["outcome"] == ref["outcome"]
-            row["steps"][f"{step:g}"] = r
+            row["steps"][step] = r
         rows.append(row)
         if not args.json:
             print(
-                f"{case:<10} reference {args.reference:g} s: {ref['outcome']}, first impact {ref['first_impact_N']:.0f} N, "
+                f"{case:<10} reference {args.reference} s: {ref['outcome']}, first impact {ref['first_impact_N']:.0f} N, "
                 f"peak {ref['peak_contact_force_N']:.0f} N, "
                 f"steady {ref['steady_force_N']:.0f} N at {ref['steady_radius_m'] * 1e3:.4f} mm "
                 f"({ref['wall_per_simulated_s']:.2f} s/s)"

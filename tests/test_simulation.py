@@ -147,3 +147,44 @@ def test_run_up_uses_the_omega_dot_term(rig, sim_model):
     res = simulate(sim_model, setup, SimOptions(**QUIET))
     assert res.energy["relative_residual"] < 1e-6
     assert res.channels["speed_rad_s"][-1] == pytest.approx(500.0, rel=1e-3)
+
+
+@pytest.fixture(scope="module")
+def free_step_runs(rig, sim_model):
+    """The 22 g blow into rub at a fixed 1e-5 s and with a 4e-5 s free step."""
+    setup = SimSetup(
+        0.5, SpeedProfile.constant(RUB_SPEED), all_disks(rig, RUB_MASS), True, [Disturbance("disk2", 600.0, 0.2, 0.1, 90.0)]
+    )
+    fixed = simulate(sim_model, setup, SimOptions(step_s=1e-5, record_every=20, **QUIET))
+    free = simulate(sim_model, setup, SimOptions(step_s=1e-5, free_step_s=4e-5, record_every=20, **QUIET))
+    return fixed, free
+
+
+def test_the_free_step_is_taken_only_clear_of_contact(free_step_runs):
+    fixed, free = free_step_runs
+    # 0.2 s contact-free before the blow at a quarter of the steps
+    assert free.steps < fixed.steps - 0.75 * 0.2 / 1e-5 * 0.95
+    for name, s in fixed.contact_stats.items():
+        f = free.contact_stats[name]
+        # the onset is found on the fine grid and the first impact is stepped at
+        # 1e-5 s; the approach at 4e-5 s moves the impact by 0.7 % (3940 N
+        # against 3913 N; benchmarks/simulator_accuracy.py compares both with 2.5e-6 s)
+        assert f["first_contact_s"] == pytest.approx(s["first_contact_s"], abs=2e-5)
+        assert f["first_contact_peak_force_N"] == pytest.approx(s["first_contact_peak_force_N"], rel=0.015)
+    assert np.ptp(np.diff(free.time_s)) < 1e-12 and free.time_s[1] - free.time_s[0] == pytest.approx(2e-4)
+
+
+def test_the_free_step_keeps_the_orbit_and_the_energy_balance(free_step_runs):
+    fixed, free = free_step_runs
+    before = fixed.time_s < 0.2
+    for name in fixed.tdb_names:
+        r = f"tdb_{name}_rotor_radius_m"
+        assert free.channels[r][before].max() == pytest.approx(fixed.channels[r][before].max(), rel=2e-3)
+    assert free.energy["relative_residual"] < 0.01
+
+
+def test_a_free_step_off_the_grid_is_refused():
+    with pytest.raises(ValueError, match="whole multiple"):
+        SimOptions(step_s=1e-5, free_step_s=2.5e-5).free_ratio()
+    with pytest.raises(ValueError, match="record_every"):
+        SimOptions(step_s=1e-5, free_step_s=4e-5, record_every=10).free_ratio()

@@ -27,20 +27,20 @@ from relev.model.contact import compliance_slope, energy, invert
 
 # layout of the parameter vector ``par``
 P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)
-P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY = range(9, 17)
-N_PAR = 17
+P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY, P_GUARD = range(9, 18)
+N_PAR = 18
 
 # energy accumulator slots
 E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
 N_ENERGY = 9
 
-# per-TDB slots of ``stats``: steps in contact, last and first contact time,
+# per-TDB slots of ``stats``: time in contact, last and first contact time,
 # peak force, peak force of the first contact episode, that episode's state
 # (0 before it, 1 in it, 2 after it)
 N_TDB_STATS = 6
 
 # status codes
-OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED = 0, 1, 2, 3
+OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED, NEAR_CONTACT = 0, 1, 2, 3, 4
 
 
 def block_factor(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -102,6 +102,29 @@ def block_solve(lo: np.ndarray, ui: np.ndarray, g: np.ndarray, b: np.ndarray, x:
         n3 -= gi[3, 0] * w0 + gi[3, 1] * w1 + gi[3, 2] * w2 + gi[3, 3] * w3
         x[o], x[o + 1], x[o + 2], x[o + 3] = n0, n1, n2, n3
         w0, w1, w2, w3 = n0, n1, n2, n3
+
+
+@nb.njit(cache=True)
+def near_contact(y: np.ndarray, yd: np.ndarray, lam: np.ndarray, n_ax: int, clearance: float, guard: float, h: float) -> bool:
+    """Whether a TDB is in contact, or its gap is below ``guard`` plus four
+    steps ``h`` of the rotor's approach speed towards the ring.
+
+    ``y`` and ``yd`` are the output map's values and rates: the axis
+    displacements, then the rotor and the ring positions at each TDB.
+    """
+    n_tdb = lam.shape[0]
+    for j in range(n_tdb):
+        if lam[j] > 0.0:
+            return True
+        ir = n_ax + 2 * j
+        it = n_ax + 2 * n_tdb + 2 * j
+        dx = y[ir] - y[it]
+        dy = y[ir + 1] - y[it + 1]
+        r = math.sqrt(dx * dx + dy * dy)
+        vr = ((yd[ir] - yd[it]) * dx + (yd[ir + 1] - yd[it + 1]) * dy) / max(r, 1e-300)
+        if clearance - r < guard + 4.0 * h * max(vr, 0.0):
+            return True
+    return False
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -359,9 +382,11 @@ def run_steps(
 
     Arrays ``q, v, a, ctrl_z, cur, usat, piston, demand, f_nl, lam`` hold the
     state and are updated in place. ``stats`` accumulates Newton iterations
-    (total, max) and, per TDB (:data:`N_TDB_STATS` slots), steps in contact,
-    last and first contact time, peak contact force and the peak of the first
-    contact episode, resolved at every step. ``exo``, ``u_add``, ``p_ext`` and
+    (total, max) and, per TDB (:data:`N_TDB_STATS` slots),
+    time in contact, last and first contact time, peak contact force and the
+    peak of the first contact episode, resolved at every step. With
+    ``par[P_GUARD] > 0`` the run stops with ``NEAR_CONTACT`` after the first
+    step that ends :func:`near_contact`. ``exo``, ``u_add``, ``p_ext`` and
     ``follow`` are tabulated at ``n_steps + 1`` instants (start included).
     ``dia`` holds mass, damping and circulatory matrices in diagonal storage;
     ``blk_*`` are the block factors of ``S`` (empty to use ``sinv`` instead);
@@ -441,6 +466,7 @@ def run_steps(
             fn_old[2 * j + 1] = -lam[j] * dy / r
     n_rec = 0
     amb_limit = par[P_AMB_LIMIT]
+    guard = par[P_GUARD]
     for k in range(n_steps):
         t1 = t0 + (k + 1) * h
         # --- TDB pistons: follow law on the rotor position at the step start
@@ -641,7 +667,7 @@ def run_steps(
             lam[j] = lam_new[j]
             b = 2 + N_TDB_STATS * j
             if lam[j] > 0.0:
-                stats[b] += 1.0
+                stats[b] += h
                 stats[b + 1] = t1
                 if stats[b + 2] < 0.0:
                     stats[b + 2] = t1
@@ -700,6 +726,8 @@ def run_steps(
                 col += 1
             row[col] = it_count
             n_rec += 1
+        if guard > 0.0 and near_contact(y, yd, lam, n_ax, par[P_CT], guard, h):
+            return NEAR_CONTACT, k + 1, n_rec
     return OK, n_steps, n_rec
 
 

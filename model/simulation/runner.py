@@ -59,6 +59,20 @@ class SimOptions:
     amb_gap_fraction
         The run stops if an AMB axis displacement exceeds this fraction of the
         AMB clearance (the force law is singular at the pole face).
+    free_step_s
+        Step (s) while every TDB is clear of contact, a whole multiple of
+        ``step_s``; ``None`` keeps ``step_s`` throughout. A free step ends
+        the stretch as soon as a TDB gap is below ``guard_m`` plus four free
+        steps of the rotor's approach speed, so every contact onset, impact
+        and rub is stepped at ``step_s``; after ``contact_chunk_s`` of
+        ``step_s`` steps without contact that end with every gap above the
+        guard, the free step resumes. Samples stay every ``record_every``
+        steps of ``step_s``.
+    guard_m
+        Gap (m) below which ``step_s`` is used.
+    contact_chunk_s
+        Length (s) of the stretches of ``step_s`` steps between two checks
+        for the free step.
     """
 
     step_s: float = 1.0e-5
@@ -72,6 +86,20 @@ class SimOptions:
     energy_audit: bool = True
     progress: bool = True
     progress_label: str = "simulate"
+    free_step_s: float | None = None
+    guard_m: float = 50e-6
+    contact_chunk_s: float = 2e-3
+
+    def free_ratio(self) -> int:
+        """Free steps per ``step_s`` (1 for a fixed step)."""
+        if self.free_step_s is None:
+            return 1
+        ratio = round(self.free_step_s / self.step_s)
+        if ratio < 1 or abs(ratio * self.step_s - self.free_step_s) > 1e-9 * self.free_step_s:
+            raise ValueError(f"free_step_s = {self.free_step_s:g} s is not a whole multiple of step_s = {self.step_s:g} s")
+        if self.record_every % ratio:
+            raise ValueError(f"record_every = {self.record_every} is not a multiple of free_step_s / step_s = {ratio}")
+        return ratio
 
 
 @dataclass
@@ -303,7 +331,8 @@ def simulate(
     t_end = setup.start_s + setup.duration_s if state is None else st.t_s + setup.duration_s
     n_total = round((t_end - t_start) / h)
     chunk = max(1, round(opt.chunk_s / h))
-    phi, gam, cc, dc, act_a, act_b = discrete_controller(sm, h)
+    ratio = opt.free_ratio()
+    contact_chunk = max(ratio, round(opt.contact_chunk_s / h / ratio) * ratio)
     n_rec_max = n_total // opt.record_every + 2
     ny, m = sm.ymat.shape[0], sm.bnl.shape[1]
     n_cols = 1 + ny + sm.n_tdb + m + 3 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
@@ -315,13 +344,15 @@ def simulate(
     law_e0 = float(K.hertz_energy(st.lam, law.a, law.b))
     e_start = _stored(sm, st) + law_e0
     state0 = st.copy()
-    fac: _Factor | None = None
+    facs: dict[int, _Factor] = {}
+    ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio}}
     y_idx, y_val = sparse_rows(sm.ymat)
     groups = _exo_groups(setup)
     e_pattern: tuple[np.ndarray, np.ndarray] | None = None
     status, message = K.OK, ""
     done = 0
     n_rec = 0
+    kernel_steps = 0
     prog = Progress(opt.progress_label, t_end - t_start, "s", opt.progress)
     snap_steps = sorted({round((ts - t_start) / h) for ts in (snapshot_times_s if snapshot_times_s is not None else [])})
     snap_steps = [k for k in snap_steps if 0 <= k <= n_total]
@@ -329,26 +360,39 @@ def simulate(
     if snap_steps and snap_steps[0] == 0:
         snapshots.append(st.copy())
         snap_steps.pop(0)
+    free = ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h)
     wall0 = time.perf_counter()
     while done < n_total:
-        n_steps = min(chunk, n_total - done)
+        span = min(chunk if free else contact_chunk, n_total - done)
         if snap_steps:
-            n_steps = min(n_steps, snap_steps[0] - done)
+            span = min(span, snap_steps[0] - done)
+        # a free stretch starts on the free-step grid, so that samples stay evenly spaced
+        c = ratio if free and done % ratio == 0 and span >= ratio else 1
+        if c > 1:
+            n_steps = span // c
+        elif free and done % ratio:
+            n_steps = min(span, ratio - done % ratio)
+        else:
+            n_steps = span
+        hc = c * h
         t0 = t_start + done * h
-        t = t0 + h * np.arange(n_steps + 1)
+        t = t0 + hc * np.arange(n_steps + 1)
         speed = setup.speed.speed(t)
         theta = setup.speed.angle(t)
         w_mid = float(speed[len(speed) // 2])
+        fac = facs.get(c)
         if fac is None or abs(w_mid - fac.speed) > opt.speed_tolerance_rad_s:
-            fac = _factor(sm, w_mid, h)
+            fac = facs[c] = _factor(sm, w_mid, hc)
         exo, dist = _exo_tables(sm, setup, t, theta, speed)
         if e_pattern is None:
             e_pattern = sparse_rows(dist.T)
         u_add, p_ext, follow = _input_tables(sm, setup, t, theta)
         par = _par(sm, law, opt, w_mid)
+        par[K.P_GUARD] = opt.guard_m if c > 1 else 0.0
+        touched = float(np.sum(stats[2 :: K.N_TDB_STATS]))
         code, steps, nr = K.run_steps(
             n_steps,
-            h,
+            hc,
             t0,
             st.q,
             st.v,
@@ -366,12 +410,7 @@ def simulate(
             groups,
             exo,
             st.ctrl_z,
-            phi,
-            gam,
-            cc,
-            dc,
-            act_a,
-            act_b,
+            *ctrls[c],
             st.cur,
             st.usat,
             u_add,
@@ -386,12 +425,19 @@ def simulate(
             par,
             sm.out_rows,
             rec[n_rec:],
-            opt.record_every,
-            done,
+            opt.record_every // c,
+            done // c,
             acc,
             opt.newton_tol,
             stats,
         )
+        kernel_steps += steps
+        if code == K.NEAR_CONTACT:
+            code, free = K.OK, False
+        elif ratio > 1 and c == 1 and n_steps == span:
+            quiet = float(np.sum(stats[2 :: K.N_TDB_STATS])) == touched
+            free = free or (quiet and not _near_contact(sm, st, opt.guard_m, ratio * h))
+        steps *= c
         done += steps
         n_rec += nr
         st.t_s = t_start + done * h
@@ -418,10 +464,10 @@ def simulate(
         message=message,
         wall_time_s=wall,
         simulated_time_s=st.t_s - t_start,
-        steps=done,
-        newton_iterations_mean=float(stats[0] / max(done, 1)),
+        steps=kernel_steps,
+        newton_iterations_mean=float(stats[0] / max(kernel_steps, 1)),
         newton_iterations_max=int(stats[1]),
-        contact_stats={name: _tdb_stats(stats, j, done) for j, name in enumerate(sm.tdb_names)},
+        contact_stats={name: _tdb_stats(stats, j, st.t_s - t_start) for j, name in enumerate(sm.tdb_names)},
         energy=energy,
         final_state=st,
         metadata=dict(metadata or {}),
@@ -430,13 +476,13 @@ def simulate(
     )
 
 
-def _tdb_stats(stats: np.ndarray, j: int, steps: int) -> dict[str, Any]:
+def _tdb_stats(stats: np.ndarray, j: int, simulated_s: float) -> dict[str, Any]:
     """The kernel's per-step contact statistics of TDB ``j``, named."""
     b = 2 + K.N_TDB_STATS * j
     touched = stats[b + 2] >= 0
     return {
-        "steps_in_contact": int(stats[b]),
-        "contact_fraction": float(stats[b] / max(steps, 1)),
+        "contact_time_s": float(stats[b]),
+        "contact_fraction": float(stats[b] / max(simulated_s, 1e-300)),
         "last_contact_s": float(stats[b + 1]) if touched else None,
         "first_contact_s": float(stats[b + 2]) if touched else None,
         "peak_contact_force_N": float(stats[b + 3]),
@@ -444,6 +490,11 @@ def _tdb_stats(stats: np.ndarray, j: int, steps: int) -> dict[str, Any]:
         # of a bouncing or rubbing rotor are sensitive at rounding level
         "first_contact_peak_force_N": float(stats[b + 4]),
     }
+
+
+def _near_contact(sm: SimModel, st: SimState, guard_m: float, step_s: float) -> bool:
+    """:func:`relev.model.simulation.kernel.near_contact` of a state."""
+    return bool(K.near_contact(sm.ymat @ st.q, sm.ymat @ st.v, st.lam, sm.n_axes, sm.rig.tdb.clearance_m, guard_m, step_s))
 
 
 def _exo_groups(setup: SimSetup) -> np.ndarray:

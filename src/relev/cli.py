@@ -96,6 +96,13 @@ def _simulate(p: argparse.ArgumentParser) -> None:
     _allow_other_rig(p, "--inputs")
     p.add_argument("--step", type=positive_float, metavar="S", help="Newmark step, s (default: the simulator default)")
     p.add_argument(
+        "--free-step",
+        type=positive_float,
+        metavar="S",
+        help="a longer step while every TDB is clear of contact, a whole multiple of --step, s "
+        "(default: --step throughout; benchmarks/simulator_accuracy.py measures what it costs in accuracy)",
+    )
+    p.add_argument(
         "--contact-form",
         choices=("standard", "paper"),
         default="standard",

@@ -33,16 +33,32 @@ MAP_MAX_POINTS = 10_000
 """The largest ``relev map`` grid: beyond it a STEP is a typo, not a study (each point is a simulation)."""
 
 
-def sim_options(step: float | None, contact_form: str, progress: bool, label: str) -> SimOptions:
-    """The simulator options of a command (``step`` None: the simulator default)."""
+def sim_options(step: float | None, contact_form: str, progress: bool, label: str, free_step: float | None = None) -> SimOptions:
+    """The simulator options of a command (``step`` None: the simulator default).
+
+    With ``free_step`` (s) the samples are taken every whole number of free
+    steps nearest above the default sample interval.
+    """
     base = SimOptions()
-    return SimOptions(
-        # "is None", not "or": a step of 0 is refused by the parser, never replaced by the default
-        step_s=base.step_s if step is None else step,
+    # "is None", not "or": a step of 0 is refused by the parser, never replaced by the default
+    h = base.step_s if step is None else step
+    every = base.record_every
+    if free_step is not None:
+        ratio = max(1, round(free_step / h))
+        every = -(-every // ratio) * ratio
+    opts = SimOptions(
+        step_s=h,
+        record_every=every,
         contact_form=contact_form,
         progress=progress,
         progress_label=label,
+        free_step_s=free_step,
     )
+    try:
+        opts.free_ratio()
+    except ValueError as exc:
+        raise BadInput(f"--free-step: {exc}") from None
+    return opts
 
 
 class PartialRun(CommandFailed):
@@ -61,6 +77,7 @@ def run_simulate(
     inputs: str | None = None,
     allow_other_rig: bool = False,
     step: float | None = None,
+    free_step: float | None = None,
     contact_form: str = "standard",
     reduced: bool = False,
     ensemble: int = 1,
@@ -85,7 +102,7 @@ def run_simulate(
         extra.append(tr.to_table())
         meta["inputs_file"] = str(inputs)
         meta["inputs_metadata"] = tr.metadata
-    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}")
+    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}", free_step)
     o = out_dir(out) / sc.name
     rotor = build_rotor(r)
     if reduced:
@@ -116,6 +133,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
             inputs=args.inputs,
             allow_other_rig=args.allow_other_rig,
             step=args.step,
+            free_step=args.free_step,
             contact_form=args.contact_form,
             reduced=args.reduced,
             ensemble=args.ensemble,
