@@ -6,7 +6,10 @@ speed has moved by more than ``speed_tolerance_rad_s`` (the gyroscopic and
 circulatory terms use the speed of the chunk; the unbalance uses the exact
 ``Omega(t)`` and ``Omega'(t)``), reports progress and stops on a failed
 Newton solve, a non-finite state, or a rotor outside the AMB gap. A stopped
-run keeps everything computed so far and is marked partial.
+run keeps everything computed so far and is marked partial. With a free step
+(``SimOptions.free_step_s``) the chunks clear of contact take the longer
+step and end where a TDB gap closes in; the chunks in and near contact take
+``step_s``.
 
 Examples
 --------
@@ -37,69 +40,10 @@ from relev.model.linear_system import controlled_system
 from relev.model.progress import Progress
 from relev.model.simulation import kernel as K
 from relev.model.simulation.assembly import SimModel, discrete_controller
+from relev.model.simulation.energy import energy_audit, stored_energy
 from relev.model.simulation.inputs import SimSetup
+from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
-
-
-@dataclass(frozen=True)
-class SimOptions:
-    """Numerical options of the simulator.
-
-    Attributes
-    ----------
-    step_s
-        Newmark step. The convergence study (``benchmarks/``, tests) shows the
-        accuracy it gives.
-    record_every
-        Steps between recorded samples.
-    contact_form
-        ``"standard"`` (1 - nu^2, TDB radius) or ``"paper"`` (as printed).
-    friction_regularisation_m_s
-        Slip speed over which the Coulomb friction sign is smoothed (tanh).
-    amb_gap_fraction
-        The run stops if an AMB axis displacement exceeds this fraction of the
-        AMB clearance (the force law is singular at the pole face).
-    free_step_s
-        Step (s) while every TDB is clear of contact, a whole multiple of
-        ``step_s``; ``None`` keeps ``step_s`` throughout. A free step ends
-        the stretch as soon as a TDB gap is below ``guard_m`` plus four free
-        steps of the rotor's approach speed, so every contact onset, impact
-        and rub is stepped at ``step_s``; after ``contact_chunk_s`` of
-        ``step_s`` steps without contact that end with every gap above the
-        guard, the free step resumes. Samples stay every ``record_every``
-        steps of ``step_s``.
-    guard_m
-        Gap (m) below which ``step_s`` is used.
-    contact_chunk_s
-        Length (s) of the stretches of ``step_s`` steps between two checks
-        for the free step.
-    """
-
-    step_s: float = 1.0e-5
-    record_every: int = 10
-    newton_tol: float = 1e-10
-    contact_form: str = "standard"
-    friction_regularisation_m_s: float = 1e-3
-    speed_tolerance_rad_s: float = 0.5
-    chunk_s: float = 0.02
-    amb_gap_fraction: float = 0.95
-    energy_audit: bool = True
-    progress: bool = True
-    progress_label: str = "simulate"
-    free_step_s: float | None = None
-    guard_m: float = 50e-6
-    contact_chunk_s: float = 2e-3
-
-    def free_ratio(self) -> int:
-        """Free steps per ``step_s`` (1 for a fixed step)."""
-        if self.free_step_s is None:
-            return 1
-        ratio = round(self.free_step_s / self.step_s)
-        if ratio < 1 or abs(ratio * self.step_s - self.free_step_s) > 1e-9 * self.free_step_s:
-            raise ValueError(f"free_step_s = {self.free_step_s:g} s is not a whole multiple of step_s = {self.step_s:g} s")
-        if self.record_every % ratio:
-            raise ValueError(f"record_every = {self.record_every} is not a multiple of free_step_s / step_s = {ratio}")
-        return ratio
 
 
 @dataclass
@@ -342,7 +286,7 @@ def simulate(
     stats[4 :: K.N_TDB_STATS] = -1.0
     grav = sm.f_grav if setup.gravity else np.zeros(sm.n)
     law_e0 = float(K.hertz_energy(st.lam, law.a, law.b))
-    e_start = _stored(sm, st) + law_e0
+    e_start = stored_energy(sm, st) + law_e0
     state0 = st.copy()
     facs: dict[int, _Factor] = {}
     ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio}}
@@ -455,7 +399,7 @@ def simulate(
             break
     wall = time.perf_counter() - wall0
     prog.close()
-    energy = _energy_audit(sm, state0, st, acc, e_start, law)
+    energy = energy_audit(sm, state0, st, acc, e_start, law)
     channels, units = build_channels(sm, rec[:n_rec], setup, opt)
     return SimResult(
         channels=channels,
@@ -499,40 +443,3 @@ def _near_contact(sm: SimModel, st: SimState, guard_m: float, step_s: float) -> 
 
 def _exo_groups(setup: SimSetup) -> np.ndarray:
     return np.array([0] * (2 * len(setup.unbalance.disks)) + [1] * (2 * len(setup.disturbances)), dtype=np.int64)
-
-
-def _stored(sm: SimModel, st: SimState) -> float:
-    """Kinetic plus elastic energy (shaft and TDB supports) of a state."""
-    return float(0.5 * st.v @ sm.mass @ st.v + 0.5 * st.q @ sm.stiffness @ st.q)
-
-
-def _energy_audit(sm: SimModel, s0: SimState, s1: SimState, acc: np.ndarray, e0: float, law: HertzLaw) -> dict[str, float]:
-    """Input work = dissipated + change of stored energy, term by term (J)."""
-    hertz1 = float(K.hertz_energy(s1.lam, law.a, law.b))
-    hertz0 = float(K.hertz_energy(s0.lam, law.a, law.b))
-    e1 = _stored(sm, s1) + hertz1
-    inputs = {
-        "unbalance_work_J": acc[K.E_UNB],
-        "disturbance_work_J": acc[K.E_DIST],
-        "gravity_work_J": acc[K.E_GRAV],
-        "amb_work_J": acc[K.E_AMB],
-        "tdb_actuator_work_J": acc[K.E_PISTON],
-        "friction_work_J": acc[K.E_FRIC],
-        "circulatory_work_J": acc[K.E_CIRC],
-    }
-    total_in = float(sum(inputs.values()))
-    dissipated = float(acc[K.E_DISS])
-    stored_change = e1 - e0
-    residual = total_in - dissipated - stored_change
-    gross = float(sum(abs(x) for x in inputs.values())) + abs(dissipated) + 1e-300
-    return {
-        **{k: float(v) for k, v in inputs.items()},
-        "input_work_J": total_in,
-        "dissipated_J": dissipated,
-        "stored_change_J": stored_change,
-        "hertz_energy_change_J": hertz1 - hertz0,
-        "normal_contact_work_J": float(acc[K.E_NORMAL]),
-        "residual_J": residual,
-        "relative_residual": abs(residual) / gross,
-        "gross_throughput_J": gross,
-    }
