@@ -8,10 +8,11 @@ first and timed apart), the number of steps, the cost per step, the ratio to
 the CLI default (a fixed 1e-5 s step, energy audit on) and to the 0.34 s/s
 of a compiled Newmark prototype of the same model, for each lever:
 
-* the step: fixed 1e-5 s and 2e-5 s;
 * the energy audit, on and off;
-* the free step (``SimOptions.free_step_s``): 4e-5 s while every TDB is
-  clear of contact, 1e-5 s or 5e-6 s in and near contact.
+* the step: fixed 1e-5 s, 2e-5 s and 5e-6 s;
+* the free step (``SimOptions.free_step_s``): 4e-5 s clear of contact with
+  1e-5 s in and near it, and 2e-5 s with 5e-6 s (the pair that keeps the
+  first impact within 0.3 %).
 
 What each lever costs in accuracy is measured by
 ``benchmarks/simulator_accuracy.py``; the side-by-side comparison with ROSS
@@ -39,11 +40,12 @@ CONFIGS = (
     (1e-5, None, True),
     (1e-5, None, False),
     (2e-5, None, True),
-    (2e-5, None, False),
+    (5e-6, None, True),
     (1e-5, 4e-5, True),
     (1e-5, 4e-5, False),
-    (5e-6, 4e-5, True),
+    (5e-6, 2e-5, True),
 )
+RECORD_S = 1e-4
 
 
 def main() -> None:
@@ -64,7 +66,9 @@ def main() -> None:
     for _ in range(args.repeats):
         for c in CONFIGS:
             step, free, audit = c
-            every = 10 if free is None else 20
+            # samples every 0.1 ms, or the whole number of free steps above it
+            ratio = 1 if free is None else round(free / step)
+            every = -(-round(RECORD_S / step) // ratio) * ratio
             opt = SimOptions(step_s=step, free_step_s=free, record_every=every, energy_audit=audit, progress=False)
             run = run_scenario(sc, rig, rotor, opt)
             walls[c].append(run.result.wall_time_s / run.result.simulated_time_s)
