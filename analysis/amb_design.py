@@ -58,9 +58,15 @@ def design_controller(
     rig
         Supplies the AMB data, targets and the fixed controller structure.
     design_frequency_rad_s
-        Frequency of the match; defaults to the rig's stored value.
+        Frequency of the match (rad/s); defaults to the rig's stored value.
     integral_corner_hz
-        ``ki = kp * 2 pi f_i``; defaults to the ratio of the stored gains.
+        ``ki = kp * 2 pi f_i`` (Hz); defaults to the ratio of the stored gains.
+
+    Returns
+    -------
+    ControllerGains
+        The rig's controller with the designed proportional (A/m), integral
+        (A/(m s)) and derivative (A s/m) gains and the design frequency (rad/s).
 
     Raises
     ------

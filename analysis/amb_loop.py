@@ -52,6 +52,13 @@ def axis_names(rig: Rig) -> list[str]:
 
 @dataclass
 class AxisMargins:
+    """One AMB axis's loop, broken at its current command with the other loops closed.
+
+    Gain margins up and down (dB), phase margin (deg), the crossover
+    frequencies (rad/s), the peak of the input sensitivity ``|S_jj|`` (-) and
+    where it is (rad/s), and its ISO 14839-3 zone, at ``speed_rad_s`` (rad/s).
+    """
+
     axis: str
     speed_rad_s: float
     gain_margin_db: float
@@ -66,6 +73,9 @@ class AxisMargins:
 
 @dataclass
 class StabilityPoint:
+    """The closed loop's eigenvalues at one speed (rad/s): the largest real part
+    (1/s), the least damping ratio (-) and that mode's frequency (rad/s)."""
+
     speed_rad_s: float
     max_real_part_per_s: float
     min_damping_ratio: float
@@ -74,7 +84,24 @@ class StabilityPoint:
 
 @dataclass
 class AmbLoopResult:
-    """Designed loop, equivalent coefficients, margins and stability."""
+    """Designed loop, equivalent coefficients, margins and stability.
+
+    Attributes
+    ----------
+    ki_n_a, kx_n_m : float
+        Force-current (N/A) and negative force-displacement (N/m) factors at the centre.
+    w_rad_s : ndarray
+        The frequency grid (rad/s).
+    k_eq_n_m, c_eq_n_s_m : ndarray
+        Equivalent stiffness (N/m) and damping (N s/m) of one closed axis over ``w_rad_s``.
+    sensitivity, loop : dict
+        Speed (rad/s) -> ``(n_freq, n_axes)`` input sensitivity and broken-loop responses (-).
+    margins : list of AxisMargins
+        Per axis and margin speed.
+    stability : list of StabilityPoint
+        Per speed (rad/s): the largest real part of the closed-loop eigenvalues
+        (1/s) and the least damping ratio (-).
+    """
 
     rig: Rig
     ki_n_a: float
@@ -91,10 +118,12 @@ class AmbLoopResult:
 
     @property
     def stable(self) -> bool:
+        """Every closed-loop eigenvalue in the left half-plane at every stability speed."""
         return all(p.max_real_part_per_s < 0.0 for p in self.stability)
 
     @property
     def worst_peak_sensitivity(self) -> float:
+        """The largest peak of ``|S_jj|`` (-) over the axes and margin speeds."""
         return max(m.peak_sensitivity for m in self.margins)
 
     def equivalent_at(self, w_rad_s: float) -> tuple[float, float]:
@@ -140,7 +169,15 @@ class AmbLoopResult:
         }
 
     def plot(self, out_dir: str | Path, pdf: bool = False) -> list[Path]:
-        """Bode, sensitivity, Nyquist and equivalent-coefficient figures."""
+        """Bode, sensitivity, Nyquist and equivalent-coefficient figures in ``out_dir``.
+
+        Returns
+        -------
+        list of Path
+            ``amb_bode``, ``amb_sensitivity``, ``amb_nyquist`` and
+            ``amb_equivalent`` (PNG, and PDF with ``pdf``): frequencies in
+            rad/s, the controller in A/m, |S| in dB, k_eq in N/m, c_eq in N s/m.
+        """
         import matplotlib.pyplot as plt
 
         out = Path(out_dir)
@@ -244,7 +281,24 @@ def analyse_amb_loop(
     n_freq: int = 3000,
     w_max_rad_s: float = 1e5,
 ) -> AmbLoopResult:
-    """Margins, sensitivities and closed-loop stability of the designed loop."""
+    """Margins, sensitivities and closed-loop stability of the designed loop.
+
+    Parameters
+    ----------
+    rig, rotor
+        The rig (AMB data, controller gains) and its FE (or reduced) rotor.
+    margin_speeds
+        Rotor speeds (rad/s) at which each axis's margins and sensitivity are taken.
+    stability_speeds
+        Rotor speeds (rad/s) at which the closed loop's eigenvalues are checked
+        (default: 31 from 0 to 3000 rad/s).
+    n_freq, w_max_rad_s
+        The logarithmic frequency grid: ``n_freq`` points from 10 rad/s to ``w_max_rad_s``.
+
+    Returns
+    -------
+    AmbLoopResult
+    """
     ki, kx = linearisation(rig.amb)
     w = np.geomspace(10.0, w_max_rad_s, n_freq)
     kc = controller_frequency_response(rig.controller, w)

@@ -107,6 +107,24 @@ def _mac(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @dataclass
 class CriticalSpeed:
+    """A crossing of a forward mode with the 1x line.
+
+    Attributes
+    ----------
+    kind : str
+        ``"rigid"`` or ``"flexural"``.
+    index : int
+        Its rank among the critical speeds of its kind (1, 2, ...).
+    whirl : str
+        ``"forward"``.
+    speed_rad_s : float
+        The speed (rad/s) where the mode's damped frequency equals it.
+    log_dec : float
+        The mode's logarithmic decrement there.
+    mode : int
+        Its column in :attr:`CampbellResult.frequencies_rad_s`.
+    """
+
     kind: str
     index: int
     whirl: str
@@ -180,7 +198,23 @@ class CampbellResult:
 
 
 def plot_campbell(results: list[CampbellResult], path_stem: str | Path, pdf: bool = False) -> list[Path]:
-    """Campbell diagram (frequency and log decrement) of one or more models."""
+    """Campbell diagram (frequency and log decrement) of one or more models.
+
+    Parameters
+    ----------
+    results
+        The analyses to draw, one line style each (first solid).
+    path_stem
+        The figure's path without suffix.
+    pdf
+        Write a PDF beside the PNG.
+
+    Returns
+    -------
+    list of Path
+        The files written: damped natural frequency (rad/s) and log decrement
+        against rotor speed (rad/s), the critical speeds marked.
+    """
     import matplotlib.pyplot as plt
 
     fig, (ax_f, ax_d) = plt.subplots(2, 1, figsize=(7, 8), sharex=True, gridspec_kw={"height_ratios": [3, 1.4]})
@@ -226,12 +260,31 @@ def campbell(
     label: str = "",
     tracking_cutoff_rad_s: float | None = TRACKING_CUTOFF_RAD_S,
 ) -> CampbellResult:
-    """Track the modes of ``sys`` over speed (rad/s) and find its critical speeds.
+    """Track the modes of ``sys`` over speed and find its critical speeds.
 
-    Modes above ``w_max_rad_s`` at the first speed are not tracked. The
-    tracking runs on ``sys`` truncated to its rotor modes below
-    ``tracking_cutoff_rad_s`` (``None``: on ``sys`` itself); each critical
-    speed found there is refined on ``sys`` itself.
+    Parameters
+    ----------
+    sys
+        The linear loop (:func:`relev.analysis.closed_loop.closed_loop_over_speed`
+        or a :class:`relev.model.linear_system.LinearSystem`).
+    nodes_m
+        Axial positions (m) of the FE nodes, for the mode kinds.
+    speeds_rad_s
+        The speed grid (rad/s); default 61 speeds over 0-3000 rad/s.
+    w_max_rad_s
+        Modes above this damped frequency (rad/s) at the first speed are not tracked.
+    label
+        The model's name in the figure and summary (default ``sys.kind``).
+    tracking_cutoff_rad_s
+        The tracking runs on ``sys`` truncated to its rotor modes below this
+        frequency (rad/s; ``None``: on ``sys`` itself); each critical speed
+        found there is refined on ``sys`` itself.
+
+    Returns
+    -------
+    CampbellResult
+        Damped frequencies (rad/s) and log decrements per speed and mode,
+        whirl and kind per mode, the critical speeds.
     """
     speeds = np.linspace(0.0, 3000.0, 61) if speeds_rad_s is None else np.asarray(speeds_rad_s, dtype=float)
     full = sys

@@ -305,6 +305,21 @@ class ClosedLoop:
 def closed_loop_over_speed(rotor: Rotor, rig: Rig, bearing: str = "controller") -> ClosedLoop:
     """:func:`closed_loop` at zero speed with the speed derivative of its state matrix.
 
+    Parameters
+    ----------
+    rotor, rig
+        The FE rotor and its rig.
+    bearing
+        ``"controller"`` (the designed loop: linearised AMB law, actuator,
+        sensor filter, controller) or ``"equivalent"`` (the paper's k_me, c_me).
+
+    Returns
+    -------
+    ClosedLoop
+        ``loop.at(speed_rad_s)`` is the loop at a speed as a ``control.StateSpace``
+        with named signals: forces on the disks (N) and current commands (A)
+        in, displacements at the TDBs and AMB sensors (m) out.
+
     Examples
     --------
     >>> from relev.model.rig import load_rig

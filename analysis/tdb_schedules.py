@@ -138,7 +138,25 @@ def schedule_family(
     ramp_revolutions: tuple[float, ...] = (0, 10, 50),
     phase_step_deg: float = 15.0,
 ) -> list[TdbSchedule]:
-    """The follow and stroke families, each for ``first_tdb`` alone and for every TDB."""
+    """The follow and stroke families, each for ``first_tdb`` alone and for every TDB.
+
+    Parameters
+    ----------
+    tdb_names, first_tdb
+        The rig's TDBs and the one that moves alone (the most loaded).
+    follow_revolutions
+        How long a follow schedule follows the rotor (revolutions).
+    hold_revolutions, ramp_revolutions
+        How long a stroke schedule circles at the full stroke, then hands the
+        clearance back (revolutions); every combination is run.
+    phase_step_deg
+        The stroke's phase offsets ahead of the rotor, ``0`` to ``360`` deg in
+        this step (listed in ``(-180, 180]``).
+
+    Returns
+    -------
+    list of TdbSchedule
+    """
     who = [(first_tdb,), tuple(tdb_names)]
     out = [TdbSchedule("follow", w, k) for w, k in itertools.product(who, follow_revolutions)]
     phases = np.arange(0.0, 360.0, phase_step_deg)
@@ -170,6 +188,10 @@ def rub_phases(
 
 @dataclass
 class ScheduleOutcome:
+    """How one schedule's run ended: the TDB stroke (m), contact-free at the
+    end or not, the last contact (s after the start), the peak contact force
+    (N) and the simulator's status."""
+
     schedule: TdbSchedule
     stroke_m: float
     contact_free_at_end: bool
@@ -213,7 +235,19 @@ def outcome_of(run: SimResult, schedule: TdbSchedule, stroke_m: float, t0_s: flo
 
 @dataclass
 class ScheduleStudy:
-    """The outcomes of TDB-only schedules from one state."""
+    """The outcomes of TDB-only schedules from one state.
+
+    Attributes
+    ----------
+    outcomes : list of ScheduleOutcome
+        One per schedule run (and stroke, m).
+    speed_rad_s : float
+        The running speed (rad/s).
+    start_s : float
+        Simulation time of the state the schedules start from (s).
+    phases_rad : dict
+        The rotor's phase at each TDB relative to ``speed_rad_s * t`` (rad).
+    """
 
     outcomes: list[ScheduleOutcome]
     speed_rad_s: float
@@ -222,6 +256,7 @@ class ScheduleStudy:
 
     @property
     def recovered(self) -> list[ScheduleOutcome]:
+        """The outcomes contact-free at the end of their run."""
         return [o for o in self.outcomes if o.contact_free_at_end]
 
     def fastest_recovery(self, kind: str = "stroke") -> ScheduleOutcome | None:
@@ -337,7 +372,28 @@ def run_schedules(
     phases_rad: dict[str, float] | None = None,
 ) -> ScheduleStudy:
     """Each schedule from ``state``, its run continued ``settle_s`` after its
-    inputs end; ``phases_rad`` if known, else :func:`rub_phases` of ``state``."""
+    inputs end; ``phases_rad`` if known, else :func:`rub_phases` of ``state``.
+
+    Parameters
+    ----------
+    sm, state
+        The simulator model (its TDB stroke, m) and the state to start from.
+    unbalance, speed_rad_s
+        The unbalance and the constant speed (rad/s).
+    schedules
+        The schedules, e.g. :func:`schedule_family`.
+    settle_s
+        Run after the inputs end (s); a schedule recovers when the run is
+        contact-free over its last :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S`.
+    progress, label
+        A progress line per schedule on stderr, headed ``label``.
+    phases_rad
+        The rotor's phase at each TDB (rad), if known.
+
+    Returns
+    -------
+    ScheduleStudy
+    """
     phases = rub_phases(sm, state, unbalance, speed_rad_s) if phases_rad is None else phases_rad
     start = ScheduleStart(speed_rad_s, float(state.t_s), phases, sm.rig.tdb.stroke_radial_m, sm.axis_tdb, sm.tdb_names)
     bar = Progress(label, len(schedules), "schedules", progress)

@@ -47,7 +47,20 @@ class UnbalanceCase:
 
 
 def figure2_cases(rig: Rig, mass_kg: float = FIGURE2_MASS_KG) -> list[UnbalanceCase]:
-    """13.5 g in phase on Disk 1, on Disks 1-2, and on all disks."""
+    """13.5 g in phase on Disk 1, on Disks 1-2, and on all disks.
+
+    Parameters
+    ----------
+    rig
+        Its disks, and the unbalance radius (m).
+    mass_kg
+        The unbalance mass on each loaded disk (kg).
+
+    Returns
+    -------
+    list of UnbalanceCase
+        ``disk1``, ``disk1-2``, ``disk1-3``, ...: one per number of loaded disks.
+    """
     names = [d.name for d in rig.disks]
     out = []
     for k in range(1, len(names) + 1):
@@ -105,7 +118,19 @@ def bands_above(speeds: np.ndarray, amplitude: np.ndarray, threshold: float) -> 
 
 @dataclass
 class UnbalanceResponse:
-    """Orbit radius (semi-major axis) at each station versus speed, per case."""
+    """Orbit radius (semi-major axis) at each station versus speed, per case.
+
+    Attributes
+    ----------
+    speeds_rad_s : ndarray
+        Rotor speeds (rad/s).
+    amplitude_m : dict
+        Case name -> station (``tdb_A``) -> orbit radius (m) at each speed.
+    bearing : str
+        ``"equivalent"`` or ``"controller"``.
+    clearance_m : float
+        The TDB radial clearance (m).
+    """
 
     speeds_rad_s: np.ndarray
     amplitude_m: dict[str, dict[str, np.ndarray]]
@@ -113,6 +138,8 @@ class UnbalanceResponse:
     clearance_m: float
 
     def to_dict(self) -> dict[str, Any]:
+        """Per case and station: the peak radius (m), its speed (rad/s) and the
+        speed bands (rad/s) where the radius exceeds the clearance."""
         cases = {}
         for case, stations in self.amplitude_m.items():
             cases[case] = {}
@@ -126,7 +153,14 @@ class UnbalanceResponse:
         return {"bearing": self.bearing, "tdb_clearance_m": self.clearance_m, "cases": cases}
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
-        """Two panels as the paper's Figure 2: (a) TDB-A, (b) TDB-B."""
+        """Two panels as the paper's Figure 2: (a) TDB-A, (b) TDB-B, radial
+        displacement (mm) against rotor speed (rad/s), with the clearance.
+
+        Returns
+        -------
+        list of Path
+            ``<path_stem>.png`` (and ``.pdf`` with ``pdf``).
+        """
         import matplotlib.pyplot as plt
 
         stations = list(next(iter(self.amplitude_m.values())))
@@ -169,8 +203,25 @@ def unbalance_response(
 ) -> UnbalanceResponse:
     """Steady orbit radius at TDB stations (default: every TDB) for each case.
 
-    ``stations`` are TDB station names such as ``"tdb_A"``, the loop's
-    displacement outputs.
+    Parameters
+    ----------
+    rotor, rig
+        The FE (or reduced) rotor and its rig.
+    cases
+        The unbalances (kg at the rig's radius, m), e.g. :func:`figure2_cases`.
+    speeds_rad_s
+        Rotor speeds (rad/s); the unbalance force grows with their square.
+    bearing
+        ``"equivalent"``: the paper's ``k_me``, ``c_me`` springs and dampers on
+        every axis; ``"controller"``: the designed loop
+        (:func:`relev.analysis.closed_loop.closed_loop`).
+    stations
+        TDB station names such as ``"tdb_A"``, the loop's displacement outputs.
+
+    Returns
+    -------
+    UnbalanceResponse
+        The orbit radius (m) per case, station and speed.
     """
     speeds = np.asarray(speeds_rad_s, dtype=float)
     stations = stations or tuple(f"tdb_{s.name}" for s in rig.tdb.stations)

@@ -74,7 +74,14 @@ class UnbalanceSpec:
         return "+".join(self.disks)
 
     def unbalance(self, rig: Rig) -> Unbalance:
-        """The forcing on ``rig``, at its unbalance radius."""
+        """The forcing on ``rig``, at its unbalance radius.
+
+        Returns
+        -------
+        relev.model.unbalance.Unbalance
+            The masses (kg) at the rig's unbalance radius (m) on the disks,
+            with their phases; the force grows with the square of the speed.
+        """
         return Unbalance.on_disks(rig, self.masses, self.phases)
 
     def scaled(self, factor: float) -> UnbalanceSpec:

@@ -87,6 +87,21 @@ def to_json(data: Any) -> str:
 
 
 def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` as JSON (:func:`to_json`) to ``path`` atomically, creating its folder.
+
+    Parameters
+    ----------
+    path
+        The file to write.
+    data
+        Dicts, lists, numbers, strings, numpy arrays and scalars; NaN and
+        infinities are written as ``null``.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     text = to_json(data) + "\n"
     return atomic_write(path, lambda f: f.write(text.encode()))
 
@@ -96,7 +111,22 @@ def write_text(path: str | Path, text: str) -> Path:
 
 
 def save_figure(fig: Any, path_stem: str | Path, pdf: bool = False) -> list[Path]:
-    """Save a matplotlib figure as PNG (and PDF) atomically; close it."""
+    """Save a matplotlib figure as PNG (and PDF) atomically; close it.
+
+    Parameters
+    ----------
+    fig
+        A ``matplotlib.figure.Figure``.
+    path_stem
+        The file name without its suffix; the folder is created if missing.
+    pdf
+        Also write ``<path_stem>.pdf``.
+
+    Returns
+    -------
+    list of Path
+        The files written, the PNG first.
+    """
     import matplotlib.pyplot as plt
 
     stem = Path(path_stem)

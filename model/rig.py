@@ -311,6 +311,19 @@ def _stations(t: Table, name: str) -> tuple[Station, ...]:
 def load_rig(path: str | Path | None = None) -> Rig:
     """Read and validate a rig file (the default rig when ``path`` is None).
 
+    Parameters
+    ----------
+    path
+        A rig TOML file, units in its key names (``clearance_m``,
+        ``support_stiffness_n_m``); None: the embedded Bath rig
+        (``model/rigs/bath.toml``).
+
+    Returns
+    -------
+    Rig
+        The resolved rig in SI units (m, kg, N, A, s, rad/s), with its file's
+        hash (``Rig.hash``), which trajectories and tables record.
+
     Raises
     ------
     ConfigError

@@ -197,7 +197,14 @@ def build_rotor(rig: Rig, max_element_length_m: float | None = None) -> RotorMod
     rig
         The validated rig.
     max_element_length_m
-        Mesh size; defaults to the rig's ``shaft.max_element_length_m``.
+        Mesh size (m); defaults to the rig's ``shaft.max_element_length_m``.
+
+    Returns
+    -------
+    RotorModel
+        The free-free FE rotor: node positions (m), mass (kg, kg m^2),
+        stiffness (N/m, N m/rad), gyroscopic (per rad/s of spin) and internal
+        damping matrices, and the node of each station.
     """
     nodes = mesh_nodes(rig, max_element_length_m)
     n = DOF_PER_NODE * len(nodes)

@@ -71,7 +71,22 @@ def tdb_axes(rig: Rig) -> list[str]:
 @dataclass
 class InputTrajectory:
     """AMB additive currents ``(n, n_amb_axes)`` and TDB piston demands
-    ``(n, n_tdb_axes)`` on a time base; ``extra`` holds other channels."""
+    ``(n, n_tdb_axes)`` on a time base; ``extra`` holds other channels.
+
+    Attributes
+    ----------
+    times_s : ndarray, (n,)
+        Strictly increasing time base (s) after ``metadata["time_origin_s"]``.
+    amb_current_a : ndarray, (n, n_amb_axes)
+        Additive current command (A) per AMB axis, in the order of :func:`amb_axes`.
+    tdb_demand_m : ndarray, (n, n_tdb_axes)
+        Piston demand (m) per TDB axis, in the order of :func:`tdb_axes`.
+    metadata : dict
+        The file's metadata (module docstring): ``time_origin_s`` (s), the
+        simulation time of ``t = 0``, ``case``, ``solver_status``, ...
+    extra : dict
+        Other channels: name -> (samples, unit).
+    """
 
     times_s: np.ndarray
     amb_current_a: np.ndarray
@@ -82,7 +97,8 @@ class InputTrajectory:
     """The file it was read from (empty if built in memory)."""
 
     def to_table(self) -> TimeTable:
-        """The simulator's input source, shifted to ``time_origin_s``."""
+        """The simulator's input source (currents in A, demands in m), its
+        times shifted by ``metadata["time_origin_s"]`` (s) to simulation time."""
         return TimeTable(
             np.asarray(self.times_s, dtype=float),
             np.asarray(self.amb_current_a, dtype=float),
@@ -107,13 +123,60 @@ class InputTrajectory:
         return TimeSeries(ch, un, meta)
 
     def write(self, path_stem: str | Path, rig: Rig, formats: tuple[str, ...] = ("csv", "mat", "npz")) -> list[Path]:
+        """Check the trajectory against ``rig``'s limits and write it.
+
+        Parameters
+        ----------
+        path_stem
+            The file name without its suffix.
+        rig
+            Its channel names, limits (bias current in A, stroke in m) and
+            hash, which the files record.
+        formats
+            Any of ``csv``, ``mat`` (MATLAB 5) and ``npz``; the same channels,
+            units (``s``, ``A``, ``m``) and metadata in each.
+
+        Returns
+        -------
+        list of Path
+            The files written, one per format.
+
+        Raises
+        ------
+        TrajectoryError
+            An input beyond the rig's limits.
+        """
         validate(self, rig, str(path_stem))
         return self.timeseries(rig).write(path_stem, formats)
 
     @classmethod
     def read(cls, path: str | Path, rig: Rig, allow_other_rig: bool = False) -> InputTrajectory:
         """Read and check a trajectory file against the rig's channels and limits,
-        and against its hash unless ``allow_other_rig``."""
+        and against its hash unless ``allow_other_rig``.
+
+        Parameters
+        ----------
+        path
+            A CSV, MAT or NPZ file with the channels of the module docstring
+            (``time_s`` in s, currents in A or forces in N, demands in m).
+        rig
+            The rig the inputs are for.
+        allow_other_rig
+            Accept a file whose ``rig_hash`` names another rig.
+
+        Returns
+        -------
+        InputTrajectory
+            Currents in A (forces converted with the AMB's ``ki``, A/N),
+            demands in m; ``source`` is ``path``.
+
+        Raises
+        ------
+        TrajectoryError
+            A missing channel, a wrong unit, another rig's file, or an input
+            beyond the bias current, the axis capacity or the piston stroke;
+            the message names the file and the channel.
+        """
         p = str(path)
         try:
             ts = TimeSeries.read(path)

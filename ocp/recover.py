@@ -54,6 +54,24 @@ class NothingToRecover(RuntimeError):
 
 @dataclass
 class Recovery:
+    """One case's recovery: its setup, NLP and solution, and what was done with it.
+
+    Attributes
+    ----------
+    solution : OcpSolution
+        The last solve: states, contact forces (N) and inputs (A, m) at the
+        node times (s after the OCP start), with the homotopy's stages.
+    trajectory : InputTrajectory or None
+        The exported optimum (:func:`trajectory_of`); None unless converged.
+    replay, replay_ocp_rotor : SimResult or None
+        The trajectory replayed in the simulator on the FE rotor and on the
+        OCP's reduced rotor.
+    strategies : dict
+        The paper's strategies from the same rub state, by name.
+    files : list of str
+        The files written for it.
+    """
+
     case: Case
     setup: OcpSetup
     nlp: RecoveryNlp
@@ -84,6 +102,14 @@ class Recovery:
         return f"both TDBs follow the rotor for {min(c.guess_follow_revolutions, c.horizon_revolutions - 1)} revolutions"
 
     def summary(self) -> dict[str, Any]:
+        """The recovery as ``relev recover`` reports it (``summary.json``).
+
+        Units are in the key names (``_s``, ``_N``, ``_m``, ``_a``): the
+        case, the rub force at the start per TDB, the zero-input reference,
+        the solve (``ocp``: status, ``success``, stages, residuals, predicted
+        peak force), and, for each run done, its outcome (``recovered``,
+        ``not-recovered``, ...), peak contact force and time to contact-free.
+        """
         c = self.case
         om = self.setup.model
         out: dict[str, Any] = {
@@ -161,7 +187,15 @@ class Recovery:
         return out
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
-        """The recovery figure (:func:`relev.ocp.recovery_plot.plot_recovery`)."""
+        """The recovery figure (:func:`relev.ocp.recovery_plot.plot_recovery`):
+        contact force (kN) and rotor offset from each TDB ring (mm) against
+        time after the OCP start (ms), for the prediction and every run.
+
+        Returns
+        -------
+        list of Path
+            ``<path_stem>.png`` (and ``.pdf`` with ``pdf``).
+        """
         from relev.ocp.recovery_plot import plot_recovery
 
         return plot_recovery(self, path_stem, pdf)
@@ -191,7 +225,14 @@ def _by_axis(om: OcpModel, values: np.ndarray) -> dict[str, float]:
 
 
 def check_origin(case: Case, tr: InputTrajectory) -> None:
-    """Refuse a trajectory that does not start where the case's OCP starts."""
+    """Refuse a trajectory that does not start where the case's OCP starts.
+
+    Raises
+    ------
+    relev.model.trajectory.TrajectoryError
+        Its metadata ``time_origin_s`` (s) is more than half a simulator step
+        from :attr:`relev.ocp.case.Case.ocp_start_s`.
+    """
     origin = float(tr.metadata.get("time_origin_s", 0.0))
     if abs(origin - case.ocp_start_s) > 0.5 * SimOptions().step_s:
         raise TrajectoryError(
@@ -229,7 +270,26 @@ def solve_setup(
     """Build the case's NLP from a prepared setup once and solve it: with the
     case's solver options, or with each of ``attempts`` in turn until one
     converges (the recovery then holds the last solution); ``warm_start``
-    when the setup's guess is a solved trajectory's simulation."""
+    when the setup's guess is a solved trajectory's simulation.
+
+    Parameters
+    ----------
+    su
+        The setup (:func:`relev.ocp.start.prepare`).
+    progress
+        A progress line per homotopy stage on stderr.
+    attempts
+        Solver options to try in turn (default: :func:`relev.ocp.solver.options_for` the case).
+    warm_start
+        Start the homotopy warm (:func:`relev.ocp.solver.solve`).
+
+    Returns
+    -------
+    Recovery
+        The setup, the NLP and the solution (``solution.success``: converged
+        at every stage, complementary within 1 N / 10 nm); nothing exported
+        or replayed yet.
+    """
     case = su.case
     solutions = []
     # the NLP's construction runs long stretches of compiled code, as the solve does
@@ -263,7 +323,20 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
     """The optimal inputs in the trajectory format; refuses an unconverged solve.
 
     The metadata name the case, the solver's status and residuals, the start
-    (``time_origin_s``) and the unbalance."""
+    (``time_origin_s``) and the unbalance.
+
+    Returns
+    -------
+    InputTrajectory
+        The AMB currents (A) and piston demands (m) at the node times (s
+        after ``time_origin_s``, the OCP start), with the predicted contact
+        force (N) and rotor radius (m) at each TDB as extra channels.
+
+    Raises
+    ------
+    NotConverged
+        The solve did not converge.
+    """
     sol = rec.solution
     if not sol.success:
         raise NotConverged(
@@ -295,7 +368,14 @@ def trajectory_of(rec: Recovery) -> InputTrajectory:
 
 def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = False, state: SimState | None = None) -> SimResult:
     """``tr`` open-loop on ``sm`` from the case's rub state (or ``state``, in
-    ``sm``'s coordinates) for the horizon plus ``replay_extra_s``."""
+    ``sm``'s coordinates) for the horizon plus ``replay_extra_s``.
+
+    Returns
+    -------
+    SimResult
+        The run from the OCP start (s), with a snapshot of the state at the
+        end of the horizon; contact forces in N, displacements in m.
+    """
     case = rec.case
     rig = rec.setup.model.rig
     meta = {"rig_hash": rig.hash, "case": case.name, "inputs": "optimal trajectory"}
@@ -307,7 +387,14 @@ def replay(rec: Recovery, sm: SimModel, tr: InputTrajectory, progress: bool = Fa
 
 def replay_setup(case: Case, rig: Rig, tr: InputTrajectory) -> SimSetup:
     """The replay of ``tr`` from the case's OCP start: the horizon plus
-    ``replay_extra_s``, the inputs at zero after the file's end."""
+    ``replay_extra_s``, the inputs at zero after the file's end.
+
+    Returns
+    -------
+    SimSetup
+        Duration (s), the case's constant speed (rad/s) and unbalance,
+        gravity, and the trajectory as the only input source.
+    """
     speed = SpeedProfile.constant(case.speed_rad_s)
     return SimSetup(case.horizon_s + case.replay_extra_s, speed, case.unbalance.unbalance(rig), True, inputs=[tr.to_table()])
 
@@ -320,6 +407,11 @@ def replay_on_ocp_rotor(rec: Recovery, tr: InputTrajectory) -> SimResult:
     rest of the OCP model (node spacing, the contact compliance, the rounded
     saturation); this run falls between the two, so the summary says which
     share of a miss is the reduction's.
+
+    Returns
+    -------
+    SimResult
+        As :func:`replay`: the run from the OCP start (s), forces in N.
     """
     red = rec.setup.model.reduced
     return replay(rec, build_sim_model(rec.setup.model.rig, red), tr, state=reduced_state(rec.setup.rub_state, red))
@@ -327,7 +419,18 @@ def replay_on_ocp_rotor(rec: Recovery, tr: InputTrajectory) -> SimResult:
 
 def paper_strategies(rec: Recovery, rig: Rig, rotor: RotorModel, sm: SimModel, duration_s: float = 1.0) -> dict[str, SimResult]:
     """The paper's strategies (:data:`relev.analysis.strategies.PAPER_STRATEGIES`)
-    from the OCP's rub state, the most loaded TDB moving first."""
+    from the OCP's rub state, the most loaded TDB moving first.
+
+    Parameters
+    ----------
+    duration_s
+        Length of each run (s).
+
+    Returns
+    -------
+    dict
+        Strategy name -> its :class:`SimResult` from the OCP start.
+    """
     case, su = rec.case, rec.setup
     ub = case.unbalance.unbalance(rig)
     state = su.rub_state

@@ -41,6 +41,28 @@ ORBIT_SETTLE_S = 0.3
 
 @dataclass
 class OcpSetup:
+    """What the OCP of a case starts from (:func:`prepare`); states in the
+    OCP's reduced coordinates (``x_*``, SI units per coordinate), contact
+    forces in N, times in s.
+
+    Attributes
+    ----------
+    rub_state : SimState
+        The simulator's state where the OCP starts.
+    rub_run, zero_input_run, guess_run : SimResult
+        The run into rub, its continuation over the horizon without inputs
+        (the reference), and the initial guess's run.
+    t0_s : float
+        Simulation time of the OCP's first node (s).
+    x_init : ndarray, (n_x,)
+        The rub state in the OCP's coordinates.
+    x_guess, lam_guess_n, u_guess : ndarray
+        The initial guess at the nodes: states, contact forces (N) per TDB,
+        inputs (four AMB currents in A, four piston demands in m).
+    orbit_state : SimState
+        The contact-free orbit's state at the phase of the final node.
+    """
+
     case: Case
     model: OcpModel
     rub_state: SimState
@@ -64,6 +86,7 @@ class OcpSetup:
 
     @property
     def rubbing(self) -> list[str]:
+        """The TDBs in contact (force above 0 N) where the OCP starts."""
         return [n for n, v in zip(self.model.tdb_names, self.rub_state.lam) if v > 0]
 
     @property
@@ -85,14 +108,55 @@ def prepare(
     guess_inputs: TimeTable | None = None,
 ) -> OcpSetup:
     """Bring the rotor into rub as the case says, then :func:`plan_from` that
-    state (with ``guess_inputs`` for the initial guess, if given)."""
+    state (with ``guess_inputs`` for the initial guess, if given).
+
+    Parameters
+    ----------
+    case
+        The case: speed (rad/s), unbalance (kg), disturbance (N, s), settling (s), OCP.
+    rig, rotor, sm
+        The rig, its FE rotor and its simulator model.
+    options
+        Simulator options (default: the simulator's, without progress).
+    guess_inputs
+        Inputs (A, m) whose simulation from the rub state is the initial
+        guess (a warm start), in place of the follow-the-rotor heuristic.
+
+    Returns
+    -------
+    OcpSetup
+        The rub state and its runs, the initial guess and the orbit targets.
+    """
     opt = options or SimOptions(progress=False)
     return plan_from(case, rig, rotor, sm, case_rub(case, rig, sm, opt).run, opt, guess_inputs)
 
 
 def case_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | None = None) -> RubState:
     """The case's disturbance from the contact-free orbit and its settling
-    (:func:`relev.model.simulation.rub.bring_into_rub`): where the OCP starts."""
+    (:func:`relev.model.simulation.rub.bring_into_rub`): where the OCP starts.
+
+    Parameters
+    ----------
+    case
+        The case: its speed (rad/s), unbalance (kg), disturbance (N from
+        ``start_s`` for ``duration_s``, s) and ``settle_s`` (s).
+    rig, sm
+        The rig and its simulator model.
+    options
+        Simulator options (default: the simulator's, without progress).
+
+    Returns
+    -------
+    RubState
+        The run from t = 0 to :attr:`relev.ocp.case.Case.ocp_start_s`; its
+        final state, the TDBs in contact there and the most loaded one.
+
+    Raises
+    ------
+    RuntimeError
+        The run stopped early (the rotor reached the AMB pole faces, or a
+        numerical failure).
+    """
     speed = SpeedProfile.constant(case.speed_rad_s)
     rub = bring_into_rub(sm, case.unbalance.unbalance(rig), speed, case.disturbance, case.settle_s, options)
     if rub.stopped:

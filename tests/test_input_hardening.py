@@ -423,12 +423,15 @@ def test_an_ipopt_solve_stopped_by_ctrl_c_raises_instead_of_returning():
 
 
 WATCHDOG = """
-import signal, time
+import signal, threading, time
 from relev.ocp.interrupts import interrupt_guard
 with interrupt_guard():
-    # the main thread stuck where no signal reaches it, as in a compiled solver
+    # the main thread stuck where no signal reaches it, as in a compiled solver;
+    # "ready" comes from another thread once the main thread is inside the
+    # sleep: a signal arriving while it still runs bytecode would run the
+    # handler there, as it does between a real solver's iterations
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    print("ready", flush=True)
+    threading.Timer(0.5, lambda: print("ready", flush=True)).start()
     time.sleep(60)
 """
 

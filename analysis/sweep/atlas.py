@@ -53,7 +53,13 @@ COLUMNS = ("speed_rad_s", "mass_kg", "strategy", "outcome", *GROUP_COLUMNS)
 def load_atlas(path: str | Path) -> Atlas:
     """The atlas of a stored sweep table, refused (:class:`TableError`, naming
     the file, the row and the column) without rows, without the columns
-    :data:`COLUMNS`, or with a number column that is not a finite number."""
+    :data:`COLUMNS`, or with a number column that is not a finite number.
+
+    Returns
+    -------
+    Atlas
+        The table's rows (speeds in rad/s, masses in kg, forces in N, times in s).
+    """
     rows = read_table(path, COLUMNS)
     if not rows:
         raise TableError(f"{path}: no rows, nothing to draw")
@@ -66,6 +72,8 @@ def load_atlas(path: str | Path) -> Atlas:
 
 
 class Atlas:
+    """The rows of a sweep table (:func:`load_atlas`): speeds in rad/s, masses in kg."""
+
     def __init__(self, rows: list[dict[str, Any]]) -> None:
         self.rows = rows
         self.strategies = list(dict.fromkeys(r["strategy"] for r in rows))
@@ -74,6 +82,7 @@ class Atlas:
         return list(dict.fromkeys(tuple(r[c] for c in GROUP_COLUMNS) for r in self.rows))
 
     def counts(self) -> dict[str, dict[str, int]]:
+        """Per strategy, the number of points of each outcome."""
         return {s: dict(Counter(r["outcome"] for r in self.rows if r["strategy"] == s)) for s in self.strategies}
 
     def recovered_only_by(self) -> dict[str, list[tuple[float, float]]]:
@@ -90,6 +99,8 @@ class Atlas:
         return out
 
     def summary(self) -> dict[str, Any]:
+        """The row count, the strategies, :meth:`counts`, and per strategy the
+        number of rub points only it recovered."""
         return {
             "n_rows": len(self.rows),
             "strategies": self.strategies,
@@ -98,7 +109,14 @@ class Atlas:
         }
 
     def plot(self, path_stem: str | Path, pdf: bool = False, marks: list[tuple[float, float, str]] | None = None) -> list[Path]:
-        """One panel per strategy (rows: groups); ``marks`` are (speed, mass, label)."""
+        """One panel per strategy (rows: groups): the outcome over rotor speed
+        (rad/s) and unbalance per disk (g); ``marks`` are (speed in rad/s, mass in kg, label).
+
+        Returns
+        -------
+        list of Path
+            ``<path_stem>.png`` (and ``.pdf`` with ``pdf``).
+        """
         import matplotlib.pyplot as plt
         from matplotlib.colors import ListedColormap
 

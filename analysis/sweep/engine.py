@@ -37,7 +37,27 @@ class TableMismatch(RuntimeError):
 
 def open_client(scheduler: str | None = None, workers: int | None = None, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
     """A Dask client: to ``scheduler`` if given, else to a new ``LocalCluster``
-    with one single-threaded worker process per core (or ``workers``)."""
+    with one single-threaded worker process per core (or ``workers``).
+
+    Parameters
+    ----------
+    scheduler
+        Address of a running scheduler (``tcp://host:8786``).
+    workers
+        Worker processes of a local cluster (default: one per core).
+    timeout_s
+        How long to wait for ``scheduler`` to answer (s).
+
+    Returns
+    -------
+    distributed.Client
+        Close it with :func:`close_client` (which closes a local cluster too).
+
+    Raises
+    ------
+    SchedulerUnreachable
+        No scheduler answered at ``scheduler`` within ``timeout_s``.
+    """
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
@@ -51,6 +71,7 @@ def open_client(scheduler: str | None = None, workers: int | None = None, timeou
 
 
 def close_client(client: Any) -> None:
+    """Close a client of :func:`open_client` and the local cluster it started, if any."""
     cluster = getattr(client, "cluster", None)
     client.close()
     if cluster is not None:
@@ -68,6 +89,10 @@ def dask_map(client: Any, fn: Callable[..., Any], items: Iterable[Any], *args: A
 
 @dataclass
 class SweepReport:
+    """What one :func:`run_sweep` did: the table (CSV), the SPEC's point count,
+    the points stored before it, the keys of those it computed, how many
+    of them failed, and its wall time (s)."""
+
     table: str
     n_points: int
     stored_before: int
@@ -136,7 +161,29 @@ def run_sweep(
     on_stored: Callable[[int], None] | None = None,
 ) -> SweepReport:
     """Run the points of ``spec`` not yet in ``table`` on ``client``
-    (``table``: a path, or its :func:`prepare_sweep` already done)."""
+    (``table``: a path, or its :func:`prepare_sweep` already done).
+
+    Each finished point's rows (one per strategy: outcome, peak contact force
+    in N, ...) are stored in the table at once, so a run stopped part-way
+    resumes from it.
+
+    Parameters
+    ----------
+    spec, rig
+        The SPEC and the rig it was read against.
+    table
+        The CSV table (created if missing), or :func:`prepare_sweep` of it.
+    client
+        A Dask client (:func:`open_client`).
+    progress
+        A progress line per point on stderr.
+    on_stored
+        Called with the count of points computed so far after each is stored.
+
+    Returns
+    -------
+    SweepReport
+    """
     t_start = time.perf_counter()
     start = table if isinstance(table, SweepStart) else prepare_sweep(spec, rig, table)
     table, rows = start.table, list(start.rows)

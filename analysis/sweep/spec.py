@@ -114,6 +114,10 @@ class SweepPoint:
 
 @dataclass(frozen=True)
 class RunOptions:
+    """The SPEC's ``[run]``: settling after the disturbance (s), each
+    strategy's run (s), the simulator step (s), the strategies, and the
+    optimal trajectory files."""
+
     settle_s: float
     strategy_s: float
     step_s: float
@@ -123,6 +127,10 @@ class RunOptions:
 
 @dataclass(frozen=True)
 class SweepSpec:
+    """A read SPEC file: its points (speeds in rad/s, masses in kg, forces in
+    N, times in s), its run options, and the hash of its text (a stored table
+    records it)."""
+
     name: str
     description: str
     path: str
@@ -183,7 +191,24 @@ def _axis(t: Table, name: str, kind: type = float) -> list[Any]:
 
 
 def load_spec(name_or_path: str | Path, rig: Rig) -> SweepSpec:
-    """Read and check a SPEC file against ``rig``; see the module docstring."""
+    """Read and check a SPEC file against ``rig``; see the module docstring.
+
+    Parameters
+    ----------
+    name_or_path
+        A shipped SPEC name (``tiny``: ``analysis/sweep_specs/tiny.toml``) or a TOML file.
+    rig
+        Stations, disks and trajectories are checked against it.
+
+    Returns
+    -------
+    SweepSpec
+
+    Raises
+    ------
+    relev.model.config.ConfigError
+        A missing file, an unknown or bad key; the message names the file and the key.
+    """
     p = sweep_path(name_or_path)
     data = read_toml(p)
     root = Table(data, p)

@@ -85,7 +85,23 @@ class SimModel:
 
 
 def build_sim_model(rig: Rig, rotor: Rotor) -> SimModel:
-    """Assemble the mechanical system of ``rotor`` with the rig's TDBs."""
+    """Assemble the mechanical system of ``rotor`` with the rig's TDBs.
+
+    Parameters
+    ----------
+    rig
+        The rig (:func:`relev.model.rig.load_rig`): AMB, TDB and contact data.
+    rotor
+        The FE rotor (:func:`relev.model.rotor.build_rotor`) or a reduced one.
+
+    Returns
+    -------
+    SimModel
+        Mass, damping and stiffness matrices (SI: kg, N s/m, N/m) of the rotor
+        coordinates followed by the two translations (m) of each TDB ring, the
+        output map (AMB axis displacements, rotor and ring positions at each
+        TDB, m), the nonlinear-force map and the controller state space.
+    """
     nr = rotor.n_dof
     tdbs = rig.tdb.stations
     nt = len(tdbs)

@@ -101,6 +101,28 @@ def build_channels(sm: Any, rec: np.ndarray, setup: Any, opt: Any) -> tuple[dict
 
 @dataclass
 class SimResult:
+    """A simulated run: sampled channels, run statistics and the final state.
+
+    Attributes
+    ----------
+    channels, units : dict
+        Sampled series by name, SI units in the names and in ``units``
+        (``time_s``, ``tdb_B_contact_force_N``, ``amb_A_p45_current_A``, ...).
+    status, message : str
+        ``"complete"`` or ``"partial"`` (the run stopped early; ``message`` says why).
+    wall_time_s, simulated_time_s : float
+        Wall time of the stepping loop and simulated time (s).
+    steps : int
+        Newmark steps taken.
+    contact_stats : dict
+        Per TDB, resolved at every step: contact time (s) and fraction, first
+        and last contact (s), peak force and first-contact peak force (N).
+    energy : dict
+        The energy balance (J) and its relative residual.
+    final_state
+        The :class:`relev.model.simulation.runner.SimState` at the end, to continue from.
+    """
+
     channels: dict[str, np.ndarray]
     units: dict[str, str]
     status: str
@@ -234,4 +256,11 @@ class SimResult:
         return TimeSeries(self.channels, self.units, meta)
 
     def export(self, path_stem: str | Path, formats: tuple[str, ...] = ("csv", "mat", "npz")) -> list[Path]:
+        """Write the channels with their units and metadata as ``<path_stem>.<format>``.
+
+        Returns
+        -------
+        list of Path
+            The files written (each atomically), one per format.
+        """
         return self.timeseries().write(path_stem, formats)

@@ -91,7 +91,28 @@ def bring_into_rub(
     options: SimOptions | None = None,
     state: SimState | None = None,
 ) -> RubState:
-    """The disturbance from the contact-free orbit (or from ``state``), then ``settle_s``."""
+    """The disturbance from the contact-free orbit (or from ``state``), then ``settle_s``.
+
+    Parameters
+    ----------
+    sm
+        The simulation model.
+    unbalance
+        The unbalance masses (kg) at their radius and phases.
+    speed
+        The speed profile (rad/s).
+    disturbance
+        The blow: station, force (N), start and duration (s), direction (deg).
+    settle_s
+        Time (s) after the blow before the state is judged.
+    options, state
+        Simulator options; a state to start from (default: the contact-free orbit at t = 0).
+
+    Returns
+    -------
+    RubState
+        The run; ``in_rub`` if a TDB is touched over its last 0.5 s.
+    """
     end = disturbance.start_s + disturbance.duration_s + settle_s
     t0 = 0.0 if state is None else float(state.t_s)
     setup = SimSetup(end - t0, speed, unbalance, True, [disturbance], start_s=t0)
@@ -118,6 +139,8 @@ class Outcome:
 
     @classmethod
     def of(cls, run: SimResult, start_s: float) -> Outcome:
+        """How ``run``, a strategy started at ``start_s`` (s), ended: its label,
+        peak contact force (N) and time from ``start_s`` to the last contact (s)."""
         stopped = stop_kind(run)
         recovered = run.contact_free_at_end
         stats = run.contact_stats
@@ -133,6 +156,7 @@ class Outcome:
         )
 
     def to_dict(self) -> dict[str, Any]:
+        """The outcome as JSON-ready values, units in the key names."""
         return {
             "outcome": self.label,
             "contact_free_at_end": self.recovered,

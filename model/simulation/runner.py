@@ -262,10 +262,29 @@ def simulate(
 ) -> SimResult:
     """Run ``setup`` on the model ``sm``; see the module docstring.
 
-    ``state`` continues from a previous run's final state; by default the run
-    starts on the steady linear orbit (:func:`initial_state`). At each of
-    ``snapshot_times_s`` (rounded to the step grid) a copy of the complete
-    state is kept in ``result.snapshots``.
+    Parameters
+    ----------
+    sm
+        The model (:func:`relev.model.simulation.assembly.build_sim_model`).
+    setup
+        Duration (s), speed profile (rad/s), unbalance, gravity,
+        disturbances and input tables.
+    options
+        Step (s), sampling, tolerances (default :class:`SimOptions`).
+    state
+        Continue from a previous run's final state; by default the run starts
+        on the steady linear orbit (:func:`initial_state`).
+    metadata
+        Kept in the result and in every file it exports.
+    snapshot_times_s
+        Times (s, rounded to the step grid) at which a copy of the complete
+        state is kept in ``result.snapshots``.
+
+    Returns
+    -------
+    SimResult
+        ``status`` ``"partial"`` if the run stopped early (Newton failure,
+        non-finite state, rotor in the AMB gap), with what it computed.
     """
     opt = options or SimOptions()
     h = opt.step_s
