@@ -326,7 +326,8 @@ def simulate(
     free = ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h)
     wall0 = time.perf_counter()
     while done < n_total:
-        span = min(chunk if free else contact_chunk, n_total - done)
+        # a fixed step keeps the long chunks (and their rounding: y is taken from q at each chunk start)
+        span = min(chunk if free or ratio == 1 else contact_chunk, n_total - done)
         if snap_steps:
             span = min(span, snap_steps[0] - done)
         # a free stretch starts on the free-step grid, so that samples stay evenly spaced
