@@ -3,10 +3,10 @@
 Run: ``python benchmarks/ross_rubbing.py [--repeats N] [--duration S] [--ross-tdb A|B] [--json]``
 from a venv that holds both relev and ROSS (not the dev venv, which has no ROSS)::
 
-    python3.11 -m venv /work/venv-ross
-    /work/venv-ross/bin/pip install -c constraints.txt -e .
-    /work/venv-ross/bin/pip install -c constraints.txt -r benchmarks/ross-requirements.txt
-    /work/venv-ross/bin/python benchmarks/ross_rubbing.py
+    python3.11 -m venv .venv-ross
+    .venv-ross/bin/pip install -c constraints.txt -e .
+    .venv-ross/bin/pip install -c constraints.txt -r benchmarks/ross-requirements.txt
+    .venv-ross/bin/python benchmarks/ross_rubbing.py
 
 The constraints hold for ROSS: every package in ``constraints.txt`` keeps its
 version. ROSS 2.3.0 asks for ``plotly>=4.7`` with no upper bound, and with
