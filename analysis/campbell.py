@@ -287,10 +287,8 @@ def campbell(
         whirl and kind per mode, the critical speeds.
     """
     speeds = np.linspace(0.0, 3000.0, 61) if speeds_rad_s is None else np.asarray(speeds_rad_s, dtype=float)
-    full = sys
-    if tracking_cutoff_rad_s is not None:
-        sys = sys.truncated(tracking_cutoff_rad_s)
-    lam0, shp0 = _modes(sys, speeds[0], w_max_rad_s * 1.5)
+    tracked = sys if tracking_cutoff_rad_s is None else sys.truncated(tracking_cutoff_rad_s)
+    lam0, shp0 = _modes(tracked, speeds[0], w_max_rad_s * 1.5)
     n_modes = int(np.sum(lam0.imag < w_max_rad_s))
     lam0, shp0 = lam0[:n_modes], shp0[:, :n_modes]
     freqs = np.full((len(speeds), n_modes), np.nan)
@@ -301,7 +299,7 @@ def campbell(
         if k == 0:
             lam, shp = lam0, shp0
         else:
-            lam_c, shp_c = _modes(sys, sp, w_max_rad_s * 1.5)
+            lam_c, shp_c = _modes(tracked, sp, w_max_rad_s * 1.5)
             prev_lam, prev_shp = lam_all[-1], shapes[-1]
             cost = 1.0 - _mac(prev_shp, shp_c)
             cost += np.abs(prev_lam.imag[:, None] - lam_c.imag[None, :]) / np.maximum(prev_lam.imag[:, None], 1.0)
@@ -319,7 +317,7 @@ def campbell(
     mid = len(speeds) // 2
     whirl = [whirl_of(shapes[mid][:, m]) for m in range(n_modes)]
     kind = ["rigid" if rigid_residual(shapes[0][:, m], nodes_m) < RIGID_RESIDUAL else "flexural" for m in range(n_modes)]
-    crit = _critical_speeds(full, speeds, freqs, shapes, whirl, kind, w_max_rad_s)
+    crit = _critical_speeds(sys, speeds, freqs, shapes, whirl, kind, w_max_rad_s)
     return CampbellResult(label or sys.kind, speeds, freqs, ld, whirl, kind, crit)
 
 

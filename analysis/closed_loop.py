@@ -286,8 +286,7 @@ class ClosedLoop:
         :func:`relev.model.linear_system.modal_truncation`.
         """
         s = self.system
-        t, left = modal_truncation(s.A, self.n_dof, cutoff_rad_s)
-        k = (t.shape[1] - (s.nstates - 2 * self.n_dof)) // 2
+        t, left, k = modal_truncation(s.A, self.n_dof, cutoff_rad_s)
         states = [f"rotor_eta[{i}]" for i in range(k)] + [f"rotor_deta[{i}]" for i in range(k)]
         small = ct.ss(
             left @ s.A @ t,

@@ -392,12 +392,9 @@ def main() -> None:
     # the whole of fig7 (its blow, rub and strategy) at the defaults and with
     # the free step: ROSS's cost per simulated second does not depend on
     # contact, so its opening figure stands for the whole run
-    ratio = max(1, round(args.free_step / STEP_S))
     levers = {
         "whole fig7, defaults": SimOptions(progress=False),
-        f"whole fig7, free step {args.free_step:g} s": SimOptions(
-            progress=False, free_step_s=args.free_step, record_every=-(-10 // ratio) * ratio
-        ),
+        f"whole fig7, free step {args.free_step:g} s": SimOptions(progress=False).with_free_step(args.free_step),
     }
     lever_w: dict[str, list[float]] = {k: [] for k in levers}
     lever_out: dict[str, dict[str, Any]] = {}

@@ -67,9 +67,8 @@ def main() -> None:
         for c in CONFIGS:
             step, free, audit = c
             # samples every 0.1 ms, or the whole number of free steps above it
-            ratio = 1 if free is None else round(free / step)
-            every = -(-round(RECORD_S / step) // ratio) * ratio
-            opt = SimOptions(step_s=step, free_step_s=free, record_every=every, energy_audit=audit, progress=False)
+            opt = SimOptions(step_s=step, record_every=round(RECORD_S / step), energy_audit=audit, progress=False)
+            opt = opt.with_free_step(free)
             run = run_scenario(sc, rig, rotor, opt)
             walls[c].append(run.result.wall_time_s / run.result.simulated_time_s)
             last[c] = run

@@ -75,12 +75,8 @@ def options(spec: str) -> SimOptions:
     """``"S"`` or ``"S/F"`` as simulator options (steps in s)."""
     step, _, free = spec.partition("/")
     h = float(step)
-    every = max(1, round(RECORD_S / h))
-    if not free:
-        return SimOptions(step_s=h, record_every=every, progress=False)
-    ratio = round(float(free) / h)
-    every = -(-every // ratio) * ratio
-    return SimOptions(step_s=h, free_step_s=float(free), record_every=every, progress=False)
+    opts = SimOptions(step_s=h, record_every=max(1, round(RECORD_S / h)), progress=False)
+    return opts.with_free_step(float(free) if free else None)
 
 
 def _run(case: str, spec: str, rig: Any, rotor: Any, sm: Any) -> dict[str, Any]:

@@ -70,7 +70,7 @@ def main(case_name: str | None = None, quick: dict[str, Any] | None = None, seed
     # the blow and settling from the contact-free orbit; from that state, the
     # zero-input reference, the initial guess and the orbit to aim for
     setup = prepare(case, rig, rotor, sm, guess_inputs=guess.to_table() if guess else None)
-    if not setup.rubbing and setup.zero_input_run.contact_free_at_end:
+    if setup.nothing_to_recover:
         blow = Outcome.of(setup.rub_run, 0.0)  # from t = 0: the orbit, the blow and the settling
         write_json(out / "summary.json", {"case": case.name, "nothing_to_recover": True, "blow": blow.to_dict()})
         print(f"case {case.name}: the blow drives the rotor onto the TDBs (peak {blow.peak_contact_force_N:.0f} N), but")

@@ -80,8 +80,7 @@ class LinearSystem:
 
         See :func:`modal_truncation`; every other state is kept.
         """
-        t, left = modal_truncation(self.A0, self.n_dof, cutoff_rad_s)
-        k = (t.shape[1] - (self.n_states - 2 * self.n_dof)) // 2
+        t, left, k = modal_truncation(self.A0, self.n_dof, cutoff_rad_s)
         return LinearSystem(
             left @ self.A0 @ t,
             left @ self.A1 @ t,
@@ -111,7 +110,7 @@ def _real_span(vectors: np.ndarray) -> np.ndarray:
     return u[:, : vectors.shape[1]]
 
 
-def modal_truncation(a0: np.ndarray, n_dof: int, cutoff_rad_s: float) -> tuple[np.ndarray, np.ndarray]:
+def modal_truncation(a0: np.ndarray, n_dof: int, cutoff_rad_s: float) -> tuple[np.ndarray, np.ndarray, int]:
     """Bases that keep the rotor's modes below a frequency, every other state kept.
 
     The states are ``[q, q', others]``. The rotor modes are the eigenvectors
@@ -127,6 +126,8 @@ def modal_truncation(a0: np.ndarray, n_dof: int, cutoff_rad_s: float) -> tuple[n
         Right basis: full states from the truncated ones.
     left : ndarray, (2 k + n_others, n_states)
         Left basis, ``left @ t = I``.
+    k : int
+        Rotor modes kept; ``t[:n_dof, :k]`` maps them to the rotor coordinates.
     """
     mu, phi = np.linalg.eig(-a0[n_dof : 2 * n_dof, :n_dof])
     keep = np.abs(mu.real) < cutoff_rad_s**2
@@ -141,7 +142,7 @@ def modal_truncation(a0: np.ndarray, n_dof: int, cutoff_rad_s: float) -> tuple[n
         left[block * k : (block + 1) * k, block * n_dof : (block + 1) * n_dof] = inv
     t[2 * n_dof :, 2 * k :] = np.eye(n_other)
     left[2 * k :, 2 * n_dof :] = np.eye(n_other)
-    return t, left
+    return t, left, k
 
 
 def _mechanical(rotor: Rotor, K: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

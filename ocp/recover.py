@@ -253,7 +253,7 @@ def solve_case(
         how = f"{case.disturbance.force_n:g} N on {case.disturbance.station}"
         log(f"recover {case.name}: bringing the rotor into rub ({how})")
     su = prepare(case, rig, rotor, sm, guess_inputs=None if guess is None else guess.to_table())
-    if not su.rubbing and su.zero_input_run.contact_free_at_end:
+    if su.nothing_to_recover:
         raise NothingToRecover(
             f"case {case.name}: after the disturbance the rotor is contact-free by itself "
             f"(no contact at t = {su.t0_s:g} s nor in the {case.horizon_s * 1e3:.0f} ms after): nothing to recover"

@@ -90,6 +90,12 @@ class OcpSetup:
         return [n for n, v in zip(self.model.tdb_names, self.rub_state.lam) if v > 0]
 
     @property
+    def nothing_to_recover(self) -> bool:
+        """No TDB in contact where the OCP starts, and none touched over the
+        horizon without inputs: the rotor came out of the blow by itself."""
+        return not self.rubbing and self.zero_input_run.contact_free_at_end
+
+    @property
     def first_tdb(self) -> str:
         """The TDB to move first: the most loaded one in contact at the start,
         else the one that takes the most contact force when nothing is done."""

@@ -2,13 +2,14 @@
 
 Examples
 --------
->>> SimOptions(step_s=5e-6, free_step_s=2e-5, record_every=20).free_ratio()
-4
+>>> opts = SimOptions(step_s=5e-6, record_every=10).with_free_step(2e-5)
+>>> opts.free_ratio(), opts.record_every
+(4, 12)
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,14 @@ class SimOptions:
     free_step_s: float | None = None
     guard_m: float = 50e-6
     contact_chunk_s: float = 2e-3
+
+    def with_free_step(self, free_step_s: float | None) -> SimOptions:
+        """These options with a free step (s; None: a fixed step), the samples
+        every whole number of free steps at or above ``record_every``."""
+        if free_step_s is None:
+            return self
+        ratio = max(1, round(free_step_s / self.step_s))
+        return replace(self, free_step_s=free_step_s, record_every=-(-self.record_every // ratio) * ratio)
 
     def free_ratio(self) -> int:
         """Free steps per ``step_s`` (1 for a fixed step)."""

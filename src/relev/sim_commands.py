@@ -40,20 +40,13 @@ def sim_options(step: float | None, contact_form: str, progress: bool, label: st
     steps nearest above the default sample interval.
     """
     base = SimOptions()
-    # "is None", not "or": a step of 0 is refused by the parser, never replaced by the default
-    h = base.step_s if step is None else step
-    every = base.record_every
-    if free_step is not None:
-        ratio = max(1, round(free_step / h))
-        every = -(-every // ratio) * ratio
     opts = SimOptions(
-        step_s=h,
-        record_every=every,
+        # "is None", not "or": a step of 0 is refused by the parser, never replaced by the default
+        step_s=base.step_s if step is None else step,
         contact_form=contact_form,
         progress=progress,
         progress_label=label,
-        free_step_s=free_step,
-    )
+    ).with_free_step(free_step)
     try:
         opts.free_ratio()
     except ValueError as exc:
