@@ -120,6 +120,35 @@ def _simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _orbits(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--speeds",
+        type=positive_float,
+        nargs=3,
+        metavar=("FROM", "TO", "STEP"),
+        default=D.MAP_SPEEDS_RAD_S,
+        help="speed grid, rad/s",
+    )
+    p.add_argument(
+        "--masses-g",
+        type=positive_float,
+        nargs="+",
+        metavar="G",
+        default=D.MAP_MASSES_G,
+        help="unbalance mass per disk, g, increasing",
+    )
+    p.add_argument("--harmonics", type=positive_int, default=5, metavar="H", help="harmonics of the running speed kept")
+    p.add_argument(
+        "--seed",
+        type=positive_float,
+        nargs=2,
+        metavar=("SPEED", "G"),
+        help="speed (rad/s) and mass per disk (g) of the simulated rub the rub branch starts from (default: the grid's highest)",
+    )
+    p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers of the rub orbits")
+    p.add_argument("--validate", action="store_true", help="also compare six orbits with the high-fidelity simulator")
+
+
 def _map(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--speeds",
@@ -296,6 +325,13 @@ SUBCOMMANDS = (
     ),
     Subcommand(
         "map", "speed x unbalance map of persistent rub after a disturbance", "out/map", _map, "relev.sim_commands:cmd_map"
+    ),
+    Subcommand(
+        "orbits",
+        "periodic orbits by harmonic balance: branches, folds, Floquet stability, co-existence region",
+        "out/orbits",
+        _orbits,
+        "relev.orbit_commands:cmd_orbits",
     ),
     Subcommand(
         "recover",

@@ -1,0 +1,270 @@
+"""Where contact-free and rub orbits co-exist, from periodic orbits instead of blows.
+
+For each speed of a grid, the contact-free branch is followed in the mass
+per disk up to grazing (the largest mass with a contact-free orbit), and the
+synchronous rub branch down to its fold (the smallest mass with a rub
+orbit). Between the two both orbits exist: the co-existence band that
+``relev map`` probes by simulation. The rub branch comes from one simulated
+rub (:func:`relev.model.orbits.seed.simulated_orbit`), carried to the other
+speeds by continuation in speed; each rub orbit on the grid gets its Floquet
+multipliers, since a synchronous rub can be unstable and the rotor then rubs
+quasi-periodically.
+
+Examples
+--------
+>>> from relev.model.simulation.assembly import load_models
+>>> rig, _, sm = load_models()
+>>> m = orbit_map(sm, [1150.0], [20e-3, 23e-3], stability=False, progress=False)
+>>> round(m.speeds[0].min_rub_mass_kg * 1e3, 1), m.speeds[0].grazing_mass_kg > 23e-3
+(17.2, True)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from relev.model.orbits.balance import MAP_PHASES_DEG, Orbit, OrbitProblem
+from relev.model.orbits.continuation import continue_orbits
+from relev.model.orbits.floquet import floquet
+from relev.model.orbits.seed import simulated_orbit
+from relev.model.output import save_figure
+from relev.model.progress import Progress
+from relev.model.simulation.assembly import SimModel
+from relev.model.simulation.inputs import Disturbance
+
+SEED_BLOW = Disturbance("disk2", 600.0, 0.02, 0.1, 90.0)
+"""The blow of the seed simulation: ``relev map``'s 600 N for 0.1 s on Disk 2."""
+SEED_REVOLUTIONS = 200
+FLOQUET_SAMPLES = 128
+SEED_CANDIDATES = 8
+
+
+@dataclass
+class SpeedLine:
+    """The branches at one speed."""
+
+    speed_rad_s: float
+    grazing_mass_kg: float
+    """The largest mass per disk with a contact-free orbit (nan if none was found)."""
+    min_rub_mass_kg: float
+    """The rub branch's fold: the smallest mass per disk with a synchronous rub orbit (nan if not found)."""
+    rub_orbits: dict[float, Orbit] = field(default_factory=dict)
+    """Rub orbits at the grid's masses, keyed by mass (kg)."""
+    notes: str = ""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "speed_rad_s": self.speed_rad_s,
+            "grazing_mass_kg": self.grazing_mass_kg,
+            "min_rub_mass_kg": self.min_rub_mass_kg,
+            "notes": self.notes,
+            "rub_orbits": [o.summary() for o in self.rub_orbits.values()],
+        }
+
+
+@dataclass
+class OrbitMap:
+    """Branches per speed and the outcome at each grid point."""
+
+    speeds_rad_s: np.ndarray
+    masses_kg: np.ndarray
+    speeds: list[SpeedLine]
+    harmonics: int
+    phases_deg: tuple[float, ...]
+    seed: dict[str, Any]
+
+    def outcome(self, i_mass: int, j_speed: int) -> str:
+        """``free`` (contact-free orbit only), ``coexist`` (both), ``rub`` (rub orbit only) or ``unknown``;
+        ``~`` appended when the rub orbit there is unstable (the rub is not synchronous)."""
+        line, m = self.speeds[j_speed], self.masses_kg[i_mass]
+        if np.isnan(line.min_rub_mass_kg) or np.isnan(line.grazing_mass_kg):
+            return "unknown"
+        if m < line.min_rub_mass_kg:
+            return "free"
+        base = "coexist" if m <= line.grazing_mass_kg else "rub"
+        o = line.rub_orbits.get(float(m))
+        if o is not None and o.stability is not None and not o.stability["stable"]:
+            base += "~"
+        return base
+
+    def text(self) -> str:
+        codes = {"free": ".", "coexist": "R", "rub": "C", "unknown": "?"}
+        lines = ["mass_g \\ speed " + " ".join(f"{w:5.0f}" for w in self.speeds_rad_s)]
+        for i, m in enumerate(self.masses_kg):
+            row = []
+            for j in range(len(self.speeds_rad_s)):
+                o = self.outcome(i, j)
+                row.append(codes[o.rstrip("~")] + ("~" if o.endswith("~") else ""))
+            lines.append(f"{m * 1e3:6.1f}         " + " ".join(f"{c:>5}" for c in row))
+        lines.append(". contact-free orbit only, R both orbits co-exist, C rub orbit only, ~ synchronous rub unstable, ? unknown")
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "speeds_rad_s": self.speeds_rad_s,
+            "masses_kg": self.masses_kg,
+            "harmonics": self.harmonics,
+            "unbalance_phases_deg": self.phases_deg,
+            "seed": self.seed,
+            "map": self.text().splitlines(),
+            "min_rub_mass_kg": [s.min_rub_mass_kg for s in self.speeds],
+            "grazing_mass_kg": [s.grazing_mass_kg for s in self.speeds],
+            "speeds": [s.to_dict() for s in self.speeds],
+        }
+
+    def plot(
+        self,
+        path_stem: str | Path,
+        pdf: bool = False,
+        marks: list[tuple[float, float, str]] | None = None,
+        motor_limit_rad_s: float | None = None,
+    ) -> list[Path]:
+        """The minimum rub unbalance and the grazing unbalance against speed, with ``marks`` (speed, mass kg, label)."""
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(7, 4.2))
+        w = self.speeds_rad_s
+        lo = np.array([s.min_rub_mass_kg for s in self.speeds]) * 1e3
+        hi = np.array([s.grazing_mass_kg for s in self.speeds]) * 1e3
+        ax.fill_between(w, lo, hi, where=hi > lo, color="#de2d26", alpha=0.25, label="both orbits co-exist")
+        ax.plot(w, lo, "o-", color="#de2d26", label="minimum rub unbalance (rub fold)")
+        ax.plot(w, hi, "s-", color="#3182bd", label="largest contact-free unbalance (grazing)")
+        for j, line in enumerate(self.speeds):
+            for m, o in line.rub_orbits.items():
+                if o.stability is not None:
+                    ax.plot(w[j], m * 1e3, "x" if not o.stability["stable"] else "+", color="k", ms=6)
+        ax.plot([], [], "kx", label="synchronous rub unstable (Floquet)")
+        ax.plot([], [], "k+", label="synchronous rub stable")
+        if motor_limit_rad_s:
+            ax.axvline(motor_limit_rad_s, color="0.4", ls="--", lw=1)
+            ax.annotate("motor limit", (motor_limit_rad_s, ax.get_ylim()[1]), fontsize=7, ha="right", va="top", rotation=90)
+        for x, y, label in marks or []:
+            ax.plot(x, y * 1e3, "k*", ms=9)
+            ax.annotate(label, (x, y * 1e3), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.set_xlabel("rotor speed (rad/s)")
+        ax.set_ylabel("unbalance per disk (g at 35 mm)")
+        ax.set_title(f"Synchronous orbits by harmonic balance ({self.harmonics} harmonics)", fontsize=9)
+        ax.legend(fontsize=7, loc="upper left")
+        return save_figure(fig, path_stem, pdf)
+
+
+def _grazing_mass(problem: OrbitProblem, speed: float, m_start: float, m_stop: float) -> float:
+    def touches(o: Orbit) -> str:
+        return "contact" if o.in_contact else ""
+
+    branch = continue_orbits(problem, "mass", speed, m_start, m_stop, until=touches, max_step=4.0)
+    free = [o.mass_kg for o in branch.orbits if not o.in_contact]
+    if branch.stopped == "reached":
+        return float("inf")
+    return max(free) if free else float("nan")
+
+
+def _rub_line(
+    problem: OrbitProblem, speed: float, start: Orbit, masses: np.ndarray, stability: bool
+) -> tuple[float, dict[float, Orbit], str]:
+    """Fold mass of the rub branch through ``start``, and the rub orbits at ``masses``."""
+    branch = continue_orbits(
+        problem,
+        "mass",
+        speed,
+        start.mass_kg,
+        0.0,
+        start=start,
+        direction=-1.0,
+        max_step=4.0,
+        until=lambda o: "" if o.in_contact else "left contact",
+    )
+    fold = branch.folds[0]["mass_kg"] if branch.folds else float("nan")
+    note = "" if branch.folds else f"no fold found ({branch.stopped})"
+    up = continue_orbits(problem, "mass", speed, start.mass_kg, float(masses.max()) * 1.001, start=start, max_step=4.0)
+    stable_part = [o for o in branch.orbits[: (branch.folds[0]["index"] + 1 if branch.folds else len(branch.orbits))]] + up.orbits
+    orbits: dict[float, Orbit] = {}
+    for m in masses:
+        if np.isnan(fold) or m < fold:
+            continue
+        near = min(stable_part, key=lambda o: abs(o.mass_kg - m))
+        o = problem.solve(speed, float(m), near)
+        if o.converged and o.in_contact:
+            if stability:
+                o.stability = floquet(o, FLOQUET_SAMPLES)
+            orbits[float(m)] = o
+    return fold, orbits, note
+
+
+def _seed_candidates(speeds: np.ndarray, masses: np.ndarray, count: int = SEED_CANDIDATES) -> list[tuple[float, float]]:
+    """Seed points, heaviest first, each at the speeds from the grid's top down: a
+    simulated rub that is strongly quasi-periodic gives Newton's method no start, so several are tried."""
+    picks = [
+        (float(w), float(m))
+        for m in sorted(masses, reverse=True)[:2]
+        for w in sorted(speeds, reverse=True)[:: max(1, len(speeds) // 4)]
+    ]
+    return picks[:count]
+
+
+def orbit_map(
+    sm: SimModel,
+    speeds_rad_s: list[float] | np.ndarray,
+    masses_kg: list[float] | np.ndarray,
+    harmonics: int = 5,
+    phases_deg: tuple[float, ...] = MAP_PHASES_DEG,
+    stability: bool = True,
+    progress: bool = True,
+    seed: tuple[float, float] | None = None,
+) -> OrbitMap:
+    """Branches at each speed of the grid (see module docstring).
+
+    Parameters
+    ----------
+    sm
+        The simulator's model.
+    speeds_rad_s, masses_kg
+        The grid: speeds (rad/s) and masses per disk (kg, each disk at ``phases_deg``).
+    harmonics
+        Harmonics of the running speed kept.
+    stability
+        Floquet multipliers of each rub orbit on the grid.
+    seed
+        (speed, mass) of the simulated rub the rub branch starts from
+        (default: the first of up to ``SEED_CANDIDATES`` grid points, heaviest
+        first, whose simulated rub Newton's method refines).
+    """
+    speeds = np.asarray(speeds_rad_s, dtype=float)
+    masses = np.asarray(masses_kg, dtype=float)
+    problem = OrbitProblem(sm, harmonics, phases_deg=phases_deg)
+    tried = []
+    for w0, m0 in [seed] if seed else _seed_candidates(speeds, masses):
+        rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS)
+        tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged})
+        if rub0.converged and rub0.in_contact:
+            break
+    seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
+    prog = Progress("orbit map", len(speeds), "speeds", progress)
+    lines: list[SpeedLine] = []
+    rub_at: dict[float, Orbit] = {}
+    if seed_info["in_contact"]:
+        for stop in (float(speeds.min()) - 1.0, float(speeds.max()) + 1.0):
+            br = continue_orbits(
+                problem, "speed", m0, w0, stop, start=rub0, max_step=1.0, until=lambda o: "" if o.in_contact else "left contact"
+            )
+            for w in speeds:
+                cand = [o for o in br.orbits if abs(o.speed_rad_s - w) < 30.0]
+                if cand and float(w) not in rub_at:
+                    near = min(cand, key=lambda o: abs(o.speed_rad_s - w))
+                    o = problem.solve(float(w), m0, near)
+                    if o.converged and o.in_contact:
+                        rub_at[float(w)] = o
+    for j, w in enumerate(speeds):
+        graze = _grazing_mass(problem, float(w), float(masses.min()) * 0.5, float(masses.max()) * 1.5)
+        if float(w) in rub_at:
+            fold, orbits, note = _rub_line(problem, float(w), rub_at[float(w)], masses, stability)
+        else:
+            fold, orbits, note = float("nan"), {}, "no rub orbit reached at this speed"
+        lines.append(SpeedLine(float(w), graze, fold, orbits, note))
+        prog.update(j + 1)
+    prog.close()
+    return OrbitMap(speeds, masses, lines, harmonics, tuple(phases_deg), seed_info)

@@ -1,0 +1,299 @@
+"""Harmonic balance of a synchronous periodic orbit, with alternating frequency-time evaluation.
+
+The unknowns are the Fourier coefficients of the channels ``z``
+(:mod:`relev.model.orbits.linear`). The residual is ``Z - G W(Z) - E``: the
+nonlinear inputs ``W`` are found by sampling ``z`` over one revolution,
+evaluating the laws at each sample (:mod:`relev.model.orbits.nonlinear`) and
+projecting back; their Jacobian comes the same way, so Newton's method
+converges quadratically.
+
+Examples
+--------
+>>> from relev.model.simulation.assembly import load_models
+>>> rig, _, sm = load_models()
+>>> problem = OrbitProblem(sm, harmonics=3)
+>>> orbit = problem.solve(1000.0, 5e-3)
+>>> orbit.converged, orbit.in_contact
+(True, False)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from relev.model.orbits.harmonics import FourierBasis, complex_block
+from relev.model.orbits.linear import HarmonicSystem
+from relev.model.orbits.nonlinear import NonlinearLaws
+from relev.model.simulation.assembly import SimModel
+from relev.model.unbalance import Unbalance
+
+MAP_PHASES_DEG = (10.0, 0.0, -10.0)
+"""Disks 1 and 3 turned by +10 / -10 deg, as in ``relev map`` and the case files."""
+NEWTON_TOL = 1e-9
+"""Converged when the scaled residual (0.1 mm, A) is below this."""
+MAX_NEWTON = 40
+
+
+def unit_unbalance(sm: SimModel, phases_deg: tuple[float, ...] = MAP_PHASES_DEG) -> Unbalance:
+    """1 kg at each disk, at ``phases_deg``: the orbit problems scale it by the mass per disk."""
+    names = [d.name for d in sm.rig.disks]
+    if len(phases_deg) != len(names):
+        raise ValueError(f"{len(phases_deg)} phases for {len(names)} disks {names}")
+    return Unbalance.on_disks(sm.rig, {n: 1.0 for n in names}, dict(zip(names, phases_deg)))
+
+
+@dataclass
+class Orbit:
+    """A periodic orbit: coefficients ``coef`` (``n_z x n_coef``, SI) at ``speed_rad_s`` and ``mass_kg`` per disk."""
+
+    speed_rad_s: float
+    mass_kg: float
+    coef: np.ndarray
+    converged: bool
+    iterations: int
+    residual: float
+    problem: OrbitProblem = field(repr=False)
+    stability: dict[str, Any] | None = None
+
+    def samples(self, n: int = 256) -> np.ndarray:
+        """Channel values at ``n`` angles of one revolution, ``(n_z, n)``."""
+        theta = 2 * np.pi * np.arange(n) / n
+        return np.stack([self.problem.basis.evaluate(self.coef, t) for t in theta], axis=1)
+
+    def tdb_radius_m(self, n: int = 256) -> np.ndarray:
+        """Largest rotor-to-ring distance (m) at each TDB over the revolution."""
+        z = self.samples(n)
+        g = z[self.problem.channels.gap]
+        return np.hypot(g[0::2], g[1::2]).max(axis=1)
+
+    def contact_force_N(self, n: int = 256) -> np.ndarray:
+        """``(n_tdb, n)`` normal contact force (N) over the revolution."""
+        return self.problem.laws(self.speed_rad_s).contact_forces(self.samples(n))
+
+    @property
+    def in_contact(self) -> bool:
+        return bool(np.max(self.contact_force_N(64)) > 0.0)
+
+    def summary(self) -> dict[str, Any]:
+        f = self.contact_force_N()
+        z = self.samples()
+        ch = self.problem.channels
+        i0 = self.problem.sm.rig.amb.bias_current_a
+        names = self.problem.sm.tdb_names
+        out: dict[str, Any] = {
+            "speed_rad_s": self.speed_rad_s,
+            "mass_kg": self.mass_kg,
+            "converged": self.converged,
+            "residual": self.residual,
+            "tdb": {
+                n: {
+                    "max_radius_m": float(r),
+                    "max_contact_force_N": float(f[j].max()),
+                    "mean_contact_force_N": float(f[j].mean()),
+                    "contact_fraction": float(np.mean(f[j] > 0)),
+                }
+                for j, (n, r) in enumerate(zip(names, self.tdb_radius_m()))
+            },
+            "max_amb_displacement_m": float(np.abs(z[ch.x]).max()),
+            "saturated_fraction": float(np.mean(np.abs(z[ch.u]) > i0)),
+        }
+        if self.stability is not None:
+            out["stability"] = self.stability
+        return out
+
+
+class OrbitProblem:
+    """Synchronous orbits of the simulator's model at any speed and unbalance mass.
+
+    Parameters
+    ----------
+    sm
+        The simulator's model.
+    harmonics
+        Highest harmonic of the running speed kept.
+    samples
+        Samples per revolution of the frequency-time evaluation (default ``8 H``, at least 32).
+    phases_deg
+        Phase of each disk's mass (the masses are equal).
+    gravity
+        Include the weights.
+    """
+
+    def __init__(
+        self,
+        sm: SimModel,
+        harmonics: int = 5,
+        samples: int | None = None,
+        phases_deg: tuple[float, ...] = MAP_PHASES_DEG,
+        gravity: bool = True,
+    ) -> None:
+        self.sm = sm
+        self.basis = FourierBasis(harmonics, samples or max(32, 8 * harmonics))
+        self.unbalance = unit_unbalance(sm, phases_deg)
+        self.phases_deg = tuple(phases_deg)
+        self.gravity = gravity
+        self._systems: dict[float, tuple[HarmonicSystem, np.ndarray]] = {}
+        self._laws: dict[tuple[float, float], NonlinearLaws] = {}
+        self.contact_softening = 1.0
+        """The contact's penetration factor (1: the physical law); :meth:`rub_orbit` moves it."""
+        probe = self.system(0.0 + 1.0)
+        self.channels = probe.channels
+        self.scale = np.repeat(self.channels.scale(), self.basis.n_coef)
+
+    @property
+    def n_unknowns(self) -> int:
+        return self.channels.n_z * self.basis.n_coef
+
+    def system(self, speed_rad_s: float) -> HarmonicSystem:
+        return self._system(speed_rad_s)[0]
+
+    def _system(self, speed_rad_s: float) -> tuple[HarmonicSystem, np.ndarray]:
+        key = float(speed_rad_s)
+        if key not in self._systems:
+            if len(self._systems) > 64:
+                self._systems.clear()
+            hs = HarmonicSystem.build(self.sm, key, self.basis.harmonics, self.unbalance, self.gravity)
+            self._systems[key] = (hs, self._real_gain(hs))
+        return self._systems[key]
+
+    def laws(self, speed_rad_s: float) -> NonlinearLaws:
+        key = (float(speed_rad_s), self.contact_softening)
+        if key not in self._laws:
+            if len(self._laws) > 64:
+                self._laws.clear()
+            self._laws[key] = NonlinearLaws.for_model(self.sm, key[0]).softened(key[1])
+        return self._laws[key]
+
+    def _real_gain(self, hs: HarmonicSystem) -> np.ndarray:
+        """``(n_z n_coef, n_w n_coef)``: the linear part acting on real coefficients, channel-major."""
+        nc, nz, nw = self.basis.n_coef, hs.n_z, hs.n_w
+        g = np.zeros((nz, nc, nw, nc))
+        g[:, 0, :, 0] = hs.gain[0].real
+        for k in range(1, self.basis.harmonics + 1):
+            blk = complex_block(hs.gain[k]).reshape(nz, 2, nw, 2)
+            g[:, 2 * k - 1 : 2 * k + 1, :, 2 * k - 1 : 2 * k + 1] = blk
+        return g.reshape(nz * nc, nw * nc)
+
+    def external(self, speed_rad_s: float, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
+        """Coefficients ``(n_z, n_coef)`` of the linear response to the unbalance and gravity,
+        and their derivative in the mass per disk (per kg)."""
+        hs = self.system(speed_rad_s)
+        unb = self.basis.from_complex(hs.unbalance.T)
+        grav = self.basis.from_complex(hs.gravity.T)
+        return mass_kg * unb + grav, unb
+
+    def residual(
+        self, y: np.ndarray, speed_rad_s: float, mass_kg: float, jacobian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
+        """Scaled residual at scaled coefficients ``y``, its Jacobian in ``y`` and its derivative in the mass (per g).
+
+        Parameters
+        ----------
+        y
+            Coefficients divided by :attr:`scale`, flattened channel-major.
+        """
+        b = self.basis
+        nz, nc = self.channels.n_z, b.n_coef
+        c = (y * self.scale).reshape(nz, nc)
+        z = c @ b.synthesis.T
+        zdot = speed_rad_s * (c @ b.angular.T) @ b.synthesis.T
+        w, jz, jv = self.laws(speed_rad_s).evaluate(z, zdot)
+        wc = w @ b.analysis.T
+        _, greal = self._system(speed_rad_s)
+        ext, d_ext = self.external(speed_rad_s, mass_kg)
+        r = (c - (greal @ wc.ravel()).reshape(nz, nc) - ext).ravel() / self.scale
+        dr_dm = -(d_ext.ravel() / self.scale) * 1e-3
+        if not jacobian:
+            return r, None, dr_dm
+        dw = np.zeros((jz.shape[1], nc, nz, nc))
+        e, ed = b.synthesis, speed_rad_s * b.synthesis @ b.angular
+        pairs = np.argwhere(np.any(jz != 0.0, axis=0) | np.any(jv != 0.0, axis=0))
+        for iw, iz in pairs:
+            dw[iw, :, iz, :] = b.analysis @ (jz[:, iw, iz, None] * e + jv[:, iw, iz, None] * ed)
+        jac = np.eye(nz * nc) - (greal @ dw.reshape(-1, nz * nc)) * (self.scale[None, :] / self.scale[:, None])
+        return r, jac, dr_dm
+
+    def guess(self, speed_rad_s: float, mass_kg: float) -> np.ndarray:
+        """The linear response (contact-free, unsaturated), scaled."""
+        return self.external(speed_rad_s, mass_kg)[0].ravel() / self.scale
+
+    def newton(
+        self, y0: np.ndarray, speed_rad_s: float, mass_kg: float, max_iter: int = MAX_NEWTON
+    ) -> tuple[np.ndarray, bool, int, float]:
+        """Damped Newton iteration at fixed speed and mass from ``y0``."""
+        y = y0.copy()
+        r, jac, _ = self.residual(y, speed_rad_s, mass_kg)
+        norm = float(np.max(np.abs(r)))
+        for it in range(1, max_iter + 1):
+            if norm < NEWTON_TOL:
+                return y, True, it - 1, norm
+            step = np.linalg.solve(jac, r)
+            alpha = 1.0
+            while True:
+                yn = y - alpha * step
+                rn, jn, _ = self.residual(yn, speed_rad_s, mass_kg)
+                nn = float(np.max(np.abs(rn)))
+                if nn < norm or alpha < 1e-3:
+                    break
+                alpha *= 0.5
+            y, r, jac, norm = yn, rn, jn, nn
+        return y, norm < NEWTON_TOL, max_iter, norm
+
+    def orbit(
+        self, y: np.ndarray, speed_rad_s: float, mass_kg: float, converged: bool, iterations: int, residual: float
+    ) -> Orbit:
+        c = (y * self.scale).reshape(self.channels.n_z, self.basis.n_coef)
+        return Orbit(float(speed_rad_s), float(mass_kg), c, converged, iterations, residual, self)
+
+    def solve(self, speed_rad_s: float, mass_kg: float, start: Orbit | np.ndarray | None = None) -> Orbit:
+        """The orbit at ``speed_rad_s`` (rad/s) and ``mass_kg`` per disk, by Newton from ``start``
+        (an orbit, scaled coefficients, or by default the linear response)."""
+        if start is None:
+            y0 = self.guess(speed_rad_s, mass_kg)
+        elif isinstance(start, Orbit):
+            y0 = self.scaled(start.coef)
+        else:
+            y0 = np.asarray(start, dtype=float)
+        y, ok, it, res = self.newton(y0, speed_rad_s, mass_kg)
+        return self.orbit(y, speed_rad_s, mass_kg, ok, it, res)
+
+    def rub_orbit(self, speed_rad_s: float, mass_kg: float, softest: float = 1e-4) -> Orbit:
+        """An orbit in contact, found by stiffening the contact from ``softest`` to the
+        physical law in geometric steps, each solved from the last.
+
+        Where both a contact-free and a rub orbit exist, a soft contact has only
+        the rub: the linear orbit crosses the clearance, so the soft contact
+        carries the rotor from the start.
+        """
+        kappa, y = softest, None
+        factor = 10.0
+        try:
+            self.contact_softening = kappa
+            o = self.solve(speed_rad_s, mass_kg)
+            while o.converged and kappa < 1.0:
+                y = self.scaled(o.coef)
+                trial = min(1.0, kappa * factor)
+                self.contact_softening = trial
+                o2 = self.solve(speed_rad_s, mass_kg, y)
+                if o2.converged:
+                    kappa, o = trial, o2
+                    factor = min(factor * 2.0, 10.0)
+                elif factor > 1.05:
+                    factor = factor**0.5
+                else:
+                    o = o2
+                    break
+        finally:
+            self.contact_softening = 1.0
+        return o if kappa >= 1.0 else replace(o, converged=False)
+
+    def scaled(self, coef: np.ndarray) -> np.ndarray:
+        """Scaled unknowns of coefficients ``coef`` given at this or another number of harmonics."""
+        nz, nc = self.channels.n_z, self.basis.n_coef
+        out = np.zeros((nz, nc))
+        k = min(nc, coef.shape[1])
+        out[:, :k] = coef[:, :k]
+        return out.ravel() / self.scale

@@ -1,0 +1,78 @@
+"""Orbits from simulations: the last revolution of a run fitted to Fourier coefficients.
+
+A rub orbit is hard to reach from the linear orbit by harmonic balance alone:
+the contact switches on with a stiffness that jumps from zero to about
+1e8 N/m, so continuation stalls at grazing. A simulated steady rub gives a
+start point on the rub branch instead, which Newton's method then refines.
+
+Examples
+--------
+>>> from relev.model.simulation.assembly import load_models
+>>> from relev.model.orbits.balance import OrbitProblem
+>>> rig, _, sm = load_models()
+>>> problem = OrbitProblem(sm, harmonics=3)
+>>> orbit = simulated_orbit(problem, 1000.0, 5e-3, revolutions=20)
+>>> orbit.converged, orbit.in_contact
+(True, False)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from relev.model.orbits.balance import Orbit, OrbitProblem
+from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from relev.model.simulation.result import SimResult
+from relev.model.simulation.runner import SimOptions, simulate
+
+SEED_OPTIONS = SimOptions(step_s=2e-5, energy_audit=False, progress=False)
+"""The simulator's settings for a seed run (those of ``relev map``)."""
+
+
+def fit_last_revolution(problem: OrbitProblem, run: SimResult, speed_rad_s: float) -> np.ndarray:
+    """Coefficients ``(n_z, n_coef)`` fitted by least squares to the run's last revolution."""
+    ch = run.channels
+    t = ch["time_s"]
+    keep = t >= t[-1] - 2 * np.pi / speed_rad_s
+    theta = speed_rad_s * t[keep]
+    sm = problem.sm
+    rows = []
+    for name in sm.axis_names:
+        rows.append(ch[f"amb_{name}_displacement_m"][keep])
+    for name in sm.axis_names:
+        rows.append(ch[f"amb_{name}_command_A"][keep])
+    for name in sm.axis_names:
+        rows.append(ch[f"amb_{name}_current_A"][keep])
+    for name in sm.tdb_names:
+        for c in "xy":
+            rows.append(ch[f"tdb_{name}_rotor_{c}_m"][keep] - ch[f"tdb_{name}_bearing_{c}_m"][keep])
+    h = problem.basis.harmonics
+    e = np.ones((len(theta), 2 * h + 1))
+    for k in range(1, h + 1):
+        e[:, 2 * k - 1] = np.cos(k * theta)
+        e[:, 2 * k] = np.sin(k * theta)
+    coef, *_ = np.linalg.lstsq(e, np.array(rows).T, rcond=None)
+    return coef.T
+
+
+def simulated_orbit(
+    problem: OrbitProblem,
+    speed_rad_s: float,
+    mass_kg: float,
+    disturbance: Disturbance | None = None,
+    revolutions: int = 60,
+    options: SimOptions = SEED_OPTIONS,
+) -> Orbit:
+    """Simulate ``revolutions`` at constant speed from the linear orbit (after an
+    optional blow at its start), fit the last one, and refine it by Newton's method."""
+    sm = problem.sm
+    period = 2 * np.pi / speed_rad_s
+    setup = SimSetup(
+        duration_s=revolutions * period,
+        speed=SpeedProfile.constant(speed_rad_s),
+        unbalance=problem.unbalance.scaled(mass_kg),
+        disturbances=[disturbance] if disturbance else [],
+    )
+    run = simulate(sm, setup, options)
+    coef = fit_last_revolution(problem, run, speed_rad_s)
+    return problem.solve(speed_rad_s, mass_kg, problem.scaled(coef))

@@ -1,0 +1,149 @@
+"""Periodic orbits by harmonic balance: against the linear loop, the simulator, and themselves."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from relev.analysis.coexistence import linear_tdb_orbit
+from relev.analysis.orbit_map import SEED_BLOW
+from relev.model.orbits.balance import OrbitProblem
+from relev.model.orbits.continuation import continue_orbits
+from relev.model.orbits.floquet import floquet
+from relev.model.orbits.seed import simulated_orbit
+from relev.model.simulation.assembly import load_models
+from relev.model.simulation.inputs import SimSetup, SpeedProfile
+from relev.model.simulation.runner import SimOptions, simulate
+
+
+@pytest.fixture(scope="module")
+def sm():
+    return load_models()[2]
+
+
+@pytest.fixture(scope="module")
+def rub22(sm):
+    pb = OrbitProblem(sm, harmonics=5)
+    return simulated_orbit(pb, 1170.0, 22e-3, SEED_BLOW, 200)
+
+
+def test_small_orbit_is_the_linear_loop_response(sm):
+    # at 1 g the AMB law is linear to within 1e-3 and nothing touches: the orbit is the linear loop's
+    pb = OrbitProblem(sm, harmonics=3)
+    o = pb.solve(1000.0, 1e-3)
+    rig = sm.rig
+    lin = linear_tdb_orbit(rig, sm.rotor, pb.unbalance.scaled(1e-3), 1000.0)
+    assert o.converged
+    # linear_tdb_orbit is the rotor's absolute radius; the rings sag under gravity only (a mean offset)
+    g = o.samples()[pb.channels.gap]
+    first = max(float(np.hypot(*o.coef[pb.channels.gap][2 * j, 1:3])) for j in range(2))
+    assert abs(first - lin) / lin < 2e-2
+    assert np.isfinite(g).all()
+
+
+def test_jacobian_matches_finite_differences(rub22):
+    pb = rub22.problem
+    y = pb.scaled(rub22.coef)
+    _r, jac, _ = pb.residual(y, 1170.0, 22e-3)
+    rng = np.random.default_rng(1)
+    for k in rng.choice(len(y), 6, replace=False):
+        e = np.zeros_like(y)
+        e[k] = 1e-7
+        fd = (pb.residual(y + e, 1170.0, 22e-3, False)[0] - pb.residual(y - e, 1170.0, 22e-3, False)[0]) / 2e-7
+        assert np.max(np.abs(fd - jac[:, k])) < 1e-4 * max(1.0, np.max(np.abs(jac[:, k])))
+
+
+def test_rub_orbit_against_the_simulator(sm, rub22):
+    # the synchronous rub at 22 g / 1170 rad/s is unstable (a torus): the simulator rubs quasi-periodically
+    # about it, and its mean force and radius over ten revolutions are the orbit's within 5 % and 1 %
+    assert rub22.converged and rub22.in_contact
+    f_orbit = rub22.contact_force_N().mean(axis=1)[1]
+    r_orbit = rub22.tdb_radius_m()[1]
+    period = 2 * np.pi / 1170.0
+    setup = SimSetup(300 * period, SpeedProfile.constant(1170.0), rub22.problem.unbalance.scaled(22e-3), disturbances=[SEED_BLOW])
+    run = simulate(sm, setup, SimOptions(step_s=1e-5, energy_audit=False, progress=False))
+    t = run.channels["time_s"]
+    keep = t > t[-1] - 10 * period
+    f_sim = run.channels["tdb_B_contact_force_N"][keep].mean()
+    r_sim = run.channels["tdb_B_relative_radius_m"][keep].max()
+    assert abs(f_orbit - f_sim) / f_sim < 0.05
+    assert abs(r_orbit - r_sim) / r_sim < 0.01
+    st = floquet(rub22, 128)
+    assert not st["stable"] and st["kind"] == "torus"
+    means = [
+        run.channels["tdb_B_contact_force_N"][(t > t[-1] - (k + 1) * period) & (t <= t[-1] - k * period)].mean()
+        for k in range(10)
+    ]
+    assert np.ptp(means) / np.mean(means) > 0.1
+
+
+def test_floquet_converges_in_samples_and_basis(rub22):
+    a = floquet(rub22, 128)["max_multiplier"]
+    b = floquet(rub22, 256)["max_multiplier"]
+    c = floquet(rub22, 128, cutoff_rad_s=5e5)["max_multiplier"]
+    assert abs(a - b) < 0.01 and abs(a - c) < 1e-3
+
+
+def test_free_orbit_is_stable(sm):
+    st = floquet(OrbitProblem(sm, harmonics=3).solve(1000.0, 12e-3), 64)
+    assert st["stable"]
+
+
+def test_rub_fold_converges_in_harmonics(rub22, sm):
+    folds = []
+    for h in (5, 8):
+        pb = OrbitProblem(sm, harmonics=h)
+        start = pb.solve(1170.0, 22e-3, rub22)
+        br = continue_orbits(pb, "mass", 1170.0, 22e-3, 5e-3, start=start, direction=-1.0)
+        folds.append(br.folds[0]["mass_kg"])
+    assert abs(folds[0] - folds[1]) / folds[1] < 5e-3
+    # the fold is a minimum of the mass along the branch: every orbit before it is heavier
+    assert 15e-3 < folds[1] < 20e-3
+
+
+def test_speed_continuation_follows_the_rub(rub22):
+    pb = rub22.problem
+    br = continue_orbits(pb, "speed", 22e-3, 1170.0, 1120.0, start=rub22, max_step=1.0)
+    assert br.stopped == "reached" and all(o.in_contact for o in br.orbits)
+
+
+def test_cli_orbits_json(tmp_path):
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "relev.cli",
+            "orbits",
+            "--speeds",
+            "1150",
+            "1150",
+            "25",
+            "--masses-g",
+            "20",
+            "23",
+            "--no-stability",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    import json
+
+    d = json.loads(out.stdout)
+    assert 16e-3 < d["min_rub_mass_kg"][0] < 18.5e-3 and d["grazing_mass_kg"][0] > 23e-3
+    assert (tmp_path / "orbits.json").exists() and (tmp_path / "orbits.png").exists()
+
+
+def test_cli_orbits_bad_speeds(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "relev.cli", "orbits", "--speeds", "1150", "1100", "25", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2 and "--speeds" in out.stderr and "Traceback" not in out.stderr
