@@ -181,7 +181,8 @@ def _rub_line(
     fold = branch.folds[0]["mass_kg"] if branch.folds else float("nan")
     note = "" if branch.folds else f"no fold found ({branch.stopped})"
     up = continue_orbits(problem, "mass", speed, start.mass_kg, float(masses.max()) * 1.001, start=start, max_step=4.0)
-    stable_part = [o for o in branch.orbits[: (branch.folds[0]["index"] + 1 if branch.folds else len(branch.orbits))]] + up.orbits
+    # the rub branch above its fold: down to the fold, and up from the start
+    stable_part = branch.orbits[: branch.folds[0]["index"] + 1 if branch.folds else None] + up.orbits
     orbits: dict[float, Orbit] = {}
     for m in masses:
         if np.isnan(fold) or m < fold:

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from relev.model.orbits.harmonics import FourierBasis, complex_block
-from relev.model.orbits.linear import HarmonicSystem
+from relev.model.orbits.linear import Channels, HarmonicSystem
 from relev.model.orbits.nonlinear import NonlinearLaws
 from relev.model.simulation.assembly import SimModel
 from relev.model.unbalance import Unbalance
@@ -139,8 +139,7 @@ class OrbitProblem:
         self._laws: dict[tuple[float, float], NonlinearLaws] = {}
         self.contact_softening = 1.0
         """The contact's penetration factor (1: the physical law); :meth:`rub_orbit` moves it."""
-        probe = self.system(0.0 + 1.0)
-        self.channels = probe.channels
+        self.channels = Channels(sm.n_axes, sm.n_tdb)
         self.scale = np.repeat(self.channels.scale(), self.basis.n_coef)
 
     @property

@@ -33,6 +33,7 @@ import numpy as np
 import scipy.linalg as sl
 
 from relev.model.amb import linearisation
+from relev.model.contact import compliance_slope
 from relev.model.controller import actuator_rate_rad_s
 from relev.model.orbits.balance import Orbit
 from relev.model.orbits.harmonics import FourierBasis
@@ -53,8 +54,6 @@ def ritz_basis(orbit: Orbit, cutoff_rad_s: float = CUTOFF_RAD_S) -> np.ndarray:
     k0 = sm.stiffness + k_amb * sax.T @ sax
     f = orbit.contact_force_N(64)
     law = orbit.problem.laws(orbit.speed_rad_s)
-    from relev.model.contact import compliance_slope
-
     f_ref = max(float(f.max()), 100.0)
     k_c = 1.0 / compliance_slope(f_ref, law.params[9], law.params[10])
     vecs = []

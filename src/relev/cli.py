@@ -120,7 +120,8 @@ def _simulate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _orbits(p: argparse.ArgumentParser) -> None:
+def _grid(p: argparse.ArgumentParser) -> None:
+    """The speed x unbalance grid of ``relev map`` and ``relev orbits``."""
     p.add_argument(
         "--speeds",
         type=positive_float,
@@ -137,6 +138,10 @@ def _orbits(p: argparse.ArgumentParser) -> None:
         default=D.MAP_MASSES_G,
         help="unbalance mass per disk, g, increasing",
     )
+
+
+def _orbits(p: argparse.ArgumentParser) -> None:
+    _grid(p)
     p.add_argument("--harmonics", type=positive_int, default=5, metavar="H", help="harmonics of the running speed kept")
     p.add_argument(
         "--seed",
@@ -150,22 +155,7 @@ def _orbits(p: argparse.ArgumentParser) -> None:
 
 
 def _map(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--speeds",
-        type=positive_float,
-        nargs=3,
-        metavar=("FROM", "TO", "STEP"),
-        default=D.MAP_SPEEDS_RAD_S,
-        help="speed grid, rad/s",
-    )
-    p.add_argument(
-        "--masses-g",
-        type=positive_float,
-        nargs="+",
-        metavar="G",
-        default=D.MAP_MASSES_G,
-        help="unbalance mass per disk, g, increasing",
-    )
+    _grid(p)
     p.add_argument("--force", type=positive_float, metavar="N", default=D.MAP_FORCE_N, help="disturbance force on Disk 2, N")
     p.add_argument("--duration", type=positive_float, metavar="S", default=D.MAP_DURATION_S, help="disturbance duration, s")
     p.add_argument(

@@ -10,11 +10,12 @@ import numpy as np
 
 from relev.analysis.orbit_map import orbit_map
 from relev.analysis.orbit_validation import validate_point
-from relev.command import BadInput, emit, out_dir, strictly_increasing
+from relev.command import emit, out_dir, strictly_increasing
 from relev.model.orbits.balance import OrbitProblem
 from relev.model.output import write_json
 from relev.model.progress import log
 from relev.model.simulation.assembly import load_models
+from relev.sim_commands import speed_grid
 
 PAPER_MASSES_KG = (7.5e-3, 10.0e-3)
 PAPER_SPEED_BAND_RAD_S = (740.0, 940.0)
@@ -31,13 +32,10 @@ VALIDATION_POINTS = (
 
 
 def cmd_orbits(args: argparse.Namespace) -> dict[str, Any]:
-    a, b, step = args.speeds
-    if b < a:
-        raise BadInput(f"--speeds: TO ({b:g}) is below FROM ({a:g})")
+    speeds = speed_grid(args.speeds)
     strictly_increasing("--masses-g", args.masses_g)
     _, _, sm = load_models(args.rig)
     o = out_dir(args.out)
-    speeds = np.arange(a, b + 0.5 * step, step)
     masses = np.array(args.masses_g) * 1e-3
     seed = (args.seed[0], args.seed[1] * 1e-3) if args.seed else None
     t0 = time.perf_counter()

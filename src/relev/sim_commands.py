@@ -181,9 +181,8 @@ def run_map(
     The grid, the rig and the output folder are checked here, before the
     worker processes start, so a bad input is one message, not an error in
     each worker."""
+    grid = speed_grid(speeds)
     a, b, step = speeds
-    if b < a:
-        raise BadInput(f"--speeds: TO ({b:g}) is below FROM ({a:g})")
     n_speeds = int(np.floor((b - a) / step + 0.5)) + 1
     if n_speeds * len(masses_g) > MAP_MAX_POINTS:
         raise BadInput(
@@ -191,7 +190,6 @@ def run_map(
             f"more than the {MAP_MAX_POINTS} points of a map"
         )
     strictly_increasing("--masses-g", masses_g)
-    grid = np.arange(a, b + 0.5 * step, step)
     masses = np.array(masses_g) * 1e-3
     marks = scenario_marks(rig)  # loads (and so checks) the rig in this process
     o = out_dir(out)
@@ -210,6 +208,14 @@ def run_map(
     d["figures"] = [str(p) for p in m.plot(o / "coexistence", pdf, marks=marks)]
     write_json(o / "coexistence.json", d)
     return d
+
+
+def speed_grid(speeds: tuple[float, float, float]) -> np.ndarray:
+    """The speeds (rad/s) of ``--speeds FROM TO STEP``, ``TO`` included; a reversed range is refused."""
+    a, b, step = speeds
+    if b < a:
+        raise BadInput(f"--speeds: TO ({b:g}) is below FROM ({a:g})")
+    return np.arange(a, b + 0.5 * step, step)
 
 
 def cmd_map(args: argparse.Namespace) -> dict[str, Any]:
