@@ -1,14 +1,13 @@
 """Where contact-free and rub orbits co-exist, from periodic orbits instead of blows.
 
-For each speed of a grid, the contact-free branch is followed in the mass
-per disk up to grazing (the largest mass with a contact-free orbit), and the
-synchronous rub branch down to its fold (the smallest mass with a rub
-orbit). Between the two both orbits exist: the co-existence band that
-``relev map`` probes by simulation. The rub branch comes from one simulated
-rub (:func:`relev.model.orbits.seed.simulated_orbit`), carried to the other
-speeds by continuation in speed; each rub orbit on the grid gets its Floquet
-multipliers, since a synchronous rub can be unstable and the rotor then rubs
-quasi-periodically.
+For each speed of a grid, grazing (the largest mass per disk with a
+contact-free orbit) and the synchronous rub branch's fold (the smallest mass
+with a rub orbit) are found directly and carried from speed to speed
+(:mod:`relev.model.orbits.turning`). Between the two both orbits exist: the
+co-existence band that ``relev map`` probes by simulation. The rub branch
+comes from one simulated rub (:func:`relev.model.orbits.seed.simulated_orbit`);
+each rub orbit on the grid gets its Floquet multipliers, since a
+synchronous rub can be unstable and the rotor then rubs quasi-periodically.
 
 Examples
 --------
@@ -28,9 +27,10 @@ from typing import Any
 import numpy as np
 
 from relev.model.orbits.balance import MAP_PHASES_DEG, Orbit, OrbitProblem
-from relev.model.orbits.continuation import continue_orbits
+from relev.model.orbits.curves import carry, fold_curve, grazing_near, track
 from relev.model.orbits.floquet import floquet
 from relev.model.orbits.seed import simulated_orbit
+from relev.model.orbits.turning import grazing
 from relev.model.output import save_figure
 from relev.model.progress import Progress
 from relev.model.simulation.assembly import SimModel
@@ -152,48 +152,18 @@ class OrbitMap:
         return save_figure(fig, path_stem, pdf)
 
 
-def _grazing_mass(problem: OrbitProblem, speed: float, m_start: float, m_stop: float) -> float:
-    def touches(o: Orbit) -> str:
-        return "contact" if o.in_contact else ""
-
-    branch = continue_orbits(problem, "mass", speed, m_start, m_stop, until=touches, max_step=4.0)
-    free = [o.mass_kg for o in branch.orbits if not o.in_contact]
-    if branch.stopped == "reached":
-        return float("inf")
-    return max(free) if free else float("nan")
-
-
-def _rub_line(
-    problem: OrbitProblem, speed: float, start: Orbit, masses: np.ndarray, stability: bool
-) -> tuple[float, dict[float, Orbit], str]:
-    """Fold mass of the rub branch through ``start``, and the rub orbits at ``masses``."""
-    branch = continue_orbits(
-        problem,
-        "mass",
-        speed,
-        start.mass_kg,
-        0.0,
-        start=start,
-        direction=-1.0,
-        max_step=4.0,
-        until=lambda o: "" if o.in_contact else "left contact",
-    )
-    fold = branch.folds[0]["mass_kg"] if branch.folds else float("nan")
-    note = "" if branch.folds else f"no fold found ({branch.stopped})"
-    up = continue_orbits(problem, "mass", speed, start.mass_kg, float(masses.max()) * 1.001, start=start, max_step=4.0)
-    # the rub branch above its fold: down to the fold, and up from the start
-    stable_part = branch.orbits[: branch.folds[0]["index"] + 1 if branch.folds else None] + up.orbits
+def _rub_orbits(problem: OrbitProblem, heavy: Orbit, fold_kg: float, masses: np.ndarray, stability: bool) -> dict[float, Orbit]:
+    """Rub orbits at the grid's masses above the fold, each carried down in mass from the last, heaviest first."""
     orbits: dict[float, Orbit] = {}
-    for m in masses:
-        if np.isnan(fold) or m < fold:
+    last = heavy
+    for m in sorted((float(m) for m in masses if m >= fold_kg), reverse=True):
+        o = carry(problem, last, mass_kg=m)
+        if not (o.converged and o.in_contact):
             continue
-        near = min(stable_part, key=lambda o: abs(o.mass_kg - m))
-        o = problem.solve(speed, float(m), near)
-        if o.converged and o.in_contact:
-            if stability:
-                o.stability = floquet(o, FLOQUET_SAMPLES)
-            orbits[float(m)] = o
-    return fold, orbits, note
+        if stability:
+            o.stability = floquet(o, FLOQUET_SAMPLES)
+        orbits[m] = last = o
+    return orbits
 
 
 def _seed_candidates(speeds: np.ndarray, masses: np.ndarray, count: int = SEED_CANDIDATES) -> list[tuple[float, float]]:
@@ -245,27 +215,20 @@ def orbit_map(
             break
     seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
     prog = Progress("orbit map", len(speeds), "speeds", progress)
+    first = grazing(problem, float(speeds[0]))
+    grazes = track(grazing_near, problem, first, speeds)
+    folds, heavy = fold_curve(problem, rub0, speeds) if seed_info["in_contact"] else ({}, {})
     lines: list[SpeedLine] = []
-    rub_at: dict[float, Orbit] = {}
-    if seed_info["in_contact"]:
-        for stop in (float(speeds.min()) - 1.0, float(speeds.max()) + 1.0):
-            br = continue_orbits(
-                problem, "speed", m0, w0, stop, start=rub0, max_step=1.0, until=lambda o: "" if o.in_contact else "left contact"
-            )
-            for w in speeds:
-                cand = [o for o in br.orbits if abs(o.speed_rad_s - w) < 30.0]
-                if cand and float(w) not in rub_at:
-                    near = min(cand, key=lambda o: abs(o.speed_rad_s - w))
-                    o = problem.solve(float(w), m0, near)
-                    if o.converged and o.in_contact:
-                        rub_at[float(w)] = o
-    for j, w in enumerate(speeds):
-        graze = _grazing_mass(problem, float(w), float(masses.min()) * 0.5, float(masses.max()) * 1.5)
-        if float(w) in rub_at:
-            fold, orbits, note = _rub_line(problem, float(w), rub_at[float(w)], masses, stability)
-        else:
-            fold, orbits, note = float("nan"), {}, "no rub orbit reached at this speed"
-        lines.append(SpeedLine(float(w), graze, fold, orbits, note))
+    for j, w in enumerate(map(float, speeds)):
+        graze = grazes.get(w)
+        fold = folds.get(w)
+        notes = [tp.note for tp in (graze, fold) if tp is not None and tp.note]
+        if fold is None:
+            notes.append("no rub orbit reached at this speed")
+        fold_kg = fold.mass_kg if fold is not None and fold.converged else float("nan")
+        orbits = _rub_orbits(problem, heavy[w], fold_kg, masses, stability) if w in heavy and np.isfinite(fold_kg) else {}
+        graze_kg = graze.mass_kg if graze is not None and graze.converged else float("nan")
+        lines.append(SpeedLine(w, graze_kg, fold_kg, orbits, "; ".join(notes)))
         prog.update(j + 1)
     prog.close()
     return OrbitMap(speeds, masses, lines, harmonics, tuple(phases_deg), seed_info)

@@ -209,9 +209,8 @@ class OrbitProblem:
             return r, None, dr_dm
         dw = np.zeros((jz.shape[1], nc, nz, nc))
         e, ed = b.synthesis, speed_rad_s * b.synthesis @ b.angular
-        pairs = np.argwhere(np.any(jz != 0.0, axis=0) | np.any(jv != 0.0, axis=0))
-        for iw, iz in pairs:
-            dw[iw, :, iz, :] = b.analysis @ (jz[:, iw, iz, None] * e + jv[:, iw, iz, None] * ed)
+        iw, iz = np.nonzero(np.any(jz != 0.0, axis=0) | np.any(jv != 0.0, axis=0))
+        dw[iw, :, iz, :] = b.analysis @ (jz[:, iw, iz].T[:, :, None] * e + jv[:, iw, iz].T[:, :, None] * ed)
         jac = np.eye(nz * nc) - (greal @ dw.reshape(-1, nz * nc)) * (self.scale[None, :] / self.scale[:, None])
         return r, jac, dr_dm
 
@@ -222,10 +221,12 @@ class OrbitProblem:
     def newton(
         self, y0: np.ndarray, speed_rad_s: float, mass_kg: float, max_iter: int = MAX_NEWTON
     ) -> tuple[np.ndarray, bool, int, float]:
-        """Damped Newton iteration at fixed speed and mass from ``y0``."""
+        """Damped Newton iteration at fixed speed and mass from ``y0``; it gives up after
+        three steps in a row that its line search cannot make decrease the residual."""
         y = y0.copy()
         r, jac, _ = self.residual(y, speed_rad_s, mass_kg)
         norm = float(np.max(np.abs(r)))
+        stalled = 0
         for it in range(1, max_iter + 1):
             if norm < NEWTON_TOL:
                 return y, True, it - 1, norm
@@ -238,7 +239,10 @@ class OrbitProblem:
                 if nn < norm or alpha < 1e-3:
                     break
                 alpha *= 0.5
+            stalled = stalled + 1 if nn >= norm else 0
             y, r, jac, norm = yn, rn, jn, nn
+            if stalled >= 3 or not np.isfinite(norm):
+                return y, False, it, norm
         return y, norm < NEWTON_TOL, max_iter, norm
 
     def orbit(

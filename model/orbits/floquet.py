@@ -1,11 +1,11 @@
 """Stability of an orbit from its Floquet multipliers.
 
-The model is linearised about the orbit at each of ``samples`` instants of
-the revolution: the rotor and rings (on a Ritz basis, below), the controller
-states and the currents, with the AMB force law, the saturation and the
-contact (normal stiffness, friction) at their tangents there. The monodromy
-matrix is the product of the exact exponentials of these piecewise-constant
-systems; the orbit is asymptotically stable when every multiplier lies
+The model is linearised about the orbit over each of ``samples`` intervals
+of the revolution: the rotor and rings (on a Ritz basis, below), the
+controller states and the currents, with the AMB force law, the saturation
+and the contact (normal stiffness, friction) at their tangents averaged over
+the interval. The monodromy matrix is the product of the exact exponentials
+of these piecewise-constant systems; the orbit is asymptotically stable when every multiplier lies
 inside the unit circle.
 
 The mechanical part is projected on the modes below ``cutoff_rad_s`` of the
@@ -40,6 +40,8 @@ from relev.model.orbits.harmonics import FourierBasis
 
 CUTOFF_RAD_S = 2.0e5
 """Ritz modes kept below this frequency (the contact's own modes lie near 3e4 rad/s)."""
+SUB_SAMPLES = 8
+"""Points per interval whose tangents are averaged."""
 STABILITY_MARGIN = 1e-6
 """A multiplier within this of the unit circle is reported as neutral, not stable."""
 
@@ -118,9 +120,16 @@ def floquet(orbit: Orbit, samples: int | None = None, cutoff_rad_s: float = CUTO
         a0[rows, :r] = bcc @ sx[k : k + 1]
     a0[ii:, ii:] = -wa * np.eye(na)
 
-    z = orbit.coef @ basis.synthesis.T
-    zdot = speed * (orbit.coef @ basis.angular.T) @ basis.synthesis.T
-    _, jz, jv = pb.laws(speed).evaluate(z, zdot)
+    # Each interval takes the mean of the tangents at SUB_SAMPLES points in it:
+    # the contact's tangent stiffness is unbounded at its onset, and a single
+    # sample landing there would stand for the whole interval.
+    fine = FourierBasis(pb.basis.harmonics, basis.samples * SUB_SAMPLES)
+    theta = (np.arange(fine.samples) + 0.5) * 2 * np.pi / fine.samples
+    z = np.stack([fine.evaluate(orbit.coef, t) for t in theta], axis=1)
+    zdot = speed * np.stack([fine.evaluate(orbit.coef @ fine.angular.T, t) for t in theta], axis=1)
+    _, jz_fine, jv_fine = pb.laws(speed).evaluate(z, zdot)
+    jz = jz_fine.reshape(basis.samples, SUB_SAMPLES, *jz_fine.shape[1:]).mean(axis=1)
+    jv = jv_fine.reshape(basis.samples, SUB_SAMPLES, *jv_fine.shape[1:]).mean(axis=1)
     h = 2 * np.pi / speed / basis.samples
     phi = np.eye(n_x)
     for m in range(basis.samples):

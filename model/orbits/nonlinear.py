@@ -76,7 +76,8 @@ class NonlinearLaws:
 
     def softened(self, factor: float) -> NonlinearLaws:
         """These laws with the contact's penetration scaled by ``factor`` (1: the
-        physical law; smaller: softer), the homotopy that finds a rub orbit."""
+        physical law; smaller: softer, the homotopy that finds a rub orbit; 0:
+        no contact)."""
         p = self.params.copy()
         p[12] = factor
         return NonlinearLaws(self.n_axes, self.n_tdb, p)
@@ -132,7 +133,7 @@ def _evaluate(z, zd, na, nt, p, w, jz, jv):
             dy = z[ig + 1, m]
             r = math.sqrt(dx * dx + dy * dy)
             s = r - ct
-            if s <= 0.0 or r == 0.0:
+            if s <= 0.0 or r == 0.0 or soft == 0.0:
                 continue
             lam = invert(soft * s, ha, hb, 0.0)
             nx = dx / r

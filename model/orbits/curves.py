@@ -1,0 +1,167 @@
+"""Turning points carried along a speed grid, and orbits carried to another speed or mass.
+
+A fold or grazing point found at one speed (:mod:`relev.model.orbits.turning`)
+starts the search at the next; a step that fails is taken in halves. The rub
+orbit at the seed's mass is carried along too, as a fallback start where a
+fold does not carry (a heavy rub is a full rub, smooth to follow).
+
+Examples
+--------
+>>> from relev.model.simulation.assembly import load_models
+>>> from relev.model.orbits.balance import OrbitProblem
+>>> from relev.model.orbits.turning import grazing
+>>> rig, _, sm = load_models()
+>>> pb = OrbitProblem(sm, harmonics=3)
+>>> line = track(grazing_near, pb, grazing(pb, 1000.0), [1000.0, 1050.0])
+>>> [round(tp.mass_kg * 1e3, 1) for tp in line.values()]
+[17.2, 20.9]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from relev.model.orbits.balance import Orbit, OrbitProblem
+from relev.model.orbits.turning import Penetration, TurningPoint, at_penetration, failed, grazing, rub_fold
+
+
+def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> TurningPoint:
+    """The rub fold at ``speed_rad_s``, started from the fold ``last`` at another speed.
+
+    The start is ``last``'s orbit carried at its penetration (the branch has an
+    orbit at every ``q``, whichever way the fold moves), or else at 1.05 of
+    its mass.
+    """
+    assert last.orbit is not None
+    pen = Penetration(problem)
+    y0 = problem.scaled(last.orbit.coef)
+    y, g, _, ok = at_penetration(problem, pen, speed_rad_s, pen(y0), y0, last.mass_kg * 1e3)
+    start = problem.orbit(y, speed_rad_s, g * 1e-3, True, 0, 0.0)
+    if not ok:
+        start = problem.solve(speed_rad_s, 1.05 * last.mass_kg, last.orbit)
+        if not (start.converged and start.in_contact):
+            return failed("fold", speed_rad_s, "the previous fold did not carry", 2)
+    tp = rub_fold(problem, start)
+    tp.solves += 1 if ok else 2
+    return tp
+
+
+def grazing_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> TurningPoint:
+    """Grazing at ``speed_rad_s``, started from ``last``'s orbit at another speed."""
+    assert last.orbit is not None
+    return grazing(problem, speed_rad_s, last.orbit)
+
+
+def track(
+    near: Callable[[OrbitProblem, float, TurningPoint], TurningPoint],
+    problem: OrbitProblem,
+    start: TurningPoint,
+    speeds_rad_s: list[float] | np.ndarray,
+    max_speed_step_rad_s: float = 25.0,
+) -> dict[float, TurningPoint]:
+    """The turning point found by ``near`` (:func:`fold_near` or :func:`grazing_near`) at each
+    of ``speeds_rad_s``, carried from ``start``.
+
+    The speeds are visited outwards from ``start``'s speed, each from the
+    last one found; a speed step that fails, or is larger than
+    ``max_speed_step_rad_s``, is taken in halves.
+    """
+    out: dict[float, TurningPoint] = {}
+    if not start.converged:
+        return out
+    w0 = start.speed_rad_s
+    above = sorted(float(w) for w in speeds_rad_s if w >= w0)
+    below = sorted((float(w) for w in speeds_rad_s if w < w0), reverse=True)
+    for side in (above, below):
+        last = start
+        for w in side:
+            tp = _carry(near, problem, last, w, max_speed_step_rad_s, 0)
+            out[w] = tp
+            if tp.converged:
+                last = tp
+    return out
+
+
+def _carry(
+    near: Callable[[OrbitProblem, float, TurningPoint], TurningPoint],
+    problem: OrbitProblem,
+    last: TurningPoint,
+    speed: float,
+    max_step: float,
+    depth: int,
+) -> TurningPoint:
+    if speed == last.speed_rad_s:
+        return last
+    half = last.speed_rad_s + (speed - last.speed_rad_s) / 2
+    if abs(speed - last.speed_rad_s) <= max_step or depth >= 4:
+        tp = near(problem, speed, last)
+        if tp.converged or depth >= 4:
+            return tp
+    mid = _carry(near, problem, last, half, max_step, depth + 1)
+    if not mid.converged:
+        return failed(last.kind, speed, mid.note, mid.solves)
+    return _carry(near, problem, mid, speed, max_step, depth + 1)
+
+
+def carry(
+    problem: OrbitProblem, orbit: Orbit, speed_rad_s: float | None = None, mass_kg: float | None = None, depth: int = 0
+) -> Orbit:
+    """``orbit`` moved to ``speed_rad_s`` and ``mass_kg`` (default: its own) by Newton's method from
+    the tangent predictor, the step taken in halves (up to 16) where it does not converge."""
+    w = orbit.speed_rad_s if speed_rad_s is None else float(speed_rad_s)
+    m = orbit.mass_kg if mass_kg is None else float(mass_kg)
+    o = problem.solve(w, m, tangent_predictor(problem, orbit, w, m))
+    if o.converged or depth >= 4:
+        return o
+    mid = carry(problem, orbit, 0.5 * (orbit.speed_rad_s + w), 0.5 * (orbit.mass_kg + m), depth + 1)
+    return carry(problem, mid, w, m, depth + 1) if mid.converged else o
+
+
+def tangent_predictor(problem: OrbitProblem, orbit: Orbit, speed_rad_s: float, mass_kg: float) -> np.ndarray:
+    """Scaled unknowns at ``(speed_rad_s, mass_kg)`` to first order from ``orbit``
+    (the speed derivative by a forward difference)."""
+    y = problem.scaled(orbit.coef)
+    w0, m0 = orbit.speed_rad_s, orbit.mass_kg
+    r, jac, dr_dg = problem.residual(y, w0, m0)
+    rhs = dr_dg * (mass_kg - m0) * 1e3
+    if speed_rad_s != w0:
+        dw = 1e-6 * w0
+        r2, _, _ = problem.residual(y, w0 + dw, m0, jacobian=False)
+        rhs = rhs + (r2 - r) / dw * (speed_rad_s - w0)
+    try:
+        return y - np.linalg.solve(jac, rhs)
+    except np.linalg.LinAlgError:
+        return y
+
+
+def fold_curve(
+    problem: OrbitProblem, seed: Orbit, speeds_rad_s: list[float] | np.ndarray
+) -> tuple[dict[float, TurningPoint], dict[float, Orbit]]:
+    """The rub fold at each speed, from the rub orbit ``seed``, and the rub at ``seed``'s mass at each speed.
+
+    Each fold starts from the one at the neighbouring speed (:func:`fold_near`);
+    where that fails, from the rub at the seed's mass at that speed (carried
+    there from speed to speed: a heavy rub is a full rub, smooth to follow),
+    brought down to just above the neighbouring fold's mass.
+    """
+    folds: dict[float, TurningPoint] = {}
+    heavy: dict[float, Orbit] = {}
+    w0 = seed.speed_rad_s
+    above = sorted(float(w) for w in speeds_rad_s if w >= w0)
+    below = sorted((float(w) for w in speeds_rad_s if w < w0), reverse=True)
+    for side in (above, below):
+        rub, last = seed, None
+        for w in side:
+            rub_w = carry(problem, rub, w)
+            if rub_w.converged and rub_w.in_contact:
+                rub = heavy[w] = rub_w
+            tp = _carry(fold_near, problem, last, w, 25.0, 0) if last is not None else None
+            if (tp is None or not tp.converged) and w in heavy:
+                near = carry(problem, heavy[w], mass_kg=1.03 * last.mass_kg) if last is not None else heavy[w]
+                tp = rub_fold(problem, near if near.converged and near.in_contact else heavy[w])
+            folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
+            if folds[w].converged:
+                last = folds[w]
+    return folds, heavy

@@ -1,0 +1,305 @@
+"""The rub fold and the grazing point of one speed, found directly instead of by stepping along a branch.
+
+The rub branch is parametrised by its synchronous penetration
+``q = sum |Z_1|^2 / c^2`` over the TDB gaps (``Z_1`` the first harmonic of
+the rotor-minus-ring displacement, ``c`` the TDB clearance). ``q`` grows
+monotonically from the free branch through grazing and the unstable middle
+branch to the stable rub, while the mass per disk turns at the folds. At
+fixed ``q`` the orbit and its mass solve the harmonic balance with one more
+equation, and the same bordered Jacobian gives ``dm/dq``. The minimum rub
+unbalance is then the root of ``dm/dq`` on the rub side, found by a bracketed
+secant (Illinois) search, each point started from the last by its tangent.
+
+Grazing, the largest mass with a contact-free orbit, is the root of
+``max_theta |gap| - c`` along the free branch, found by a secant in the mass.
+
+Both carry from one speed to the next (:mod:`relev.model.orbits.curves`), so
+a whole speed grid costs a few Newton solves per speed.
+
+Examples
+--------
+>>> from relev.model.simulation.assembly import load_models
+>>> from relev.model.orbits.balance import OrbitProblem
+>>> rig, _, sm = load_models()
+>>> pb = OrbitProblem(sm, harmonics=3)
+>>> g = grazing(pb, 1000.0)
+>>> g.converged, round(g.mass_kg * 1e3, 1)
+(True, 17.2)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from relev.model.orbits.balance import MAX_NEWTON, NEWTON_TOL, Orbit, OrbitProblem
+from relev.model.orbits.continuation import continue_orbits
+
+GRAZING_TOL = 1e-5
+"""Grazing is located to this fraction of the clearance."""
+FOLD_TOL = 1e-6
+"""The fold's ``dm/dq`` (g per unit of ``q``) is driven below this."""
+MAX_SEARCH = 30
+NO_START = "no rub orbit at the start"
+
+
+@dataclass
+class TurningPoint:
+    """A fold or grazing orbit at one speed, with how it was found."""
+
+    kind: str
+    """``"fold"`` (the rub branch's minimum mass) or ``"grazing"``."""
+    speed_rad_s: float
+    mass_kg: float
+    orbit: Orbit | None
+    converged: bool
+    solves: int
+    note: str = ""
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "kind": self.kind,
+            "speed_rad_s": self.speed_rad_s,
+            "mass_kg": self.mass_kg,
+            "converged": self.converged,
+            "newton_solves": self.solves,
+            "note": self.note,
+        }
+
+
+def failed(kind: str, speed_rad_s: float, note: str, solves: int = 0) -> TurningPoint:
+    return TurningPoint(kind, float(speed_rad_s), float("nan"), None, False, solves, note)
+
+
+class Penetration:
+    """``q(y)`` and its gradient in the problem's scaled unknowns."""
+
+    def __init__(self, problem: OrbitProblem) -> None:
+        nc = problem.basis.n_coef
+        idx = [ch * nc + k for ch in range(problem.channels.n_z)[problem.channels.gap] for k in (1, 2)]
+        self.index = np.array(idx)
+        c = problem.sm.rig.tdb.clearance_m
+        self.weight = (problem.scale[self.index] / c) ** 2
+
+    def __call__(self, y: np.ndarray) -> float:
+        return float(self.weight @ y[self.index] ** 2)
+
+    def gradient(self, y: np.ndarray) -> np.ndarray:
+        g = np.zeros_like(y)
+        g[self.index] = 2.0 * self.weight * y[self.index]
+        return g
+
+
+def _bordered(
+    problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Residual of the orbit at mass ``g`` (g) with penetration ``q``, its bordered Jacobian, and its max norm."""
+    n = len(y)
+    r, jac, dr_dg = problem.residual(y, speed, g * 1e-3)
+    a = np.zeros((n + 1, n + 1))
+    a[:n, :n] = jac
+    a[:n, n] = dr_dg
+    a[n, :n] = pen.gradient(y)
+    f = np.append(r, pen(y) - q)
+    return f, a, float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
+
+
+def at_penetration(
+    problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float
+) -> tuple[np.ndarray, float, float, bool]:
+    """Orbit and mass (g) with penetration ``q``, from ``(y, g)``, by Newton's method (a step is halved only where it
+    multiplies the residual tenfold); returns ``dm/dq`` (g) too."""
+    n = len(y)
+    f, a, norm = _bordered(problem, pen, speed, q, y, g)
+    for _ in range(MAX_NEWTON // 2):
+        if norm < NEWTON_TOL:
+            rhs = np.zeros(n + 1)
+            rhs[n] = 1.0
+            return y, g, float(np.linalg.solve(a, rhs)[n]), True
+        try:
+            step = np.linalg.solve(a, f)
+        except np.linalg.LinAlgError:
+            break
+        alpha = 1.0
+        while True:
+            yn, gn = y - alpha * step[:n], g - alpha * step[n]
+            fn, an, nn = _bordered(problem, pen, speed, q, yn, gn)
+            if nn < 10.0 * norm or alpha < 1e-2:
+                break
+            alpha *= 0.5
+        if not np.isfinite(nn):
+            break
+        y, g, f, a, norm = yn, gn, fn, an, nn
+    return y, g, float("nan"), False
+
+
+def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> TurningPoint:
+    """The fold of the rub branch through ``start``: the smallest mass per disk with a rub orbit at its speed.
+
+    Searches in the penetration (:func:`fold_by_penetration`); where that
+    branch cannot be followed (a contact that comes and goes within the
+    revolution puts kinks in it), follows the branch down in mass by
+    pseudo-arclength continuation instead.
+    """
+    tp = fold_by_penetration(problem, start, rel_step)
+    if tp.converged or tp.note == NO_START:
+        return tp
+    branch = continue_orbits(
+        problem,
+        "mass",
+        start.speed_rad_s,
+        start.mass_kg,
+        0.0,
+        start=start,
+        direction=-1.0,
+        max_step=1.0,
+        max_points=80,
+        until=lambda o: "" if o.in_contact else "left contact",
+    )
+    solves = tp.solves + len(branch.orbits)
+    if not branch.folds:
+        return failed("fold", start.speed_rad_s, f"{tp.note}; continuation: {branch.stopped}", solves)
+    fold = branch.folds[0]
+    orbit = branch.orbits[fold["index"]]
+    return TurningPoint("fold", start.speed_rad_s, float(fold["mass_kg"]), orbit, True, solves, "by continuation in mass")
+
+
+def fold_by_penetration(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> TurningPoint:
+    """The rub fold through ``start`` by the penetration search of the module docstring.
+
+    Steps down in ``q`` from ``start`` (first by ``rel_step`` of ``q``, then
+    growing) until ``dm/dq`` changes sign, then closes the bracket.
+    """
+    speed = start.speed_rad_s
+    pen = Penetration(problem)
+    y = problem.scaled(start.coef)
+    q0 = pen(y)
+    y, g, s, ok = at_penetration(problem, pen, speed, q0, y, start.mass_kg * 1e3)
+    solves = 1
+    if not ok:
+        return failed("fold", speed, NO_START, solves)
+    # ``s = dm/dq`` is positive on the stable rub above the fold: step down in q
+    # while it is, and up while the start lies beyond the fold.
+    direction = -1.0 if s > 0 else 1.0
+    hi = (q0, y, g, s)
+    lo = None
+    q = q0
+    while solves < MAX_SEARCH:
+        dq = direction * rel_step * q
+        q_new = q + dq
+        if q_new <= 1.0:
+            return failed("fold", speed, "reached grazing without a fold", solves)
+        yp, gp = _predict(problem, pen, speed, hi[1], hi[2], dq)
+        y2, g2, s2, ok = at_penetration(problem, pen, speed, q_new, yp, gp)
+        solves += 1
+        if not ok:
+            rel_step *= 0.5
+            if rel_step < 1e-3:
+                return failed("fold", speed, "the rub branch could not be followed", solves)
+            continue
+        if np.sign(s2) != np.sign(hi[3]):
+            lo = (q_new, y2, g2, s2)
+            break
+        q, hi = q_new, (q_new, y2, g2, s2)
+        rel_step = min(1.5 * rel_step, 0.3)
+    if lo is None:
+        return failed("fold", speed, "no fold within the search", solves)
+    return _close_bracket(problem, pen, speed, hi, lo, solves)
+
+
+def _predict(
+    problem: OrbitProblem, pen: Penetration, speed: float, y: np.ndarray, g: float, dq: float
+) -> tuple[np.ndarray, float]:
+    """First-order predictor of ``(y, g)`` a change ``dq`` away along the branch."""
+    _, a, _ = _bordered(problem, pen, speed, 0.0, y, g)
+    rhs = np.zeros(len(y) + 1)
+    rhs[-1] = 1.0
+    t = np.linalg.solve(a, rhs)
+    return y + dq * t[:-1], g + dq * t[-1]
+
+
+def _close_bracket(problem: OrbitProblem, pen: Penetration, speed: float, a: tuple, b: tuple, solves: int) -> TurningPoint:
+    """Illinois search for ``dm/dq = 0`` between ``a`` and ``b`` (each ``(q, y, g, s)``)."""
+    side = 0
+    best = a
+    while solves < MAX_SEARCH:
+        qa, _, _, sa = a
+        qb, _, _, sb = b
+        q = (qa * sb - qb * sa) / (sb - sa)
+        start = a if abs(q - qa) < abs(q - qb) else b
+        yp, gp = _predict(problem, pen, speed, start[1], start[2], q - start[0])
+        y, g, s, ok = at_penetration(problem, pen, speed, q, yp, gp)
+        solves += 1
+        if not ok:
+            return failed("fold", speed, "a point in the fold's bracket did not converge", solves)
+        best = (q, y, g, s)
+        if abs(s) < FOLD_TOL or abs(qb - qa) < 1e-9 * q:
+            break
+        if np.sign(s) == np.sign(sa):
+            a = best
+            if side == -1:
+                b = (qb, b[1], b[2], sb * 0.5)
+            side = -1
+        else:
+            b = best
+            if side == 1:
+                a = (qa, a[1], a[2], sa * 0.5)
+            side = 1
+    _, y, g, s = best
+    orbit = problem.orbit(y, speed, g * 1e-3, True, solves, 0.0)
+    ok = abs(s) < 1e3 * FOLD_TOL and orbit.in_contact
+    return TurningPoint("fold", float(speed), float(g) * 1e-3, orbit, ok, solves, "" if ok else f"dm/dq {s:.2g} at the end")
+
+
+def _graze_excess(orbit: Orbit, clearance: float) -> float:
+    return float(orbit.tdb_radius_m(256).max()) / clearance - 1.0
+
+
+def grazing(problem: OrbitProblem, speed_rad_s: float, start: Orbit | None = None, first_mass_kg: float = 2e-3) -> TurningPoint:
+    """The largest mass per disk with a contact-free orbit at ``speed_rad_s``, from ``start`` on the free branch.
+
+    A secant search in the mass on the contact-free model, kept inside the
+    bracket it has found; a mass whose orbit does not converge is taken as
+    beyond grazing.
+    """
+    # At grazing the contact carries no force, so the orbit is that of the rotor
+    # without contact: solving that smooth problem avoids the contact's onset,
+    # where Newton's method stalls.
+    softening = problem.contact_softening
+    problem.contact_softening = 0.0
+    try:
+        return _grazing(problem, speed_rad_s, start, first_mass_kg)
+    finally:
+        problem.contact_softening = softening
+
+
+def _grazing(problem: OrbitProblem, speed_rad_s: float, start: Orbit | None, first_mass_kg: float) -> TurningPoint:
+    c = problem.sm.rig.tdb.clearance_m
+    m = start.mass_kg if start is not None else first_mass_kg
+    o = problem.solve(speed_rad_s, m, start)
+    points: list[tuple[float, float, Orbit]] = []
+    lo = hi = float("nan")
+    for solves in range(1, MAX_SEARCH + 1):
+        if o.converged:
+            h = _graze_excess(o, c)
+            if abs(h) < GRAZING_TOL:
+                return TurningPoint("grazing", float(speed_rad_s), float(m), o, True, solves)
+            points.append((m, h, o))
+            lo, hi = (m, hi) if h < 0 else (lo, m)
+            if len(points) == 1:
+                # the free orbit grows about linearly in the mass; aim a little short
+                m = m / (1.0 + h) * (0.97 if h < 0 else 1.0)
+            else:
+                (m1, h1, _), (m2, h2, _) = points[-2:]
+                m = m2 - h2 * (m2 - m1) / (h2 - h1)
+        else:
+            hi = m
+            m = 0.5 * (lo + m) if np.isfinite(lo) else 0.5 * m
+        if np.isfinite(lo) and np.isfinite(hi) and not lo < m < hi:
+            m = 0.5 * (lo + hi)
+        if not points:
+            return failed("grazing", speed_rad_s, "no free orbit at the start", solves)
+        near = min(points, key=lambda p: abs(p[0] - m))[2]
+        o = problem.solve(speed_rad_s, m, near)
+    return failed("grazing", speed_rad_s, "no convergence", MAX_SEARCH)
