@@ -76,6 +76,8 @@ class OrbitMap:
     harmonics: int
     phases_deg: tuple[float, ...]
     seed: dict[str, Any]
+    seed_orbit: Orbit | None = None
+    """The rub orbit the rub branch started from."""
 
     def outcome(self, i_mass: int, j_speed: int) -> str:
         """``free`` (contact-free orbit only), ``coexist`` (both), ``rub`` (rub orbit only) or ``unknown``;
@@ -186,6 +188,7 @@ def orbit_map(
     stability: bool = True,
     progress: bool = True,
     seed: tuple[float, float] | None = None,
+    start: Orbit | None = None,
 ) -> OrbitMap:
     """Branches at each speed of the grid (see module docstring).
 
@@ -203,16 +206,27 @@ def orbit_map(
         (speed, mass) of the simulated rub the rub branch starts from
         (default: the first of up to ``SEED_CANDIDATES`` grid points, heaviest
         first, whose simulated rub Newton's method refines).
+    start
+        A rub orbit (of this model or of a nearby one, such as a variant's
+        base rig) refined at its own speed and mass and tried first as the
+        seed: a simulated seed can fail where the rub is quasi-periodic.
     """
     speeds = np.asarray(speeds_rad_s, dtype=float)
     masses = np.asarray(masses_kg, dtype=float)
     problem = OrbitProblem(sm, harmonics, phases_deg=phases_deg)
     tried = []
-    for w0, m0 in [seed] if seed else _seed_candidates(speeds, masses):
-        rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS)
-        tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged})
-        if rub0.converged and rub0.in_contact:
-            break
+    candidates = [seed] if seed else _seed_candidates(speeds, masses)
+    rub0 = None
+    if start is not None:
+        rub0 = problem.solve(start.speed_rad_s, start.mass_kg, problem.scaled(start.coef))
+        w0, m0 = rub0.speed_rad_s, rub0.mass_kg
+        tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "the given orbit"})
+    if rub0 is None or not (rub0.converged and rub0.in_contact):
+        for w0, m0 in candidates:
+            rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS)
+            tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "simulation"})
+            if rub0.converged and rub0.in_contact:
+                break
     seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
     prog = Progress("orbit map", len(speeds), "speeds", progress)
     first = grazing(problem, float(speeds[0]))
@@ -231,4 +245,4 @@ def orbit_map(
         lines.append(SpeedLine(w, graze_kg, fold_kg, orbits, "; ".join(notes)))
         prog.update(j + 1)
     prog.close()
-    return OrbitMap(speeds, masses, lines, harmonics, tuple(phases_deg), seed_info)
+    return OrbitMap(speeds, masses, lines, harmonics, tuple(phases_deg), seed_info, rub0 if seed_info["in_contact"] else None)

@@ -14,6 +14,7 @@ from relev.model.orbits.balance import OrbitProblem
 from relev.model.orbits.continuation import continue_orbits
 from relev.model.orbits.floquet import floquet
 from relev.model.orbits.seed import simulated_orbit
+from relev.model.orbits.turning import fold_by_penetration, grazing
 from relev.model.simulation.assembly import load_models
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
@@ -104,6 +105,41 @@ def test_rub_fold_converges_in_harmonics(rub22, sm):
     assert 15e-3 < folds[1] < 20e-3
 
 
+def test_direct_fold_matches_continuation(rub22):
+    pb = rub22.problem
+    br = continue_orbits(pb, "mass", 1170.0, 22e-3, 5e-3, start=rub22, direction=-1.0)
+    tp = fold_by_penetration(pb, rub22)
+    assert tp.converged and tp.orbit.in_contact
+    assert abs(tp.mass_kg - br.folds[0]["mass_kg"]) < 0.02e-3
+    # below the fold Newton's method finds no rub near the fold orbit
+    below = pb.solve(1170.0, tp.mass_kg - 0.2e-3, tp.orbit)
+    assert not (below.converged and below.in_contact)
+
+
+def test_grazing_separates_free_from_touching_orbits(sm):
+    pb = OrbitProblem(sm, harmonics=3)
+    tp = grazing(pb, 1000.0)
+    assert tp.converged
+    c = sm.rig.tdb.clearance_m
+    lo = pb.solve(1000.0, tp.mass_kg * 0.999, tp.orbit)
+    hi = pb.solve(1000.0, tp.mass_kg * 1.001, tp.orbit)
+    assert lo.converged and not lo.in_contact and lo.tdb_radius_m().max() < c
+    assert hi.converged and hi.in_contact
+
+
+def test_bias_with_capacity_kept_leaves_the_fold_unchanged(sm):
+    """With the current limit at the bias, scaling the bias and the force coefficient
+    so the capacity stays, and re-designing the loop, rescales the currents only."""
+    from relev.analysis.orbit_sensitivity import _bias, evaluate_variant
+
+    speeds = (1100.0,)
+    base, seed = evaluate_variant(sm.rig, "base", "", "", speeds, 3)
+    low, _ = evaluate_variant(_bias(0.8)(sm.rig), "bias", "", "", speeds, 3, seed)
+    assert np.isfinite(base.fold_kg[1100.0])
+    assert abs(low.fold_kg[1100.0] - base.fold_kg[1100.0]) < 1e-3 * base.fold_kg[1100.0]
+    assert low.k_eq_n_m[840.0] == pytest.approx(sm.rig.amb.equivalent_stiffness_n_m, rel=1e-6)
+
+
 def test_speed_continuation_follows_the_rub(rub22):
     pb = rub22.problem
     br = continue_orbits(pb, "speed", 22e-3, 1170.0, 1120.0, start=rub22, max_step=1.0)
@@ -138,6 +174,15 @@ def test_cli_orbits_json(tmp_path):
     d = json.loads(out.stdout)
     assert 16e-3 < d["min_rub_mass_kg"][0] < 18.5e-3 and d["grazing_mass_kg"][0] > 23e-3
     assert (tmp_path / "orbits.json").exists() and (tmp_path / "orbits.png").exists()
+
+
+def test_cli_sensitivity_bad_parameter(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "relev.cli", "sensitivity", "--only", "nope", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+    )
+    assert out.returncode == 2 and "--only" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_cli_orbits_bad_speeds(tmp_path):

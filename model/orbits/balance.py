@@ -1,11 +1,11 @@
 """Harmonic balance of a synchronous periodic orbit, with alternating frequency-time evaluation.
 
 The unknowns are the Fourier coefficients of the channels ``z``
-(:mod:`relev.model.orbits.linear`). The residual is ``Z - G W(Z) - E``: the
-nonlinear inputs ``W`` are found by sampling ``z`` over one revolution,
-evaluating the laws at each sample (:mod:`relev.model.orbits.nonlinear`) and
-projecting back; their Jacobian comes the same way, so Newton's method
-converges quadratically.
+(:mod:`relev.model.orbits.linear`). The residual is ``Z - G W(Z) - E``
+(:mod:`relev.model.orbits.harmonic_balance`): the nonlinear inputs ``W`` are
+found by sampling ``z`` over one revolution, evaluating the laws at each
+sample (:mod:`relev.model.orbits.nonlinear`) and projecting back; their
+Jacobian comes the same way, so Newton's method converges quadratically.
 
 Examples
 --------
@@ -19,11 +19,12 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from relev.model.orbits.harmonic_balance import HarmonicBalance, PeriodicSolution
 from relev.model.orbits.harmonics import FourierBasis, complex_block
 from relev.model.orbits.linear import Channels, HarmonicSystem
 from relev.model.orbits.nonlinear import NonlinearLaws
@@ -32,9 +33,6 @@ from relev.model.unbalance import Unbalance
 
 MAP_PHASES_DEG = (10.0, 0.0, -10.0)
 """Disks 1 and 3 turned by +10 / -10 deg, as in ``relev map`` and the case files."""
-NEWTON_TOL = 1e-9
-"""Converged when the scaled residual (0.1 mm, A) is below this."""
-MAX_NEWTON = 40
 
 
 def unit_unbalance(sm: SimModel, phases_deg: tuple[float, ...] = MAP_PHASES_DEG) -> Unbalance:
@@ -46,22 +44,11 @@ def unit_unbalance(sm: SimModel, phases_deg: tuple[float, ...] = MAP_PHASES_DEG)
 
 
 @dataclass
-class Orbit:
-    """A periodic orbit: coefficients ``coef`` (``n_z x n_coef``, SI) at ``speed_rad_s`` and ``mass_kg`` per disk."""
+class Orbit(PeriodicSolution):
+    """A periodic orbit of the rotor: coefficients ``coef`` (``n_z x n_coef``, SI) at ``speed_rad_s`` and
+    ``mass_kg`` per disk (the channels of :class:`relev.model.orbits.linear.Channels`)."""
 
-    speed_rad_s: float
-    mass_kg: float
-    coef: np.ndarray
-    converged: bool
-    iterations: int
-    residual: float
-    problem: OrbitProblem = field(repr=False)
     stability: dict[str, Any] | None = None
-
-    def samples(self, n: int = 256) -> np.ndarray:
-        """Channel values at ``n`` angles of one revolution, ``(n_z, n)``."""
-        theta = 2 * np.pi * np.arange(n) / n
-        return np.stack([self.problem.basis.evaluate(self.coef, t) for t in theta], axis=1)
 
     def tdb_radius_m(self, n: int = 256) -> np.ndarray:
         """Largest rotor-to-ring distance (m) at each TDB over the revolution."""
@@ -105,7 +92,7 @@ class Orbit:
         return out
 
 
-class OrbitProblem:
+class OrbitProblem(HarmonicBalance):
     """Synchronous orbits of the simulator's model at any speed and unbalance mass.
 
     Parameters
@@ -130,8 +117,9 @@ class OrbitProblem:
         phases_deg: tuple[float, ...] = MAP_PHASES_DEG,
         gravity: bool = True,
     ) -> None:
+        self.channels = Channels(sm.n_axes, sm.n_tdb)
+        super().__init__(FourierBasis(harmonics, samples or max(32, 8 * harmonics)), self.channels.scale())
         self.sm = sm
-        self.basis = FourierBasis(harmonics, samples or max(32, 8 * harmonics))
         self.unbalance = unit_unbalance(sm, phases_deg)
         self.phases_deg = tuple(phases_deg)
         self.gravity = gravity
@@ -139,12 +127,6 @@ class OrbitProblem:
         self._laws: dict[tuple[float, float], NonlinearLaws] = {}
         self.contact_softening = 1.0
         """The contact's penetration factor (1: the physical law); :meth:`rub_orbit` moves it."""
-        self.channels = Channels(sm.n_axes, sm.n_tdb)
-        self.scale = np.repeat(self.channels.scale(), self.basis.n_coef)
-
-    @property
-    def n_unknowns(self) -> int:
-        return self.channels.n_z * self.basis.n_coef
 
     def system(self, speed_rad_s: float) -> HarmonicSystem:
         return self._system(speed_rad_s)[0]
@@ -157,6 +139,9 @@ class OrbitProblem:
             hs = HarmonicSystem.build(self.sm, key, self.basis.harmonics, self.unbalance, self.gravity)
             self._systems[key] = (hs, self._real_gain(hs))
         return self._systems[key]
+
+    def gain(self, speed_rad_s: float) -> np.ndarray:
+        return self._system(speed_rad_s)[1]
 
     def laws(self, speed_rad_s: float) -> NonlinearLaws:
         key = (float(speed_rad_s), self.contact_softening)
@@ -184,84 +169,11 @@ class OrbitProblem:
         grav = self.basis.from_complex(hs.gravity.T)
         return mass_kg * unb + grav, unb
 
-    def residual(
-        self, y: np.ndarray, speed_rad_s: float, mass_kg: float, jacobian: bool = True
-    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """Scaled residual at scaled coefficients ``y``, its Jacobian in ``y`` and its derivative in the mass (per g).
-
-        Parameters
-        ----------
-        y
-            Coefficients divided by :attr:`scale`, flattened channel-major.
-        """
-        b = self.basis
-        nz, nc = self.channels.n_z, b.n_coef
-        c = (y * self.scale).reshape(nz, nc)
-        z = c @ b.synthesis.T
-        zdot = speed_rad_s * (c @ b.angular.T) @ b.synthesis.T
-        w, jz, jv = self.laws(speed_rad_s).evaluate(z, zdot)
-        wc = w @ b.analysis.T
-        _, greal = self._system(speed_rad_s)
-        ext, d_ext = self.external(speed_rad_s, mass_kg)
-        r = (c - (greal @ wc.ravel()).reshape(nz, nc) - ext).ravel() / self.scale
-        dr_dm = -(d_ext.ravel() / self.scale) * 1e-3
-        if not jacobian:
-            return r, None, dr_dm
-        dw = np.zeros((jz.shape[1], nc, nz, nc))
-        e, ed = b.synthesis, speed_rad_s * b.synthesis @ b.angular
-        iw, iz = np.nonzero(np.any(jz != 0.0, axis=0) | np.any(jv != 0.0, axis=0))
-        dw[iw, :, iz, :] = b.analysis @ (jz[:, iw, iz].T[:, :, None] * e + jv[:, iw, iz].T[:, :, None] * ed)
-        jac = np.eye(nz * nc) - (greal @ dw.reshape(-1, nz * nc)) * (self.scale[None, :] / self.scale[:, None])
-        return r, jac, dr_dm
-
-    def guess(self, speed_rad_s: float, mass_kg: float) -> np.ndarray:
-        """The linear response (contact-free, unsaturated), scaled."""
-        return self.external(speed_rad_s, mass_kg)[0].ravel() / self.scale
-
-    def newton(
-        self, y0: np.ndarray, speed_rad_s: float, mass_kg: float, max_iter: int = MAX_NEWTON
-    ) -> tuple[np.ndarray, bool, int, float]:
-        """Damped Newton iteration at fixed speed and mass from ``y0``; it gives up after
-        three steps in a row that its line search cannot make decrease the residual."""
-        y = y0.copy()
-        r, jac, _ = self.residual(y, speed_rad_s, mass_kg)
-        norm = float(np.max(np.abs(r)))
-        stalled = 0
-        for it in range(1, max_iter + 1):
-            if norm < NEWTON_TOL:
-                return y, True, it - 1, norm
-            step = np.linalg.solve(jac, r)
-            alpha = 1.0
-            while True:
-                yn = y - alpha * step
-                rn, jn, _ = self.residual(yn, speed_rad_s, mass_kg)
-                nn = float(np.max(np.abs(rn)))
-                if nn < norm or alpha < 1e-3:
-                    break
-                alpha *= 0.5
-            stalled = stalled + 1 if nn >= norm else 0
-            y, r, jac, norm = yn, rn, jn, nn
-            if stalled >= 3 or not np.isfinite(norm):
-                return y, False, it, norm
-        return y, norm < NEWTON_TOL, max_iter, norm
-
     def orbit(
         self, y: np.ndarray, speed_rad_s: float, mass_kg: float, converged: bool, iterations: int, residual: float
     ) -> Orbit:
-        c = (y * self.scale).reshape(self.channels.n_z, self.basis.n_coef)
+        c = (y * self.scale).reshape(self.n_z, self.basis.n_coef)
         return Orbit(float(speed_rad_s), float(mass_kg), c, converged, iterations, residual, self)
-
-    def solve(self, speed_rad_s: float, mass_kg: float, start: Orbit | np.ndarray | None = None) -> Orbit:
-        """The orbit at ``speed_rad_s`` (rad/s) and ``mass_kg`` per disk, by Newton from ``start``
-        (an orbit, scaled coefficients, or by default the linear response)."""
-        if start is None:
-            y0 = self.guess(speed_rad_s, mass_kg)
-        elif isinstance(start, Orbit):
-            y0 = self.scaled(start.coef)
-        else:
-            y0 = np.asarray(start, dtype=float)
-        y, ok, it, res = self.newton(y0, speed_rad_s, mass_kg)
-        return self.orbit(y, speed_rad_s, mass_kg, ok, it, res)
 
     def rub_orbit(self, speed_rad_s: float, mass_kg: float, softest: float = 1e-4) -> Orbit:
         """An orbit in contact, found by stiffening the contact from ``softest`` to the
@@ -292,11 +204,3 @@ class OrbitProblem:
         finally:
             self.contact_softening = 1.0
         return o if kappa >= 1.0 else replace(o, converged=False)
-
-    def scaled(self, coef: np.ndarray) -> np.ndarray:
-        """Scaled unknowns of coefficients ``coef`` given at this or another number of harmonics."""
-        nz, nc = self.channels.n_z, self.basis.n_coef
-        out = np.zeros((nz, nc))
-        k = min(nc, coef.shape[1])
-        out[:, :k] = coef[:, :k]
-        return out.ravel() / self.scale

@@ -24,8 +24,12 @@ from typing import Any
 
 import numpy as np
 
-from relev.model.orbits.balance import MAX_NEWTON, NEWTON_TOL, Orbit, OrbitProblem
+from relev.model.orbits.harmonic_balance import MAX_NEWTON, NEWTON_TOL, HarmonicBalance, PeriodicSolution
 
+MAX_TURN_DEG = 30.0
+"""The most the tangent may turn in one step."""
+COS_MAX_TURN = float(np.cos(np.radians(MAX_TURN_DEG)))
+SHORTEST_CHECKED_STEP = 0.02
 PARAMETER_UNITS = {"mass": 1e-3, "speed": 100.0}
 """The continuation parameter is solved in g (mass per disk) or in 100 rad/s (speed)."""
 
@@ -37,7 +41,7 @@ class Branch:
     parameter: str
     fixed_value: float
     """The other parameter's value: the speed (rad/s) for a mass branch, the mass (kg) for a speed branch."""
-    orbits: list[Orbit] = field(default_factory=list)
+    orbits: list[PeriodicSolution] = field(default_factory=list)
     folds: list[dict[str, float]] = field(default_factory=list)
     stopped: str = ""
 
@@ -59,7 +63,7 @@ class Branch:
 
 
 def _residual_fn(
-    problem: OrbitProblem, parameter: str, fixed: float
+    problem: HarmonicBalance, parameter: str, fixed: float
 ) -> Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray]]:
     unit = PARAMETER_UNITS[parameter]
     if parameter == "mass":
@@ -82,17 +86,17 @@ def _residual_fn(
 
 
 def continue_orbits(
-    problem: OrbitProblem,
+    problem: HarmonicBalance,
     parameter: str,
     fixed_value: float,
     start_value: float,
     stop: float,
-    start: Orbit | None = None,
+    start: PeriodicSolution | None = None,
     step: float | None = None,
     max_step: float | None = None,
     max_points: int = 400,
     direction: float | None = None,
-    until: Callable[[Orbit], str] | None = None,
+    until: Callable[[PeriodicSolution], str] | None = None,
 ) -> Branch:
     """Follow the branch through ``start`` (or the linear orbit) from ``start_value`` towards ``stop``.
 
@@ -143,13 +147,20 @@ def continue_orbits(
     while len(branch.orbits) < max_points:
         yp, pp = y + ds * tangent[:-1], p + ds * tangent[-1]
         yn, pn, ok, it = _correct(f, yp, pp, tangent)
+        # A corrector that lands behind the last point, or where the branch
+        # turns by more than MAX_TURN_DEG, may have jumped across a sharp fold
+        # onto another part of the branch: take the step shorter instead.
+        # Below SHORTEST_CHECKED_STEP the turn is taken as a kink of the branch
+        # (a contact that starts or ends within the revolution).
+        new_tangent = _tangent(f, yn, pn, tangent, None) if ok else tangent
+        ahead = float(np.append(yn - y, pn - p) @ tangent) > 0.0 and float(new_tangent @ tangent) > COS_MAX_TURN
+        ok = ok and (ahead or ds < SHORTEST_CHECKED_STEP)
         if not ok:
             ds *= 0.5
             if ds < 1e-4:
                 branch.stopped = "a step would not converge"
                 break
             continue
-        new_tangent = _tangent(f, yn, pn, tangent, None)
         orbit = problem.orbit(yn, *((fixed_value, pn * unit) if parameter == "mass" else (pn * unit, fixed_value)), True, it, 0.0)
         branch.orbits.append(orbit)
         arc.append(arc[-1] + ds)
@@ -213,7 +224,7 @@ def _correct(f: Callable, y: np.ndarray, p: float, tangent: np.ndarray) -> tuple
 
 
 def _fold(branch: Branch, arc: list[float], unit: float, parameter: str) -> dict[str, float]:
-    """The parameter's extremum on the parabola through the last three points, and the orbit nearest it."""
+    """The parameter's extremum on the parabola through the last three points, and the index of the orbit nearest it."""
     s = np.array(arc[-3:])
     pv = branch.parameter_values()[-3:] / unit
     coef = np.polyfit(s - s[1], pv, 2)
@@ -222,10 +233,4 @@ def _fold(branch: Branch, arc: list[float], unit: float, parameter: str) -> dict
         p_star = float(np.polyval(coef, np.clip(s_star, s[0] - s[1], s[2] - s[1])))
     else:
         p_star = float(pv[1])
-    nearest = branch.orbits[-2]
-    return {
-        parameter + ("_kg" if parameter == "mass" else "_rad_s"): p_star * unit,
-        "index": len(branch.orbits) - 2,
-        "max_contact_force_N": float(nearest.contact_force_N(64).max()),
-        "max_tdb_radius_m": float(nearest.tdb_radius_m(64).max()),
-    }
+    return {parameter + ("_kg" if parameter == "mass" else "_rad_s"): p_star * unit, "index": len(branch.orbits) - 2}

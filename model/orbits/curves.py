@@ -144,7 +144,8 @@ def fold_curve(
     Each fold starts from the one at the neighbouring speed (:func:`fold_near`);
     where that fails, from the rub at the seed's mass at that speed (carried
     there from speed to speed: a heavy rub is a full rub, smooth to follow),
-    brought down to just above the neighbouring fold's mass.
+    brought down to just above the neighbouring fold's mass. A speed still
+    without a fold is tried once more from its neighbours.
     """
     folds: dict[float, TurningPoint] = {}
     heavy: dict[float, Orbit] = {}
@@ -164,4 +165,15 @@ def fold_curve(
             folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
             if folds[w].converged:
                 last = folds[w]
+    # a speed both passes missed is tried again from its found neighbours, the far side first
+    grid = sorted(folds)
+    for k, w in enumerate(grid):
+        if folds[w].converged:
+            continue
+        for j in (k + 1, k - 1) if w < w0 else (k - 1, k + 1):
+            if 0 <= j < len(grid) and folds[grid[j]].converged:
+                tp = _carry(fold_near, problem, folds[grid[j]], w, 25.0, 0)
+                if tp.converged:
+                    folds[w] = tp
+                    break
     return folds, heavy

@@ -74,5 +74,9 @@ def simulated_orbit(
         disturbances=[disturbance] if disturbance else [],
     )
     run = simulate(sm, setup, options)
+    if run.partial:
+        # the run diverged or stopped: there is no revolution to fit
+        y = problem.guess(speed_rad_s, mass_kg)
+        return problem.orbit(y, speed_rad_s, mass_kg, False, 0, float("inf"))
     coef = fit_last_revolution(problem, run, speed_rad_s)
     return problem.solve(speed_rad_s, mass_kg, problem.scaled(coef))

@@ -33,8 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from relev.model.orbits.balance import MAX_NEWTON, NEWTON_TOL, Orbit, OrbitProblem
+from relev.model.orbits.balance import Orbit, OrbitProblem
 from relev.model.orbits.continuation import continue_orbits
+from relev.model.orbits.harmonic_balance import MAX_NEWTON, NEWTON_TOL
 
 GRAZING_TOL = 1e-5
 """Grazing is located to this fraction of the clearance."""
@@ -158,11 +159,19 @@ def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> Tur
         until=lambda o: "" if o.in_contact else "left contact",
     )
     solves = tp.solves + len(branch.orbits)
-    if not branch.folds:
-        return failed("fold", start.speed_rad_s, f"{tp.note}; continuation: {branch.stopped}", solves)
-    fold = branch.folds[0]
-    orbit = branch.orbits[fold["index"]]
-    return TurningPoint("fold", start.speed_rad_s, float(fold["mass_kg"]), orbit, True, solves, "by continuation in mass")
+    if branch.folds:
+        fold = branch.folds[0]
+        orbit = branch.orbits[fold["index"]]
+        return TurningPoint("fold", start.speed_rad_s, float(fold["mass_kg"]), orbit, True, solves, "by continuation in mass")
+    # Where the branch has kinks (a contact over part of the revolution) the
+    # tangent need not turn smoothly: a minimum of the mass inside the branch
+    # is its fold all the same.
+    masses = branch.parameter_values()
+    k = int(np.argmin(masses)) if len(masses) else 0
+    if 0 < k < len(masses) - 1:
+        note = "the smallest mass along the branch (continuation in mass; the branch has kinks)"
+        return TurningPoint("fold", start.speed_rad_s, float(masses[k]), branch.orbits[k], True, solves, note)
+    return failed("fold", start.speed_rad_s, f"{tp.note}; continuation: {branch.stopped}", solves)
 
 
 def fold_by_penetration(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> TurningPoint:

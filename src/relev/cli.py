@@ -154,6 +154,21 @@ def _orbits(p: argparse.ArgumentParser) -> None:
     p.add_argument("--validate", action="store_true", help="also compare six orbits with the high-fidelity simulator")
 
 
+SENSITIVITY_PARAMETERS = ("loop", "bias", "spacing", "disks", "tdb_mass", "friction")
+"""The parameters of :func:`relev.analysis.orbit_sensitivity.default_variants`."""
+
+
+def _sensitivity(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--harmonics", type=positive_int, default=5, metavar="H", help="harmonics of the running speed kept")
+    p.add_argument(
+        "--only",
+        nargs="+",
+        choices=SENSITIVITY_PARAMETERS,
+        metavar="PARAMETER",
+        help=f"run only these parameters' variants ({', '.join(SENSITIVITY_PARAMETERS)})",
+    )
+
+
 def _map(p: argparse.ArgumentParser) -> None:
     _grid(p)
     p.add_argument("--force", type=positive_float, metavar="N", default=D.MAP_FORCE_N, help="disturbance force on Disk 2, N")
@@ -322,6 +337,13 @@ SUBCOMMANDS = (
         "out/orbits",
         _orbits,
         "relev.orbit_commands:cmd_orbits",
+    ),
+    Subcommand(
+        "sensitivity",
+        "minimum rub unbalance against each rig parameter the paper does not state, by periodic orbits",
+        "out/sensitivity",
+        _sensitivity,
+        "relev.orbit_commands:cmd_sensitivity",
     ),
     Subcommand(
         "recover",

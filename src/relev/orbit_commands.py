@@ -9,11 +9,13 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.orbit_map import orbit_map
+from relev.analysis.orbit_sensitivity import default_variants, sensitivity
 from relev.analysis.orbit_validation import validate_point
 from relev.command import emit, out_dir, strictly_increasing
 from relev.model.orbits.balance import OrbitProblem
 from relev.model.output import write_json
 from relev.model.progress import log
+from relev.model.rig import load_rig
 from relev.model.simulation.assembly import load_models
 from relev.sim_commands import speed_grid
 
@@ -55,4 +57,18 @@ def cmd_orbits(args: argparse.Namespace) -> dict[str, Any]:
         d["validation"] = rows
     write_json(o / "orbits.json", d)
     emit(args.json, d, lambda: "\n".join(d["map"]))
+    return d
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> dict[str, Any]:
+    rig = load_rig(args.rig)
+    variants = [v for v in default_variants(rig) if not args.only or v.parameter in args.only]
+    o = out_dir(args.out)
+    t0 = time.perf_counter()
+    res = sensitivity(rig, variants, harmonics=args.harmonics)
+    d = res.to_dict()
+    d["time_s"] = time.perf_counter() - t0
+    d["figures"] = [str(p) for p in res.plot(o / "sensitivity", args.pdf)]
+    write_json(o / "sensitivity.json", d)
+    emit(args.json, d, lambda: "\n".join(d["table"]))
     return d
