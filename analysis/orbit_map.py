@@ -39,7 +39,8 @@ from relev.model.simulation.inputs import Disturbance
 SEED_BLOW = Disturbance("disk2", 600.0, 0.02, 0.1, 90.0)
 """The blow of the seed simulation: ``relev map``'s 600 N for 0.1 s on Disk 2."""
 SEED_REVOLUTIONS = 200
-FLOQUET_SAMPLES = 128
+FLOQUET_SAMPLES = 256
+"""Magnus intervals per revolution: the multipliers change by under 0.01 from 256 to 512."""
 SEED_CANDIDATES = 8
 
 

@@ -48,6 +48,8 @@ SPEEDS_RAD_S = (750.0, 800.0, 850.0, 900.0, 950.0, 1000.0, 1047.0)
 SEED_MASSES_KG = (20e-3, 25e-3)
 """Heavy masses where each variant's rub branch is seeded by simulation."""
 PAPER_MASSES_KG = (7.5e-3, 10e-3)
+PAPER_SPEED_BAND_RAD_S = (740.0, 940.0)
+"""The paper's recovery speed is not stated; it lies in this band (Section 5)."""
 CRITICAL_TOLERANCE = 0.03
 """A layout keeps the calibration if its first flexural critical is within 3 % of 840 rad/s."""
 
@@ -60,6 +62,8 @@ class Variant:
     label: str
     why: str
     apply: Callable[[Rig], Rig] = field(repr=False)
+    departs: str = ""
+    """The stated number this variant gives up, if any (it then probes a lever, not a plausible rig)."""
 
 
 def _redesigned(rig: Rig) -> Rig:
@@ -68,6 +72,16 @@ def _redesigned(rig: Rig) -> Rig:
 
 def _controller(**changes: float) -> Callable[[Rig], Rig]:
     return lambda rig: _redesigned(dataclasses.replace(rig, controller=dataclasses.replace(rig.controller, **changes)))
+
+
+def _damping(factor: float) -> Callable[[Rig], Rig]:
+    """``c_me`` times ``factor``, the loop re-designed to it."""
+
+    def apply(rig: Rig) -> Rig:
+        amb = dataclasses.replace(rig.amb, equivalent_damping_n_s_m=rig.amb.equivalent_damping_n_s_m * factor)
+        return _redesigned(dataclasses.replace(rig, amb=amb))
+
+    return apply
 
 
 def _tdb(**changes: float) -> Callable[[Rig], Rig]:
@@ -128,6 +142,13 @@ def default_variants(rig: Rig) -> list[Variant]:
         Variant("loop", "derivative filter 4 kHz", loop_why, _controller(derivative_filter_hz=4000.0)),
         Variant("loop", "integral corner x3", loop_why, _controller(integral_a_m_s=3.0 * g.integral_a_m_s)),
         Variant(
+            "loop",
+            "c_me x1.5",
+            "the damping lever itself: matched at 840 rad/s, the corners above move c_eq by under 5 % up to 1047 rad/s",
+            _damping(1.5),
+            departs="c_me",
+        ),
+        Variant(
             "bias",
             "bias x0.8, capacity kept",
             "bias 2.97 A with the force coefficient raised to keep 500 N; the current limit equals the bias in the model",
@@ -140,6 +161,18 @@ def default_variants(rig: Rig) -> list[Variant]:
             _amb_inboard(0.015),
         ),
         Variant("spacing", "AMB-TDB 90 mm", "AMBs 30 mm further inboard", _amb_inboard(0.030)),
+        Variant(
+            "spacing",
+            "AMB-TDB 75 mm, disks +-160 mm",
+            "the 75 mm spacing with the outer disks moved to bring the first critical back to 840 rad/s",
+            lambda r: _outer_disks(0.16)(_amb_inboard(0.015)(r)),
+        ),
+        Variant(
+            "spacing",
+            "AMB-TDB 90 mm, disks +-140 mm",
+            "the 90 mm spacing with the outer disks moved to bring the first critical back to 840 rad/s",
+            lambda r: _outer_disks(0.14)(_amb_inboard(0.030)(r)),
+        ),
         Variant("disks", "outer disks +-160 mm", "Figure 1(d) is not available; outer disks 20 mm inboard", _outer_disks(0.16)),
         Variant("disks", "outer disks +-200 mm", "outer disks 20 mm outboard", _outer_disks(0.20)),
         Variant("tdb_mass", "TDB ring 0.25 kg", "a bare ring, light housing", _tdb(moving_mass_kg=0.5 * t.moving_mass_kg)),
@@ -170,6 +203,8 @@ class VariantResult:
     def keeps_calibration(self) -> bool:
         return abs(self.first_flexural_rad_s / 840.0 - 1.0) <= CRITICAL_TOLERANCE
 
+    departs: str = ""
+
     def min_fold(self, max_speed_rad_s: float) -> tuple[float, float]:
         """The smallest fold mass (kg) at speeds up to ``max_speed_rad_s``, and its speed."""
         pts = [(m, w) for w, m in self.fold_kg.items() if w <= max_speed_rad_s and np.isfinite(m)]
@@ -187,6 +222,7 @@ class VariantResult:
             "why": self.why,
             "first_flexural_rad_s": self.first_flexural_rad_s,
             "keeps_calibration": self.keeps_calibration,
+            "departs_from_paper": self.departs,
             "loop_stable": self.max_real_part_per_s < 0.0,
             "max_real_part_per_s": self.max_real_part_per_s,
             "figure2_band_rad_s": self.figure2_band_rad_s,
@@ -273,6 +309,7 @@ class SensitivityResult:
             band = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in r.figure2_band_rad_s) or "none"
             co = " / ".join(", ".join(f"{w:.0f}" for w in r.coexists(m)) or "-" for m in PAPER_MASSES_KG)
             stable = "" if r.max_real_part_per_s < 0.0 else " (loop unstable)"
+            stable += f" (not the paper's {r.departs})" if r.departs else ""
             rows.append(
                 f"| {r.parameter} | {r.label}{stable} | {r.first_flexural_rad_s:.0f}{'' if r.keeps_calibration else ' (off)'} "
                 f"| {band} | {r.k_eq_n_m[1000.0] / 1e3:.0f} kN/m, {r.c_eq_n_s_m[1000.0]:.0f} N s/m "
@@ -298,10 +335,13 @@ class SensitivityResult:
         for ax, p in zip(axes.flat, params):
             for r in [self.base, *[v for v in self.variants if v.parameter == p]]:
                 w = np.array(sorted(r.fold_kg))
-                style = {"color": "k", "lw": 2} if r is self.base else {"ls": "--" if r.keeps_calibration else ":"}
+                plausible = r.keeps_calibration and not r.departs
+                style = {"color": "k", "lw": 2} if r is self.base else {"ls": "--" if plausible else ":"}
                 ax.plot(w, [r.fold_kg[x] * 1e3 for x in w], marker="o", ms=3, label=r.label, **style)
             for m in PAPER_MASSES_KG:
                 ax.axhline(m * 1e3, color="#3182bd", lw=0.8)
+                ax.annotate(f"paper {m * 1e3:g} g", (ax.get_xlim()[0], m * 1e3), fontsize=6, va="bottom", color="#3182bd")
+            ax.axvspan(*PAPER_SPEED_BAND_RAD_S, color="0.9", zorder=0)
             ax.axvline(self.motor_limit_rad_s, color="0.4", ls="--", lw=0.8)
             ax.set_title(p, fontsize=9)
             ax.legend(fontsize=6)
@@ -309,9 +349,11 @@ class SensitivityResult:
             ax.set_visible(False)
         for ax in axes[-1]:
             ax.set_xlabel("rotor speed (rad/s)")
-        for ax in axes[:, 0]:
-            ax.set_ylabel("minimum rub unbalance (g per disk)")
-        title = "Rub fold against speed per unstated parameter (base rig in black; dotted: off the 840 rad/s calibration)"
+        fig.supylabel("minimum rub unbalance (g per disk at 35 mm)", fontsize=9)
+        title = (
+            "Rub fold against speed per unstated parameter: base rig in black; dotted: off the 840 rad/s critical "
+            "or a stated number; grey: the paper's 740-940 rad/s; dashed line: motor limit"
+        )
         fig.suptitle(title, fontsize=9)
         return save_figure(fig, path_stem, pdf)
 
@@ -330,7 +372,9 @@ def sensitivity(
     prog.update(1)
     out = []
     for k, v in enumerate(variants):
-        out.append(evaluate_variant(v.apply(rig), v.parameter, v.label, v.why, speeds_rad_s, harmonics, seed)[0])
+        res = evaluate_variant(v.apply(rig), v.parameter, v.label, v.why, speeds_rad_s, harmonics, seed)[0]
+        res.departs = v.departs
+        out.append(res)
         prog.update(k + 2)
     prog.close()
     return SensitivityResult(base, out, rig.max_speed_rad_s)

@@ -1,11 +1,11 @@
 """Stability of an orbit from its Floquet multipliers.
 
-The model is linearised about the orbit over each of ``samples`` intervals
-of the revolution: the rotor and rings (on a Ritz basis, below), the
-controller states and the currents, with the AMB force law, the saturation
-and the contact (normal stiffness, friction) at their tangents averaged over
-the interval. The monodromy matrix is the product of the exact exponentials
-of these piecewise-constant systems; the orbit is asymptotically stable when every multiplier lies
+The model is linearised about the orbit: the rotor and rings (on a Ritz
+basis, below), the controller states and the currents, with the AMB force
+law, the saturation and the contact (normal stiffness, friction) at their
+tangents. The monodromy matrix is the product over ``samples`` intervals of
+the revolution of fourth-order Magnus steps (the exponential of the system
+at the interval's two Gauss points and their commutator); the orbit is asymptotically stable when every multiplier lies
 inside the unit circle.
 
 The mechanical part is projected on the modes below ``cutoff_rad_s`` of the
@@ -40,8 +40,6 @@ from relev.model.orbits.harmonics import FourierBasis
 
 CUTOFF_RAD_S = 2.0e5
 """Ritz modes kept below this frequency (the contact's own modes lie near 3e4 rad/s)."""
-SUB_SAMPLES = 8
-"""Points per interval whose tangents are averaged."""
 STABILITY_MARGIN = 1e-6
 """A multiplier within this of the unit circle is reported as neutral, not stable."""
 
@@ -120,19 +118,17 @@ def floquet(orbit: Orbit, samples: int | None = None, cutoff_rad_s: float = CUTO
         a0[rows, :r] = bcc @ sx[k : k + 1]
     a0[ii:, ii:] = -wa * np.eye(na)
 
-    # Each interval takes the mean of the tangents at SUB_SAMPLES points in it:
-    # the contact's tangent stiffness is unbounded at its onset, and a single
-    # sample landing there would stand for the whole interval.
-    fine = FourierBasis(pb.basis.harmonics, basis.samples * SUB_SAMPLES)
-    theta = (np.arange(fine.samples) + 0.5) * 2 * np.pi / fine.samples
-    z = np.stack([fine.evaluate(orbit.coef, t) for t in theta], axis=1)
-    zdot = speed * np.stack([fine.evaluate(orbit.coef @ fine.angular.T, t) for t in theta], axis=1)
-    _, jz_fine, jv_fine = pb.laws(speed).evaluate(z, zdot)
-    jz = jz_fine.reshape(basis.samples, SUB_SAMPLES, *jz_fine.shape[1:]).mean(axis=1)
-    jv = jv_fine.reshape(basis.samples, SUB_SAMPLES, *jv_fine.shape[1:]).mean(axis=1)
-    h = 2 * np.pi / speed / basis.samples
-    phi = np.eye(n_x)
-    for m in range(basis.samples):
+    # Fourth-order Magnus steps: the system at the two Gauss points of each
+    # interval, with their commutator.
+    period = 2 * np.pi / speed
+    h = period / basis.samples
+    gauss = np.array([0.5 - np.sqrt(3) / 6, 0.5 + np.sqrt(3) / 6])
+    theta = 2 * np.pi * ((np.arange(basis.samples)[:, None] + gauss[None, :]) / basis.samples).ravel()
+    z = np.stack([basis.evaluate(orbit.coef, t) for t in theta], axis=1)
+    zdot = speed * np.stack([basis.evaluate(orbit.coef @ basis.angular.T, t) for t in theta], axis=1)
+    _, jz, jv = pb.laws(speed).evaluate(z, zdot)
+
+    def system(m: int) -> np.ndarray:
         a = a0.copy()
         dfdx = kx + np.diag(jz[m][na : 2 * na, ch.x])
         dfdi = ki + np.diag(jz[m][na : 2 * na, ch.i])
@@ -147,7 +143,13 @@ def floquet(orbit: Orbit, samples: int | None = None, cutoff_rad_s: float = CUTO
             cols = slice(iz + k * nc, iz + (k + 1) * nc)
             a[ii + k, cols] = wa * dsat[k] * cc[0]
             a[ii + k, :r] += wa * dsat[k] * dc[0, 0] * sx[k]
-        phi = sl.expm(a * h) @ phi
+        return a
+
+    phi = np.eye(n_x)
+    for m in range(basis.samples):
+        a1, a2 = system(2 * m), system(2 * m + 1)
+        omega = 0.5 * h * (a1 + a2) + (np.sqrt(3) / 12) * h**2 * (a2 @ a1 - a1 @ a2)
+        phi = sl.expm(omega) @ phi
     mult = np.linalg.eigvals(phi)
     order = np.argsort(-np.abs(mult))
     mult = mult[order]

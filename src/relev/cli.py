@@ -165,7 +165,7 @@ def _sensitivity(p: argparse.ArgumentParser) -> None:
         nargs="+",
         choices=SENSITIVITY_PARAMETERS,
         metavar="PARAMETER",
-        help=f"run only these parameters' variants ({', '.join(SENSITIVITY_PARAMETERS)})",
+        help=f"run only these parameters' variants ({', '.join(SENSITIVITY_PARAMETERS)}) (default: all)",
     )
 
 

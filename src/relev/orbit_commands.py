@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.orbit_map import orbit_map
-from relev.analysis.orbit_sensitivity import default_variants, sensitivity
+from relev.analysis.orbit_sensitivity import PAPER_MASSES_KG, PAPER_SPEED_BAND_RAD_S, default_variants, sensitivity
 from relev.analysis.orbit_validation import validate_point
 from relev.command import emit, out_dir, strictly_increasing
 from relev.model.orbits.balance import OrbitProblem
@@ -19,9 +19,6 @@ from relev.model.rig import load_rig
 from relev.model.simulation.assembly import load_models
 from relev.sim_commands import speed_grid
 
-PAPER_MASSES_KG = (7.5e-3, 10.0e-3)
-PAPER_SPEED_BAND_RAD_S = (740.0, 940.0)
-"""The paper's recovery speed is not stated; it lies in this band (Section 5)."""
 MOTOR_LIMIT_RAD_S = 1047.0
 VALIDATION_POINTS = (
     (900.0, 8e-3, "free"),
