@@ -190,6 +190,7 @@ def orbit_map(
     progress: bool = True,
     seed: tuple[float, float] | None = None,
     start: Orbit | None = None,
+    grid_orbits: bool = True,
 ) -> OrbitMap:
     """Branches at each speed of the grid (see module docstring).
 
@@ -203,6 +204,10 @@ def orbit_map(
         Harmonics of the running speed kept.
     stability
         Floquet multipliers of each rub orbit on the grid.
+    grid_orbits
+        Solve the rub orbits at the grid's masses (their forces, radii and
+        stability); without them the map has the folds and grazing only,
+        which is all the co-existence region needs.
     seed
         (speed, mass) of the simulated rub the rub branch starts from
         (default: the first of up to ``SEED_CANDIDATES`` grid points, heaviest
@@ -241,7 +246,8 @@ def orbit_map(
         if fold is None:
             notes.append("no rub orbit reached at this speed")
         fold_kg = fold.mass_kg if fold is not None and fold.converged else float("nan")
-        orbits = _rub_orbits(problem, heavy[w], fold_kg, masses, stability) if w in heavy and np.isfinite(fold_kg) else {}
+        solve = grid_orbits and w in heavy and np.isfinite(fold_kg)
+        orbits = _rub_orbits(problem, heavy[w], fold_kg, masses, stability) if solve else {}
         graze_kg = graze.mass_kg if graze is not None and graze.converged else float("nan")
         lines.append(SpeedLine(w, graze_kg, fold_kg, orbits, "; ".join(notes)))
         prog.update(j + 1)

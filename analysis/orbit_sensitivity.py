@@ -51,7 +51,10 @@ PAPER_MASSES_KG = (7.5e-3, 10e-3)
 PAPER_SPEED_BAND_RAD_S = (740.0, 940.0)
 """The paper's recovery speed is not stated; it lies in this band (Section 5)."""
 CRITICAL_TOLERANCE = 0.03
-"""A layout keeps the calibration if its first flexural critical is within 3 % of 840 rad/s."""
+"""A variant keeps the calibration if its first flexural critical is within 3 % of 840 rad/s ..."""
+BAND_TOLERANCE_RAD_S = 40.0
+"""... and its three-disk 13.5 g band above the clearance ends within 40 rad/s of the paper's 740 and 940 rad/s
+(the base rig's ends are 12 rad/s off)."""
 
 
 @dataclass(frozen=True)
@@ -200,8 +203,18 @@ class VariantResult:
     time_s: float = 0.0
 
     @property
-    def keeps_calibration(self) -> bool:
+    def keeps_critical(self) -> bool:
         return abs(self.first_flexural_rad_s / 840.0 - 1.0) <= CRITICAL_TOLERANCE
+
+    @property
+    def keeps_figure2(self) -> bool:
+        """One band above the clearance, each end within ``BAND_TOLERANCE_RAD_S`` of the paper's 740-940 rad/s."""
+        bands = self.figure2_band_rad_s
+        return len(bands) == 1 and all(abs(x - y) <= BAND_TOLERANCE_RAD_S for x, y in zip(bands[0], PAPER_SPEED_BAND_RAD_S))
+
+    @property
+    def keeps_calibration(self) -> bool:
+        return self.keeps_critical and self.keeps_figure2
 
     departs: str = ""
 
@@ -221,6 +234,8 @@ class VariantResult:
             "label": self.label,
             "why": self.why,
             "first_flexural_rad_s": self.first_flexural_rad_s,
+            "keeps_critical": self.keeps_critical,
+            "keeps_figure2_band": self.keeps_figure2,
             "keeps_calibration": self.keeps_calibration,
             "departs_from_paper": self.departs,
             "loop_stable": self.max_real_part_per_s < 0.0,
@@ -307,11 +322,12 @@ class SensitivityResult:
         for r in [self.base, *self.variants]:
             fmin, wmin = r.min_fold(self.motor_limit_rad_s)
             band = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in r.figure2_band_rad_s) or "none"
+            band += "" if r.keeps_figure2 else " (off)"
             co = " / ".join(", ".join(f"{w:.0f}" for w in r.coexists(m)) or "-" for m in PAPER_MASSES_KG)
             stable = "" if r.max_real_part_per_s < 0.0 else " (loop unstable)"
             stable += f" (not the paper's {r.departs})" if r.departs else ""
             rows.append(
-                f"| {r.parameter} | {r.label}{stable} | {r.first_flexural_rad_s:.0f}{'' if r.keeps_calibration else ' (off)'} "
+                f"| {r.parameter} | {r.label}{stable} | {r.first_flexural_rad_s:.0f}{'' if r.keeps_critical else ' (off)'} "
                 f"| {band} | {r.k_eq_n_m[1000.0] / 1e3:.0f} kN/m, {r.c_eq_n_s_m[1000.0]:.0f} N s/m "
                 f"| {fmin * 1e3:.1f} at {wmin:.0f} | {co} |"
             )
@@ -351,8 +367,8 @@ class SensitivityResult:
             ax.set_xlabel("rotor speed (rad/s)")
         fig.supylabel("minimum rub unbalance (g per disk at 35 mm)", fontsize=9)
         title = (
-            "Rub fold against speed per unstated parameter: base rig in black; dotted: off the 840 rad/s critical "
-            "or a stated number; grey: the paper's 740-940 rad/s; dashed line: motor limit"
+            "Rub fold against speed per unstated parameter: base rig in black; dotted: off the 840 rad/s critical, "
+            "the Figure 2 band or a stated number; grey: the paper's 740-940 rad/s; dashed line: motor limit"
         )
         fig.suptitle(title, fontsize=9)
         return save_figure(fig, path_stem, pdf)

@@ -1,15 +1,16 @@
 """Harmonic-balance orbits against the high-fidelity simulator.
 
-Each point runs the simulator at constant speed: from the linear orbit for a
-contact-free orbit, through ``relev map``'s blow for a rub orbit, and
-compares its last revolutions with the orbit there. A run whose
+Each point runs the simulator at constant speed (or decelerating to it from an
+approach speed): from the linear orbit for a contact-free orbit, through
+``relev map``'s blow for a rub orbit, and compares its last revolutions with
+the orbit there. A run whose
 revolutions repeat within ``PERIODIC_TOLERANCE`` has settled on a synchronous
 (periodic) orbit; the Floquet multipliers predict whether it should.
 
 Examples
 --------
 >>> from relev.model.simulation.assembly import load_models
->>> from relev.model.orbits.balance import OrbitProblem
+>>> from relev.model.orbits.balance import Orbit, OrbitProblem
 >>> rig, _, sm = load_models()
 >>> row = validate_point(OrbitProblem(sm, 3), 1000.0, 5e-3, "free", revolutions=40)
 >>> row["radius_error"] < 0.03, row["simulation_periodic"]
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from relev.analysis.orbit_map import FLOQUET_SAMPLES, SEED_BLOW, SEED_REVOLUTIONS
-from relev.model.orbits.balance import OrbitProblem
+from relev.model.orbits.balance import Orbit, OrbitProblem
 from relev.model.orbits.floquet import floquet
 from relev.model.orbits.seed import SEED_OPTIONS, fit_last_revolution, simulated_orbit
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
@@ -32,6 +33,9 @@ from relev.model.simulation.runner import SimOptions, simulate
 PERIODIC_TOLERANCE = 0.01
 """Largest revolution-to-revolution change of the mean TDB force (or radius), relative."""
 COMPARED_REVOLUTIONS = 10
+APPROACH_START_S = 0.2
+APPROACH_S = 1.0
+"""The deceleration from the approach speed, after the blow."""
 
 
 def validate_point(
@@ -41,25 +45,36 @@ def validate_point(
     branch: str,
     revolutions: int = SEED_REVOLUTIONS,
     options: SimOptions | None = None,
+    orbit: Orbit | None = None,
+    approach_rad_s: float | None = None,
 ) -> dict[str, Any]:
     """One row of the validation table: radius and force of the orbit and of the simulation.
 
     ``branch`` is ``"free"`` or ``"rub"``. Radii are the largest rotor-to-ring
     distance at the more loaded TDB (m); forces its mean contact force (N).
+    The orbit is ``orbit`` if given, else solved (free) or refined from a
+    simulated rub (rub). With ``approach_rad_s`` the run starts there (with
+    the blow) and decelerates to ``speed_rad_s`` over ``APPROACH_S``: where the
+    linear orbit at ``speed_rad_s`` would pass the AMB clearance, the rub is
+    reached from a speed where it is not.
     """
     opt = options or SimOptions(step_s=1e-5, energy_audit=False, progress=False)
-    if branch == "rub":
-        orbit = simulated_orbit(problem, speed_rad_s, mass_kg, SEED_BLOW, SEED_REVOLUTIONS, SEED_OPTIONS)
-        disturbances = [SEED_BLOW]
-    elif branch == "free":
-        orbit = problem.solve(speed_rad_s, mass_kg)
-        disturbances = []
-    else:
+    if branch not in ("free", "rub"):
         raise ValueError(f"branch must be 'free' or 'rub', not {branch!r}")
+    if orbit is None and branch == "rub":
+        orbit = simulated_orbit(problem, speed_rad_s, mass_kg, SEED_BLOW, SEED_REVOLUTIONS, SEED_OPTIONS)
+    elif orbit is None:
+        orbit = problem.solve(speed_rad_s, mass_kg)
+    disturbances = [SEED_BLOW] if branch == "rub" else []
     period = 2 * np.pi / speed_rad_s
-    setup = SimSetup(
-        revolutions * period, SpeedProfile.constant(speed_rad_s), problem.unbalance.scaled(mass_kg), disturbances=disturbances
-    )
+    if approach_rad_s is None:
+        speed, lead_s = SpeedProfile.constant(speed_rad_s), 0.0
+    else:
+        speed, lead_s = (
+            SpeedProfile.ramp(APPROACH_START_S, APPROACH_START_S + APPROACH_S, approach_rad_s, speed_rad_s),
+            (APPROACH_START_S + APPROACH_S),
+        )
+    setup = SimSetup(lead_s + revolutions * period, speed, problem.unbalance.scaled(mass_kg), disturbances=disturbances)
     run = simulate(problem.sm, setup, opt)
     ch = run.channels
     t = ch["time_s"]
@@ -81,6 +96,7 @@ def validate_point(
         "speed_rad_s": speed_rad_s,
         "mass_kg": mass_kg,
         "branch": branch,
+        "approach_from_rad_s": approach_rad_s,
         "tdb": names[j],
         "converged": orbit.converged,
         "orbit_radius_m": float(radii[j]),

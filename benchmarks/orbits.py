@@ -1,10 +1,12 @@
 """Co-existence map by periodic orbits against ``relev map``, on the same grid.
 
-Run: ``python benchmarks/orbits.py [--repeats N]``. Times ``relev map`` (blow
-and settle at each point, two workers) and :func:`relev.analysis.orbit_map.orbit_map`
-(harmonic balance and continuation, one process; with and without the
-Floquet multipliers) alternately in one process, and prints the medians and
-their ratio to ``relev map``'s time. The issue's goal is 1/20.
+Run: ``python benchmarks/orbits.py [--repeats N]``. Times ``relev map``
+(blow and settle at each point, two workers) and
+:func:`relev.analysis.orbit_map.orbit_map` (harmonic balance, one process:
+with the rub orbits on the grid and their Floquet multipliers, without the
+multipliers, and the folds and grazing alone, which is all the co-existence
+region needs) alternately in one process, and prints the medians and their
+ratio to ``relev map``'s time; the target ratio is 1/20.
 """
 
 from __future__ import annotations
@@ -30,14 +32,19 @@ def main() -> None:
     speeds = np.arange(a, b + 0.5 * step, step)
     masses = np.array(MAP_MASSES_G) * 1e-3
     _, _, sm = load_models()
-    times: dict[str, list[float]] = {"relev map (2 workers)": [], "orbit map, with Floquet": [], "orbit map, no Floquet": []}
+    variants = {
+        "orbit map, with Floquet": {"stability": True},
+        "orbit map, no Floquet": {"stability": False},
+        "folds and grazing only": {"stability": False, "grid_orbits": False},
+    }
+    times: dict[str, list[float]] = {"relev map (2 workers)": [], **{k: [] for k in variants}}
     for _ in range(args.repeats):
         t = time.perf_counter()
         coexistence_map(speeds, masses, Disturbance("disk2", MAP_FORCE_N, 0.5, MAP_DURATION_S, 90.0), progress=False)
         times["relev map (2 workers)"].append(time.perf_counter() - t)
-        for label, stab in (("orbit map, with Floquet", True), ("orbit map, no Floquet", False)):
+        for label, kw in variants.items():
             t = time.perf_counter()
-            orbit_map(sm, speeds, masses, stability=stab, progress=False)
+            orbit_map(sm, speeds, masses, progress=False, **kw)
             times[label].append(time.perf_counter() - t)
     base = statistics.median(times["relev map (2 workers)"])
     print(f"grid: {len(speeds)} speeds x {len(masses)} masses, {args.repeats} repeats alternated")

@@ -139,6 +139,7 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     """The pipeline's wiring, with every part's function replaced by a recorder."""
     from relev import linear_commands as lc
     from relev import ocp_commands as oc
+    from relev import orbit_commands as rc
     from relev import results
     from relev import sim_commands as sc
     from relev import sweep_commands as wc
@@ -156,6 +157,7 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
         (lc, ("run_amb", "run_campbell", "run_bode", "run_reduce")),
         (sc, ("run_map",)),
         (oc, ("run_schedules", "run_reduction_replay")),
+        (rc, ("run_orbits", "run_sensitivity")),
         (wc, ("run_sweep", "run_robustness")),
     ):
         for n in names:
@@ -170,7 +172,8 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
 
     done = results.run_results(None, tmp_path, pdf=True, echo=False)
     linear = ["amb", "campbell", "bode", "bode_controller", "reduce"]
-    rest = ["map", "schedules_m22g_tdb", "schedules_m24g_tdb", "recover", "reduction_replay_m22g", "atlas", "robustness_m22g"]
+    rest = ["map", "orbits", "sensitivity", "schedules_m22g_tdb", "schedules_m24g_tdb", "recover"]
+    rest += ["reduction_replay_m22g", "atlas", "robustness_m22g"]
     assert sorted(done) == sorted([*linear, *results.RESULT_SCENARIOS, *rest])
     by = {}
     for name, args, kw in calls:

@@ -87,7 +87,9 @@ def floquet(orbit: Orbit, samples: int | None = None, cutoff_rad_s: float = CUTO
         ``max_multiplier`` (modulus), ``stable``, ``multipliers`` (the six of
         largest modulus, as ``[real, imag]``), ``kind`` of the critical one
         (``fold`` for a real multiplier above +1, ``flip`` below -1,
-        ``torus`` for a complex pair: quasi-periodic motion), and ``n_states``.
+        ``torus`` for a complex pair: quasi-periodic motion), the frequency
+        a departure oscillates at, modulo the running speed
+        (``departure_frequency_rad_s``: half the speed for a flip), and ``n_states``.
     """
     pb = orbit.problem
     sm = pb.sm
@@ -160,6 +162,9 @@ def floquet(orbit: Orbit, samples: int | None = None, cutoff_rad_s: float = CUTO
         "max_multiplier": mmax,
         "stable": mmax < 1.0 - STABILITY_MARGIN,
         "kind": kind,
+        # the critical multiplier's angle: the frequency (modulo the running
+        # speed) that a departure from the orbit oscillates at
+        "departure_frequency_rad_s": float(abs(np.angle(top))) / (2 * np.pi) * speed,
         "multipliers": [[float(m.real), float(m.imag)] for m in mult[:6]],
         "n_states": n_x,
         "samples": basis.samples,

@@ -93,7 +93,7 @@ class HarmonicSystem:
     unbalance (``unbalance[k]``, per unit of its masses) and to gravity (``gravity[k]``).
 
     ``mech_*`` keep the rotor-and-ring coordinates (``n`` per harmonic) behind
-    each, to rebuild the whole state of an orbit (:mod:`relev.model.orbits.state`).
+    each, from which the whole mechanical state of an orbit follows.
     """
 
     sm: SimModel

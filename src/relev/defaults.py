@@ -40,6 +40,7 @@ RESULT_PARTS = (
     "reduce",
     "scenarios",
     "map",
+    "orbits",
     "schedules",
     "recover",
     "reduction_replay",
@@ -50,6 +51,8 @@ RESULT_SCENARIOS = ("fig3", "fig4", "fig5", "fig6", "fig7")
 # the map of the results: wider than relev map's default
 RESULT_MAP_SPEEDS_RAD_S = (850.0, 1300.0, 25.0)
 RESULT_MAP_MASSES_G = [7.5, 10, 12.5, 15, 17.5, 20, 22.5, 25]
+# the periodic-orbit map of the results: the same masses, a finer and wider speed grid
+RESULT_ORBIT_SPEEDS_RAD_S = (740.0, 1300.0, 20.0)
 # case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
 # so the closed-loop arm runs on the first few
 ROBUSTNESS_CASES = {"m22g": 4}

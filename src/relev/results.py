@@ -33,6 +33,7 @@ from relev.defaults import (
     RESULT_MAP_MASSES_G,
     RESULT_MAP_SPEEDS_RAD_S,
     RESULT_MAYBE_NOTHING_CASES,
+    RESULT_ORBIT_SPEEDS_RAD_S,
     RESULT_PARTS,
     RESULT_SCENARIOS,
     ROBUSTNESS_CASES,
@@ -174,6 +175,16 @@ def run_results(
             pdf=pdf,
         )
         part("map", d, sc.map_text)
+    if "orbits" in parts:
+        from relev import orbit_commands as rc
+
+        log("results: periodic orbits")
+        d = rc.run_orbits(
+            rig, root / "orbits", speeds=RESULT_ORBIT_SPEEDS_RAD_S, masses_g=RESULT_MAP_MASSES_G, validate=True, pdf=pdf
+        )
+        part("orbits", d, rc.orbits_text)
+        log("results: sensitivity of the rub fold")
+        part("sensitivity", rc.run_sensitivity(rig, root / "orbits", pdf=pdf), rc.sensitivity_text)
     if "schedules" in parts:
         from relev import ocp_commands as oc
 

@@ -64,6 +64,44 @@ def _schedule_cell(b: dict[str, Any] | None) -> str:
     return f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
 
 
+def _orbit_lines(root: Path) -> list[str]:
+    """The periodic-orbit map's folds and grazing, its validation table and the sensitivity table."""
+    om = _load(root / "orbits" / "orbits.json")
+    lines: list[str] = []
+    if om:
+        lines += ["## Periodic orbits (`orbits/orbits.png`)", "", "```", *om["map"], "```", ""]
+        cells = [
+            (w, f, g)
+            for w, f, g in zip(om["speeds_rad_s"], om["min_rub_mass_kg"], om["grazing_mass_kg"])
+            if round(w) % 100 in (0, 40)
+        ]
+        lines += [
+            "| rad/s | " + " | ".join(f"{w:.0f}" for w, _, _ in cells) + " |",
+            "|---|" + "---|" * len(cells),
+            "| rub fold (g per disk) | " + " | ".join("-" if f is None else f"{f * 1e3:.1f}" for _, f, _ in cells) + " |",
+            "| grazing (g per disk) | " + " | ".join("-" if g is None else f"{g * 1e3:.1f}" for _, _, g in cells) + " |",
+            "",
+        ]
+    rows = (om or {}).get("validation", [])
+    if rows:
+        lines += _table_head(
+            "### Orbits against the simulator",
+            "| rad/s | g per disk | branch | radius: orbit / run | mean force: orbit / run | Floquet | run periodic |",
+        )
+        for r in rows:
+            force = f"{r['orbit_mean_force_N']:.0f} / {r['simulation_mean_force_N']:.0f} N" if r["branch"] == "rub" else "-"
+            lines.append(
+                f"| {r['speed_rad_s']:.0f} | {r['mass_kg'] * 1e3:g} | {r['branch']} | {_mm(r['orbit_radius_m'])} / "
+                f"{_mm(r['simulation_radius_m'])} | {force} | {r['max_multiplier']:.3f} ({r['critical_kind']}) | "
+                f"{'yes' if r['simulation_periodic'] else 'no'} |"
+            )
+        lines.append("")
+    sens = _load(root / "orbits" / "sensitivity.json")
+    if sens:
+        lines += ["## The rub fold against unstated parameters (`orbits/sensitivity.png`)", "", *sens["table"], ""]
+    return lines
+
+
 def write_index(root: Path) -> Path:
     lines = [
         "# relev results",
@@ -179,6 +217,7 @@ def write_index(root: Path) -> Path:
     cmap = _load(root / "coexistence" / "coexistence.json")
     if cmap:
         lines += ["## Co-existence map (`coexistence/coexistence.png`)", "", "```", *cmap["map"], "```", ""]
+    lines += _orbit_lines(root)
     recs = sorted((root / "recovery").glob("*/summary.json")) if (root / "recovery").exists() else []
     if recs:
         lines += _table_head(
