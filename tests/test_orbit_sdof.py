@@ -56,7 +56,7 @@ class ClearanceOscillator(HarmonicBalance):
         return evaluate
 
 
-def integrated_amplitude(w: float, force_n: float, x0: float, v0: float, periods: int = 60) -> float:
+def integrated_amplitude(w: float, force_n: float, x0: float, v0: float, periods: int = 40) -> float:
     """Largest |x| over the last period of a time integration started at ``(x0, v0)``."""
 
     def rhs(t: float, s: np.ndarray) -> list[float]:

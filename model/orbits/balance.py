@@ -123,7 +123,7 @@ class OrbitProblem(HarmonicBalance):
         self.unbalance = unit_unbalance(sm, phases_deg)
         self.phases_deg = tuple(phases_deg)
         self.gravity = gravity
-        self._systems: dict[float, tuple[HarmonicSystem, np.ndarray]] = {}
+        self._systems: dict[float, tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._laws: dict[tuple[float, float], NonlinearLaws] = {}
         self.contact_softening = 1.0
         """The contact's penetration factor (1: the physical law); :meth:`rub_orbit` moves it."""
@@ -131,13 +131,16 @@ class OrbitProblem(HarmonicBalance):
     def system(self, speed_rad_s: float) -> HarmonicSystem:
         return self._system(speed_rad_s)[0]
 
-    def _system(self, speed_rad_s: float) -> tuple[HarmonicSystem, np.ndarray]:
+    def _system(self, speed_rad_s: float) -> tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]:
+        """The harmonic system, its real gain, and the unbalance and gravity responses as real coefficients."""
         key = float(speed_rad_s)
         if key not in self._systems:
             if len(self._systems) > 64:
                 self._systems.clear()
             hs = HarmonicSystem.build(self.sm, key, self.basis.harmonics, self.unbalance, self.gravity)
-            self._systems[key] = (hs, self._real_gain(hs))
+            unb = self.basis.from_complex(hs.unbalance.T)
+            grav = self.basis.from_complex(hs.gravity.T)
+            self._systems[key] = (hs, self._real_gain(hs), unb, grav)
         return self._systems[key]
 
     def gain(self, speed_rad_s: float) -> np.ndarray:
@@ -164,9 +167,7 @@ class OrbitProblem(HarmonicBalance):
     def external(self, speed_rad_s: float, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
         """Coefficients ``(n_z, n_coef)`` of the linear response to the unbalance and gravity,
         and their derivative in the mass per disk (per kg)."""
-        hs = self.system(speed_rad_s)
-        unb = self.basis.from_complex(hs.unbalance.T)
-        grav = self.basis.from_complex(hs.gravity.T)
+        _, _, unb, grav = self._system(speed_rad_s)
         return mass_kg * unb + grav, unb
 
     def orbit(

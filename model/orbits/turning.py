@@ -35,7 +35,7 @@ import numpy as np
 
 from relev.model.orbits.balance import Orbit, OrbitProblem
 from relev.model.orbits.continuation import continue_orbits
-from relev.model.orbits.harmonic_balance import MAX_NEWTON, NEWTON_TOL
+from relev.model.orbits.harmonic_balance import NEWTON_TOL
 
 GRAZING_TOL = 1e-5
 """Grazing is located to this fraction of the clearance."""
@@ -43,6 +43,7 @@ FOLD_TOL = 1e-6
 """The fold's ``dm/dq`` (g per unit of ``q``) is driven below this."""
 MAX_SEARCH = 30
 NO_START = "no rub orbit at the start"
+PENETRATION_NEWTON = 10
 
 
 @dataclass
@@ -113,7 +114,9 @@ def at_penetration(
     multiplies the residual tenfold); returns ``dm/dq`` (g) too."""
     n = len(y)
     f, a, norm = _bordered(problem, pen, speed, q, y, g)
-    for _ in range(MAX_NEWTON // 2):
+    # from a first-order predictor Newton's method converges in a few steps where
+    # it converges at all: a point that needs more is dropped for a shorter step
+    for _ in range(PENETRATION_NEWTON):
         if norm < NEWTON_TOL:
             rhs = np.zeros(n + 1)
             rhs[n] = 1.0
