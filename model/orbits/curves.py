@@ -24,7 +24,15 @@ from collections.abc import Callable
 import numpy as np
 
 from relev.model.orbits.balance import Orbit, OrbitProblem
-from relev.model.orbits.turning import Penetration, TurningPoint, at_penetration, failed, grazing, rub_fold
+from relev.model.orbits.turning import (
+    Penetration,
+    TurningPoint,
+    at_penetration,
+    failed,
+    grazing,
+    rub_fold,
+    tangent_predictor,
+)
 
 
 def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> TurningPoint:
@@ -117,23 +125,6 @@ def carry(
         return o
     mid = carry(problem, orbit, 0.5 * (orbit.speed_rad_s + w), 0.5 * (orbit.mass_kg + m), depth + 1)
     return carry(problem, mid, w, m, depth + 1) if mid.converged else o
-
-
-def tangent_predictor(problem: OrbitProblem, orbit: Orbit, speed_rad_s: float, mass_kg: float) -> np.ndarray:
-    """Scaled unknowns at ``(speed_rad_s, mass_kg)`` to first order from ``orbit``
-    (the speed derivative by a forward difference)."""
-    y = problem.scaled(orbit.coef)
-    w0, m0 = orbit.speed_rad_s, orbit.mass_kg
-    r, jac, dr_dg = problem.residual(y, w0, m0)
-    rhs = dr_dg * (mass_kg - m0) * 1e3
-    if speed_rad_s != w0:
-        dw = 1e-6 * w0
-        r2, _, _ = problem.residual(y, w0 + dw, m0, jacobian=False)
-        rhs = rhs + (r2 - r) / dw * (speed_rad_s - w0)
-    try:
-        return y - np.linalg.solve(jac, rhs)
-    except np.linalg.LinAlgError:
-        return y
 
 
 def fold_curve(

@@ -44,6 +44,8 @@ FOLD_TOL = 1e-6
 MAX_SEARCH = 30
 NO_START = "no rub orbit at the start"
 PENETRATION_NEWTON = 10
+SCAN_STEP_KG = 0.02e-3
+MAX_SCAN = 200
 
 
 @dataclass
@@ -144,7 +146,8 @@ def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> Tur
     Searches in the penetration (:func:`fold_by_penetration`); where that
     branch cannot be followed (a contact that comes and goes within the
     revolution puts kinks in it), follows the branch down in mass by
-    pseudo-arclength continuation instead.
+    pseudo-arclength continuation instead, and where that stalls at a kink,
+    scans on down in mass in ``SCAN_STEP_KG`` steps.
     """
     tp = fold_by_penetration(problem, start, rel_step)
     if tp.converged or tp.note == NO_START:
@@ -174,7 +177,39 @@ def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> Tur
     if 0 < k < len(masses) - 1:
         note = "the smallest mass along the branch (continuation in mass; the branch has kinks)"
         return TurningPoint("fold", start.speed_rad_s, float(masses[k]), branch.orbits[k], True, solves, note)
-    return failed("fold", start.speed_rad_s, f"{tp.note}; continuation: {branch.stopped}", solves)
+    # last, a plain scan down in mass from the lightest orbit reached: Newton's
+    # method at fixed mass steps over kinks that stall the arclength corrector
+    last = branch.orbits[k] if len(masses) else start
+    steps = 0
+    while steps < MAX_SCAN:
+        steps += 1
+        m = last.mass_kg - SCAN_STEP_KG
+        o = problem.solve(last.speed_rad_s, m, tangent_predictor(problem, last, last.speed_rad_s, m))
+        if not (o.converged and o.in_contact):
+            break
+        last = o
+    solves += steps
+    if last is start or steps == MAX_SCAN:
+        return failed("fold", start.speed_rad_s, f"{tp.note}; continuation: {branch.stopped}", solves)
+    note = f"an upper bound: the lightest rub a scan down in mass reaches in {SCAN_STEP_KG * 1e3:g} g steps"
+    return TurningPoint("fold", start.speed_rad_s, float(last.mass_kg), last, True, solves, note)
+
+
+def tangent_predictor(problem: OrbitProblem, orbit: Orbit, speed_rad_s: float, mass_kg: float) -> np.ndarray:
+    """Scaled unknowns at ``(speed_rad_s, mass_kg)`` to first order from ``orbit``
+    (the speed derivative by a forward difference)."""
+    y = problem.scaled(orbit.coef)
+    w0, m0 = orbit.speed_rad_s, orbit.mass_kg
+    r, jac, dr_dg = problem.residual(y, w0, m0)
+    rhs = dr_dg * (mass_kg - m0) * 1e3
+    if speed_rad_s != w0:
+        dw = 1e-6 * w0
+        r2, _, _ = problem.residual(y, w0 + dw, m0, jacobian=False)
+        rhs = rhs + (r2 - r) / dw * (speed_rad_s - w0)
+    try:
+        return y - np.linalg.solve(jac, rhs)
+    except np.linalg.LinAlgError:
+        return y
 
 
 def fold_by_penetration(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> TurningPoint:
