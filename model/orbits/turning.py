@@ -2,13 +2,16 @@
 
 The rub branch is parametrised by its synchronous penetration
 ``q = sum |Z_1|^2 / c^2`` over the TDB gaps (``Z_1`` the first harmonic of
-the rotor-minus-ring displacement, ``c`` the TDB clearance). ``q`` grows
-monotonically from the free branch through grazing and the unstable middle
-branch to the stable rub, while the mass per disk turns at the folds. At
+the rotor-minus-ring displacement, ``c`` the TDB clearance). Through the
+fold ``q`` keeps changing the same way while the mass per disk turns. At
 fixed ``q`` the orbit and its mass solve the harmonic balance with one more
 equation, and the same bordered Jacobian gives ``dm/dq``. The minimum rub
-unbalance is then the root of ``dm/dq`` on the rub side, found by a bracketed
+unbalance is then the root of ``dm/dq``, found by stepping in ``q`` towards
+lighter masses until ``dm/dq`` changes sign and closing the bracket by a
 secant (Illinois) search, each point started from the last by its tangent.
+Where the contact starts and ends within the revolution the branch has
+kinks that stop this search; :func:`rub_fold` then falls back on
+continuation in mass and, last, on a scan down in mass.
 
 Grazing, the largest mass with a contact-free orbit, is the root of
 ``max_theta |gap| - c`` along the free branch, found by a secant in the mass.
