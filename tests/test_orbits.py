@@ -81,6 +81,19 @@ def test_rub_orbit_against_the_simulator(sm, rub22):
     assert np.ptp(means) / np.mean(means) > 0.1
 
 
+def test_stable_rub_below_the_critical_is_where_a_decelerated_run_settles(sm):
+    """Floquet and the simulator agree on a stable rub: 760 rad/s, 22.5 g, reached from 1150 rad/s."""
+    from relev.analysis.orbit_map import orbit_map
+    from relev.analysis.orbit_validation import validate_point
+
+    m = orbit_map(sm, [760.0, 1150.0], [22.5e-3], stability=True, progress=False)
+    o = m.speeds[0].rub_orbits[22.5e-3]
+    assert o.stability["stable"]
+    row = validate_point(o.problem, 760.0, 22.5e-3, "rub", 400, orbit=o, approach_rad_s=1150.0)
+    assert row["simulation_periodic"] and row["stability_agrees"]
+    assert row["force_error"] < 1e-3 and row["radius_error"] < 1e-4
+
+
 def test_floquet_converges_in_samples_and_basis(rub22):
     a = floquet(rub22, 256)["max_multiplier"]
     b = floquet(rub22, 512)["max_multiplier"]
