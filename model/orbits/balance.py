@@ -19,7 +19,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -126,10 +126,7 @@ class OrbitProblem(HarmonicBalance):
         self._systems: dict[float, tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]] = {}
         self._laws: dict[tuple[float, float], NonlinearLaws] = {}
         self.contact_softening = 1.0
-        """The contact's penetration factor (1: the physical law); :meth:`rub_orbit` moves it."""
-
-    def system(self, speed_rad_s: float) -> HarmonicSystem:
-        return self._system(speed_rad_s)[0]
+        """The contact's penetration factor (1: the physical law; 0: no contact, as grazing is solved)."""
 
     def _system(self, speed_rad_s: float) -> tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]:
         """The harmonic system, its real gain, and the unbalance and gravity responses as real coefficients."""
@@ -175,33 +172,3 @@ class OrbitProblem(HarmonicBalance):
     ) -> Orbit:
         c = (y * self.scale).reshape(self.n_z, self.basis.n_coef)
         return Orbit(float(speed_rad_s), float(mass_kg), c, converged, iterations, residual, self)
-
-    def rub_orbit(self, speed_rad_s: float, mass_kg: float, softest: float = 1e-4) -> Orbit:
-        """An orbit in contact, found by stiffening the contact from ``softest`` to the
-        physical law in geometric steps, each solved from the last.
-
-        Where both a contact-free and a rub orbit exist, a soft contact has only
-        the rub: the linear orbit crosses the clearance, so the soft contact
-        carries the rotor from the start.
-        """
-        kappa, y = softest, None
-        factor = 10.0
-        try:
-            self.contact_softening = kappa
-            o = self.solve(speed_rad_s, mass_kg)
-            while o.converged and kappa < 1.0:
-                y = self.scaled(o.coef)
-                trial = min(1.0, kappa * factor)
-                self.contact_softening = trial
-                o2 = self.solve(speed_rad_s, mass_kg, y)
-                if o2.converged:
-                    kappa, o = trial, o2
-                    factor = min(factor * 2.0, 10.0)
-                elif factor > 1.05:
-                    factor = factor**0.5
-                else:
-                    o = o2
-                    break
-        finally:
-            self.contact_softening = 1.0
-        return o if kappa >= 1.0 else replace(o, converged=False)

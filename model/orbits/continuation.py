@@ -20,7 +20,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
@@ -48,18 +47,6 @@ class Branch:
     def parameter_values(self) -> np.ndarray:
         """The parameter (kg or rad/s, SI) at each orbit."""
         return np.array([o.mass_kg if self.parameter == "mass" else o.speed_rad_s for o in self.orbits])
-
-    def max_contact_force_N(self) -> np.ndarray:
-        return np.array([float(o.contact_force_N(64).max()) for o in self.orbits])
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "parameter": self.parameter,
-            "fixed_value": self.fixed_value,
-            "stopped": self.stopped,
-            "folds": self.folds,
-            "orbits": [o.summary() for o in self.orbits],
-        }
 
 
 def _residual_fn(

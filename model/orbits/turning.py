@@ -64,16 +64,6 @@ class TurningPoint:
     solves: int
     note: str = ""
 
-    def to_dict(self) -> dict[str, object]:
-        return {
-            "kind": self.kind,
-            "speed_rad_s": self.speed_rad_s,
-            "mass_kg": self.mass_kg,
-            "converged": self.converged,
-            "newton_solves": self.solves,
-            "note": self.note,
-        }
-
 
 def failed(kind: str, speed_rad_s: float, note: str, solves: int = 0) -> TurningPoint:
     return TurningPoint(kind, float(speed_rad_s), float("nan"), None, False, solves, note)
