@@ -34,6 +34,16 @@ from relev.model.orbits.turning import (
     tangent_predictor,
 )
 
+MAX_SPEED_STEP_RAD_S = 25.0
+"""A turning point is carried in speed steps of at most this."""
+
+
+def _outwards(speeds_rad_s: list[float] | np.ndarray, w0: float) -> tuple[list[float], list[float]]:
+    """The speeds from ``w0`` up, and those below it from ``w0`` down: the two ways a curve is carried."""
+    above = sorted(float(w) for w in speeds_rad_s if w >= w0)
+    below = sorted((float(w) for w in speeds_rad_s if w < w0), reverse=True)
+    return above, below
+
 
 def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> TurningPoint:
     """The rub fold at ``speed_rad_s``, started from the fold ``last`` at another speed.
@@ -67,7 +77,7 @@ def track(
     problem: OrbitProblem,
     start: TurningPoint,
     speeds_rad_s: list[float] | np.ndarray,
-    max_speed_step_rad_s: float = 25.0,
+    max_speed_step_rad_s: float = MAX_SPEED_STEP_RAD_S,
 ) -> dict[float, TurningPoint]:
     """The turning point found by ``near`` (:func:`fold_near` or :func:`grazing_near`) at each
     of ``speeds_rad_s``, carried from ``start``.
@@ -79,10 +89,7 @@ def track(
     out: dict[float, TurningPoint] = {}
     if not start.converged:
         return out
-    w0 = start.speed_rad_s
-    above = sorted(float(w) for w in speeds_rad_s if w >= w0)
-    below = sorted((float(w) for w in speeds_rad_s if w < w0), reverse=True)
-    for side in (above, below):
+    for side in _outwards(speeds_rad_s, start.speed_rad_s):
         last = start
         for w in side:
             tp = _carry(near, problem, last, w, max_speed_step_rad_s, 0)
@@ -141,15 +148,13 @@ def fold_curve(
     folds: dict[float, TurningPoint] = {}
     heavy: dict[float, Orbit] = {}
     w0 = seed.speed_rad_s
-    above = sorted(float(w) for w in speeds_rad_s if w >= w0)
-    below = sorted((float(w) for w in speeds_rad_s if w < w0), reverse=True)
-    for side in (above, below):
+    for side in _outwards(speeds_rad_s, w0):
         rub, last = seed, None
         for w in side:
             rub_w = carry(problem, rub, w)
             if rub_w.converged and rub_w.in_contact:
                 rub = heavy[w] = rub_w
-            tp = _carry(fold_near, problem, last, w, 25.0, 0) if last is not None else None
+            tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0) if last is not None else None
             if (tp is None or not tp.converged) and w in heavy:
                 near = carry(problem, heavy[w], mass_kg=1.03 * last.mass_kg) if last is not None else heavy[w]
                 tp = rub_fold(problem, near if near.converged and near.in_contact else heavy[w])
@@ -163,7 +168,7 @@ def fold_curve(
             continue
         for j in (k + 1, k - 1) if w < w0 else (k - 1, k + 1):
             if 0 <= j < len(grid) and folds[grid[j]].converged:
-                tp = _carry(fold_near, problem, folds[grid[j]], w, 25.0, 0)
+                tp = _carry(fold_near, problem, folds[grid[j]], w, MAX_SPEED_STEP_RAD_S, 0)
                 if tp.converged:
                     folds[w] = tp
                     break
