@@ -234,10 +234,17 @@ def orbit_map(
             if rub0.converged and rub0.in_contact:
                 break
     seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
-    prog = Progress("orbit map", len(speeds), "speeds", progress)
+    # two steps per speed: its fold, then the rub orbits on the grid
+    prog = Progress("orbit map", 2 * len(speeds), "steps", progress)
     first = grazing(problem, float(speeds[0]))
     grazes = track(grazing_near, problem, first, speeds)
-    folds, heavy = fold_curve(problem, rub0, speeds) if seed_info["in_contact"] else ({}, {})
+    searched: list[float] = []
+
+    def fold_done(w: float) -> None:
+        searched.append(w)
+        prog.update(len(searched), f"fold at {w:g} rad/s")
+
+    folds, heavy = fold_curve(problem, rub0, speeds, fold_done) if seed_info["in_contact"] else ({}, {})
     lines: list[SpeedLine] = []
     for j, w in enumerate(map(float, speeds)):
         graze = grazes.get(w)
@@ -250,6 +257,6 @@ def orbit_map(
         orbits = _rub_orbits(problem, heavy[w], fold_kg, masses, stability) if solve else {}
         graze_kg = graze.mass_kg if graze is not None and graze.converged else float("nan")
         lines.append(SpeedLine(w, graze_kg, fold_kg, orbits, "; ".join(notes)))
-        prog.update(j + 1)
+        prog.update(len(speeds) + j + 1, f"orbits at {w:g} rad/s")
     prog.close()
     return OrbitMap(speeds, masses, lines, harmonics, tuple(phases_deg), seed_info, rub0 if seed_info["in_contact"] else None)

@@ -135,7 +135,10 @@ def carry(
 
 
 def fold_curve(
-    problem: OrbitProblem, seed: Orbit, speeds_rad_s: list[float] | np.ndarray
+    problem: OrbitProblem,
+    seed: Orbit,
+    speeds_rad_s: list[float] | np.ndarray,
+    on_speed: Callable[[float], None] | None = None,
 ) -> tuple[dict[float, TurningPoint], dict[float, Orbit]]:
     """The rub fold at each speed, from the rub orbit ``seed``, and the rub at ``seed``'s mass at each speed.
 
@@ -143,7 +146,8 @@ def fold_curve(
     where that fails, from the rub at the seed's mass at that speed (carried
     there from speed to speed: a heavy rub is a full rub, smooth to follow),
     brought down to just above the neighbouring fold's mass. A speed still
-    without a fold is tried once more from its neighbours.
+    without a fold is tried once more from its neighbours. ``on_speed`` is
+    called with each speed once its first search has ended.
     """
     folds: dict[float, TurningPoint] = {}
     heavy: dict[float, Orbit] = {}
@@ -161,6 +165,8 @@ def fold_curve(
             folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
             if folds[w].converged:
                 last = folds[w]
+            if on_speed is not None:
+                on_speed(w)
     # a speed both passes missed is tried again from its found neighbours, the far side first
     grid = sorted(folds)
     for k, w in enumerate(grid):
