@@ -22,6 +22,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -265,8 +266,6 @@ def evaluate_variant(
 
     ``start`` (a rub orbit, typically the base rig's) is tried as the seed first.
     """
-    import time
-
     t0 = time.perf_counter()
     rotor = build_rotor(rig)
     res = campbell(equivalent_bearing_system(rotor, rig), rotor.nodes_m, np.linspace(0, 1500, 16))
@@ -282,7 +281,17 @@ def evaluate_variant(
     seed = None
     if max_real < 0.0:
         sm = build_sim_model(rig, rotor)
-        om = orbit_map(sm, list(speeds_rad_s), list(SEED_MASSES_KG), harmonics, stability=False, progress=False, start=start)
+        # the folds and grazing only: the rub orbits at the seed masses are not reported
+        om = orbit_map(
+            sm,
+            list(speeds_rad_s),
+            list(SEED_MASSES_KG),
+            harmonics,
+            stability=False,
+            progress=False,
+            start=start,
+            grid_orbits=False,
+        )
         folds = {s.speed_rad_s: s.min_rub_mass_kg for s in om.speeds}
         grazes = {s.speed_rad_s: s.grazing_mass_kg for s in om.speeds}
         seed = om.seed_orbit

@@ -70,10 +70,8 @@ def validate_point(
     if approach_rad_s is None:
         speed, lead_s = SpeedProfile.constant(speed_rad_s), 0.0
     else:
-        speed, lead_s = (
-            SpeedProfile.ramp(APPROACH_START_S, APPROACH_START_S + APPROACH_S, approach_rad_s, speed_rad_s),
-            (APPROACH_START_S + APPROACH_S),
-        )
+        lead_s = APPROACH_START_S + APPROACH_S
+        speed = SpeedProfile.ramp(APPROACH_START_S, lead_s, approach_rad_s, speed_rad_s)
     setup = SimSetup(lead_s + revolutions * period, speed, problem.unbalance.scaled(mass_kg), disturbances=disturbances)
     run = simulate(problem.sm, setup, opt)
     ch = run.channels
