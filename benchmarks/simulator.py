@@ -12,7 +12,12 @@ of a compiled Newmark prototype of the same model, for each lever:
 * the step: fixed 1e-5 s, 2e-5 s and 5e-6 s;
 * the free step (``SimOptions.free_step_s``): 4e-5 s clear of contact with
   1e-5 s in and near it, and 2e-5 s with 5e-6 s (the pair that keeps the
-  first impact within 0.3 %).
+  first impact within 0.3 %);
+* the feedback interface (:mod:`relev.model.simulation.feedback`): the
+  scenario's strategies run as sampled strategies at 20 kHz and 10 kHz
+  (:func:`relev.analysis.sampled_strategies.as_sampled`) instead of the
+  kernel's per-step law, and an idle strategy at 20 kHz on top of the
+  kernel's law, which is the interface's own cost.
 
 What each lever costs in accuracy is measured by
 ``benchmarks/simulator_accuracy.py``; the side-by-side comparison with ROSS
@@ -27,25 +32,55 @@ import argparse
 import json
 import statistics
 import time
+from dataclasses import replace
 
-from relev.analysis.scenario import load_scenario
-from relev.analysis.scenario_run import run_scenario
-from relev.model.rig import load_rig
-from relev.model.rotor import build_rotor
-from relev.model.simulation.runner import SimOptions
+from relev.analysis.sampled_strategies import as_sampled
+from relev.analysis.scenario import Scenario, load_scenario
+from relev.analysis.scenario_run import ScenarioRun, run_scenario
+from relev.model.rig import Rig, load_rig
+from relev.model.rotor import Rotor, build_rotor
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.feedback import Command
+from relev.model.simulation.runner import SimOptions, simulate
 
 PROTOTYPE_S_PER_S = 0.34
-# (step s, free step s or None, energy audit); the first is the CLI default
+# (step s, free step s or None, energy audit, strategies); the first is the CLI default.
+# strategies: "kernel" (the kernel's per-step law), "sampled R" (as_sampled at R Hz),
+# "idle" (the kernel's law plus a strategy at 20 kHz that commands nothing)
 CONFIGS = (
-    (1e-5, None, True),
-    (1e-5, None, False),
-    (2e-5, None, True),
-    (5e-6, None, True),
-    (1e-5, 4e-5, True),
-    (1e-5, 4e-5, False),
-    (5e-6, 2e-5, True),
+    (1e-5, None, True, "kernel"),
+    (1e-5, None, False, "kernel"),
+    (2e-5, None, True, "kernel"),
+    (5e-6, None, True, "kernel"),
+    (1e-5, 4e-5, True, "kernel"),
+    (1e-5, 4e-5, False, "kernel"),
+    (5e-6, 2e-5, True, "kernel"),
+    (1e-5, None, True, "sampled 20000"),
+    (1e-5, None, True, "sampled 10000"),
+    (1e-5, None, True, "idle"),
 )
 RECORD_S = 1e-4
+
+
+class Idle:
+    """A strategy that reads a measurement and commands nothing."""
+
+    rate_hz = 20_000.0
+
+    def start(self, layout: object) -> None:
+        pass
+
+    def update(self, measurement: object) -> Command:
+        return Command()
+
+
+def run(sc: Scenario, rig: Rig, rotor: Rotor, opt: SimOptions, strategies: str) -> ScenarioRun:
+    """The scenario with its strategies run as ``strategies`` says (see CONFIGS)."""
+    if strategies == "kernel":
+        return run_scenario(sc, rig, rotor, opt)
+    setup = sc.setup(rotor, rig)
+    setup = replace(setup, strategies=[Idle()]) if strategies == "idle" else as_sampled(setup, float(strategies.split()[1]))
+    return ScenarioRun(sc, simulate(build_sim_model(rig, rotor), setup, opt), rig)
 
 
 def main() -> None:
@@ -65,16 +100,16 @@ def main() -> None:
     last = {}
     for _ in range(args.repeats):
         for c in CONFIGS:
-            step, free, audit = c
+            step, free, audit, strategies = c
             # samples every 0.1 ms, or the whole number of free steps above it
             opt = SimOptions(step_s=step, record_every=round(RECORD_S / step), energy_audit=audit, progress=False)
             opt = opt.with_free_step(free)
-            run = run_scenario(sc, rig, rotor, opt)
-            walls[c].append(run.result.wall_time_s / run.result.simulated_time_s)
-            last[c] = run
+            done = run(sc, rig, rotor, opt, strategies)
+            walls[c].append(done.result.wall_time_s / done.result.simulated_time_s)
+            last[c] = done
     default = statistics.median(walls[CONFIGS[0]])
     for c in CONFIGS:
-        step, free, audit = c
+        step, free, audit, strategies = c
         r = last[c].result
         med = statistics.median(walls[c])
         rows.append(
@@ -82,6 +117,7 @@ def main() -> None:
                 "step_s": step,
                 "free_step_s": free,
                 "energy_audit": audit,
+                "strategies": strategies,
                 "median_wall_per_simulated_s": med,
                 "min": min(walls[c]),
                 "max": max(walls[c]),
@@ -108,11 +144,12 @@ def main() -> None:
         return
     print(f"{sc.name} on the full model ({rotor.n_dof} rotor DOF); first run incl. JIT {first:.1f} s")
     print(f"run status: {rows[0]['run_status']} ({rows[0]['simulated_s']:.3f} s simulated)")
-    print("step (s)  free (s)  audit  median s/s  [min, max]       steps/s  us/step  x default  x prototype  outcome")
+    print("step (s)  free (s)  audit  strategies     median s/s  [min, max]       steps/s  us/step  x default  x proto  outcome")
     for r in rows:
         free = f"{r['free_step_s']:.0e}" if r["free_step_s"] else "-    "
         print(
-            f"{r['step_s']:.0e}   {free}     {'on ' if r['energy_audit'] else 'off'}    {r['median_wall_per_simulated_s']:.3f}"
+            f"{r['step_s']:.0e}   {free}     {'on ' if r['energy_audit'] else 'off'}    {r['strategies']:13s}  "
+            f"{r['median_wall_per_simulated_s']:.3f}"
             f"   [{r['min']:.3f}, {r['max']:.3f}]   {r['steps_per_simulated_s']:7.0f}  {r['cost_per_step_us']:6.2f}"
             f"   {r['ratio_to_default']:7.2f}    {r['ratio_to_prototype']:7.2f}   {r['outcome']}"
         )

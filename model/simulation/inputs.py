@@ -1,9 +1,10 @@
 """Exogenous inputs of a simulation: speed, disturbances, AMB and TDB commands.
 
 Everything here is a plain function of time (and of the rotation angle for
-synchronous signals), evaluated on the step grid of each chunk. Feedback
-strategies that need the rotor state live in the kernel (the TDB follow law,
-:class:`FollowSchedule`) so that they act without delay.
+synchronous signals), evaluated on the step grid of each chunk. The
+idealised TDB follow law (:class:`FollowSchedule`) reads the rotor's true
+position at every step in the kernel; sampled feedback on what a rig
+measures runs through :mod:`relev.model.simulation.feedback`.
 
 Examples
 --------
@@ -21,6 +22,8 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+
+from relev.model.simulation.feedback import Sensors, Strategy
 
 
 @dataclass(frozen=True)
@@ -183,3 +186,7 @@ class SimSetup:
     follow: list[FollowSchedule] = field(default_factory=list)
     inputs: list[InputSource] = field(default_factory=list)
     start_s: float = 0.0
+    strategies: list[Strategy] = field(default_factory=list)
+    """Sampled feedback on the rig's measurements (:mod:`relev.model.simulation.feedback`)."""
+    sensors: Sensors = field(default_factory=Sensors)
+    """What the strategies' measurements hold, and their noise."""

@@ -41,6 +41,7 @@ from relev.model.progress import Progress
 from relev.model.simulation import kernel as K
 from relev.model.simulation.assembly import SimModel, discrete_controller
 from relev.model.simulation.energy import energy_audit, stored_energy
+from relev.model.simulation.feedback import FeedbackLoop, Layout
 from relev.model.simulation.inputs import SimSetup
 from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
@@ -324,6 +325,7 @@ def simulate(
         snapshots.append(st.copy())
         snap_steps.pop(0)
     free = ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h)
+    loop = _feedback_loop(sm, setup, opt)
     wall0 = time.perf_counter()
     while done < n_total:
         # a fixed step keeps the long chunks (and their rounding: y is taken from q at each chunk start)
@@ -354,47 +356,59 @@ def simulate(
         par = _par(sm, law, opt, w_mid)
         par[K.P_GUARD] = opt.guard_m if c > 1 else 0.0
         touched = float(np.sum(stats[2 :: K.N_TDB_STATS]))
-        code, steps, nr = K.run_steps(
-            n_steps,
-            hc,
-            t0,
-            st.q,
-            st.v,
-            st.a,
-            fac.dia,
-            fac.bw,
-            *fac.blocks,
-            fac.sinv,
-            fac.zt,
-            y_idx,
-            y_val,
-            grav,
-            e_pattern[0],
-            e_pattern[1],
-            groups,
-            exo,
-            st.ctrl_z,
-            *ctrls[c],
-            st.cur,
-            st.usat,
-            u_add,
-            sm.tdb_dofs,
-            sm.axis_tdb,
-            st.piston,
-            st.demand,
-            p_ext,
-            follow,
-            st.f_nl,
-            st.lam,
-            par,
-            sm.out_rows,
-            rec[n_rec:],
-            opt.record_every // c,
-            done // c,
-            acc,
-            opt.newton_tol,
-            stats,
-        )
+        steps = nr = 0
+        code = K.OK
+        if loop is not None:
+            loop.keyphasor.observe(t, theta)
+        while steps < n_steps and code == K.OK:
+            # a strategy's update ends a stretch: its held command fills the rows that follow
+            s1 = n_steps if loop is None else min(n_steps, steps + loop.steps_to_next(done + steps))
+            if loop is not None:
+                loop.update(done + steps, float(t[steps]), st.q, st.cur, st.piston)
+                loop.apply(u_add[steps + 1 : s1 + 1], p_ext[steps + 1 : s1 + 1])
+            code, k_steps, k_rec = K.run_steps(
+                s1 - steps,
+                hc,
+                float(t[steps]),
+                st.q,
+                st.v,
+                st.a,
+                fac.dia,
+                fac.bw,
+                *fac.blocks,
+                fac.sinv,
+                fac.zt,
+                y_idx,
+                y_val,
+                grav,
+                e_pattern[0],
+                e_pattern[1],
+                groups,
+                exo[steps:],
+                st.ctrl_z,
+                *ctrls[c],
+                st.cur,
+                st.usat,
+                u_add[steps:],
+                sm.tdb_dofs,
+                sm.axis_tdb,
+                st.piston,
+                st.demand,
+                p_ext[steps:],
+                follow[steps:],
+                st.f_nl,
+                st.lam,
+                par,
+                sm.out_rows,
+                rec[n_rec + nr :],
+                opt.record_every // c,
+                done // c + steps,
+                acc,
+                opt.newton_tol,
+                stats,
+            )
+            steps += k_steps
+            nr += k_rec
         kernel_steps += steps
         if code == K.NEAR_CONTACT:
             code, free = K.OK, False
@@ -459,6 +473,25 @@ def _tdb_stats(stats: np.ndarray, j: int, simulated_s: float) -> dict[str, Any]:
 def _near_contact(sm: SimModel, st: SimState, guard_m: float, step_s: float) -> bool:
     """:func:`relev.model.simulation.kernel.near_contact` of a state."""
     return bool(K.near_contact(sm.ymat @ st.q, sm.ymat @ st.v, st.lam, sm.n_axes, sm.rig.tdb.clearance_m, guard_m, step_s))
+
+
+def _feedback_loop(sm: SimModel, setup: SimSetup, opt: SimOptions) -> FeedbackLoop | None:
+    """The run's strategies on their sampled loop, or None without any."""
+    if not setup.strategies:
+        return None
+    if opt.free_ratio() > 1:
+        raise ValueError("feedback strategies run on a fixed step: leave SimOptions.free_step_s at None")
+    rig = sm.rig
+    layout = Layout(
+        tuple(sm.axis_names),
+        tuple(sm.tdb_names),
+        np.array(sm.axis_tdb),
+        rig.tdb.clearance_m,
+        rig.tdb.stroke_radial_m,
+        rig.amb.bias_current_a,
+        opt.step_s,
+    )
+    return FeedbackLoop(setup.strategies, setup.sensors, layout, sm.ymat)
 
 
 def _exo_groups(setup: SimSetup) -> np.ndarray:
