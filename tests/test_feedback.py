@@ -70,7 +70,7 @@ def test_bad_strategies_and_commands_are_refused_naming_them(models):
         def update(self, m) -> Command:
             return Command(amb_current_a=np.zeros(3))
 
-    with pytest.raises(ValueError, match="Wrong returned Command.amb_current_a of shape"):
+    with pytest.raises(ValueError, match=r"Wrong returned Command\.amb_current_a of shape"):
         simulate(sm, _free_setup(rig, strategies=[Wrong("t_s")]), OPT)
     slow = Reads("t_s")
     slow.rate_hz = 30_000.0  # 3.33 steps of 1e-5 s
@@ -105,7 +105,7 @@ def test_the_keyphasor_times_each_revolution():
         kp.observe(t[a:b], theta[a:b])
     seen = []
     for ts in t[::7]:
-        last, rev = kp.read(float(ts))
+        last, _ = kp.read(float(ts))
         if math.isfinite(last) and (not seen or seen[-1] != last):
             seen.append(last)
     # the true pulse instants: theta(t) = 2 pi k
