@@ -47,7 +47,15 @@ def names(out: Path, pattern: str = "*") -> list[str]:
 def test_every_case_file_has_a_script_and_every_script_is_tested():
     cases = sorted(p.stem for p in (ROOT / "ocp" / "cases").glob("*.toml"))
     assert [f"recover_{c}" for c in cases] == RECOVERY_SCRIPTS
-    tested = {"amb_loop_and_campbell", "bode_figure2", "replay_trajectory", "sweep_on_dask", "recover_case", *RECOVERY_SCRIPTS}
+    tested = {
+        "amb_loop_and_campbell",
+        "bode_figure2",
+        "replay_trajectory",
+        "sweep_on_dask",
+        "feedback_strategy",
+        "recover_case",
+        *RECOVERY_SCRIPTS,
+    }
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
 
 
@@ -72,6 +80,18 @@ def test_bode_figure2(tmp_path):
     # all three disks in phase: above the clearance about the first flexural (the paper: 740-940 rad/s)
     assert any(a < 840.0 < b for a, b in band), band
     assert stdout.count("above the clearance") == 6
+
+
+def test_feedback_strategy(tmp_path):
+    s, stdout, out = run("feedback_strategy", tmp_path)
+    assert names(out) == ["summary.json"] and s["noise_m_rms"] == 1e-6
+    runs = s["runs"]
+    assert set(runs) == {"paper law in the kernel", "paper law at 20 kHz", "follow the touching TDB"}
+    assert all(r["status"] == "complete" for r in runs.values())
+    # the sampled law is the kernel's law within the first-impact step-size tolerance
+    kernel, sampled = runs["paper law in the kernel"], runs["paper law at 20 kHz"]
+    assert sampled["peak_contact_force_N"] == pytest.approx(kernel["peak_contact_force_N"], rel=0.023)
+    assert stdout.count("peak contact force") == 3
 
 
 def test_replay_trajectory_reproduces_the_committed_replay(rig, tmp_path):
