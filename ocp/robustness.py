@@ -1,14 +1,19 @@
-"""Robustness of an exported optimal trajectory under seeded perturbations.
+"""Robustness of the recovery strategies under seeded perturbations.
 
-Each sample perturbs what the OCP took as known:
+Each sample perturbs what the OCP and the strategies took as known:
 
 * the unbalance magnitude (x U(0.8, 1.2)) and phase (+ U(-30, 30) deg) per disk;
 * the start of the trajectory within one revolution (U(0, T_rev));
-* the TDB friction coefficient (U(0.1, 0.2)).
+* the TDB friction coefficient (U(0.1, 0.2));
+* the AMB force coefficient (x U(0.95, 1.05));
+* the TDB support stiffness (x U(0.7, 1.3));
 
-The rotor is brought into rub with the perturbed unbalance and friction
-(the case's disturbance). The strategy is asked for at ``t0 + start shift``
-and then played three ways:
+and the sampled strategies read their sensors with
+:data:`SENSOR_NOISE_M` rms of noise.
+
+The rotor is brought into rub with the perturbed plant (the case's
+disturbance). The strategy is asked for at ``t0 + start shift``. The
+case's optimal trajectory (when the job has one) is played three ways:
 
 ``optimal``
     the trajectory computed for the nominal case, open-loop, from the
@@ -26,6 +31,13 @@ and then played three ways:
     what re-planning could achieve, not a real-time controller). It runs on
     the first ``Job.replan_samples`` samples only; a solve that does not
     converge counts as a failure.
+
+``release_and_hold``
+    :class:`relev.analysis.release_and_hold.ReleaseAndHold` at 20 kHz on
+    the noisy sensors, its synchronous currents from the probes' orbit over
+    the 0.15 s before the blow, on the nominal model. It must stop within
+    :data:`STRATEGY_MAX_S` of the request; success is then no contact in
+    the 0.5 s after it stops.
 
 The paper's strategies run from the same state with the same request time.
 A sample whose rotor is contact-free before any strategy starts is counted
@@ -57,12 +69,14 @@ from typing import Any
 
 import numpy as np
 
+from relev.analysis.release_and_hold import DESIGN_SEED, ReleaseAndHold, compensation_from_orbit, orbit_before_blow
 from relev.analysis.strategies import PAPER_STRATEGIES, run_paper_strategies
 from relev.model.output import save_figure, write_json
 from relev.model.progress import Progress
 from relev.model.rig import Rig, load_rig
 from relev.model.rotor import RotorModel
-from relev.model.simulation.assembly import SimModel, load_models
+from relev.model.simulation.assembly import SimModel, build_sim_model, load_models
+from relev.model.simulation.feedback import Sensors
 from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
 from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
 from relev.model.simulation.rub import bring_into_rub
@@ -77,6 +91,14 @@ from relev.ocp.start import plan_from
 MASS_RANGE = (0.8, 1.2)
 PHASE_RANGE_DEG = 30.0
 MU_RANGE = (0.1, 0.2)
+AMB_FORCE_RANGE = (0.95, 1.05)
+TDB_STIFFNESS_RANGE = (0.7, 1.3)
+SENSOR_NOISE_M = 1e-6
+"""Rms noise on every displacement a sampled strategy reads."""
+STRATEGY_MAX_S = 1.5
+"""A sampled strategy that has not stopped this long after its request has failed."""
+ORBIT_WINDOW_S = 0.15
+"""How long before the blow the release-and-hold strategy records the orbit."""
 REPLAN_STAGE_WALL_S = (100.0, 200.0)
 REPLAN_MAX_ITER = 500
 PAPER_RUN_S = 1.0
@@ -104,17 +126,32 @@ class Perturbation:
     phase_offsets_deg: tuple[float, ...]
     start_shift_s: float
     friction_coefficient: float
+    amb_force_factor: float
+    tdb_stiffness_factor: float
 
     @classmethod
     def draw(cls, seed: int, index: int, n_disks: int, revolution_s: float) -> Perturbation:
         rng = np.random.default_rng([seed, index])
+        # the later draws extend a sample, they do not change the earlier ones
         return cls(
             index,
             tuple(float(x) for x in rng.uniform(*MASS_RANGE, n_disks)),
             tuple(float(x) for x in rng.uniform(-PHASE_RANGE_DEG, PHASE_RANGE_DEG, n_disks)),
             float(rng.uniform(0.0, revolution_s)),
             float(rng.uniform(*MU_RANGE)),
+            float(rng.uniform(*AMB_FORCE_RANGE)),
+            float(rng.uniform(*TDB_STIFFNESS_RANGE)),
         )
+
+    def plant(self, rig: Rig) -> Rig:
+        """``rig`` with this sample's friction, AMB force coefficient and TDB support stiffness."""
+        tdb = dataclasses.replace(
+            rig.tdb,
+            friction_coefficient=self.friction_coefficient,
+            support_stiffness_n_m=rig.tdb.support_stiffness_n_m * self.tdb_stiffness_factor,
+        )
+        amb = dataclasses.replace(rig.amb, force_coefficient_n_m2_a2=rig.amb.force_coefficient_n_m2_a2 * self.amb_force_factor)
+        return dataclasses.replace(rig, tdb=tdb, amb=amb)
 
 
 @dataclass(frozen=True)
@@ -123,7 +160,8 @@ class Job:
 
     case_path: str
     rig_path: str | None
-    trajectory_path: str
+    trajectory_path: str | None
+    """None: no optimal trajectory, its arms are not run."""
     step_s: float
     replan_samples: int = 0
     allow_other_rig: bool = False
@@ -157,8 +195,7 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     keyphasor-triggered and, for the first samples, re-planned) and each
     paper strategy."""
     rig, rotor, sm_nominal = load_models(job.rig_path)
-    rig_mu = dataclasses.replace(rig, tdb=dataclasses.replace(rig.tdb, friction_coefficient=p.friction_coefficient))
-    sm = dataclasses.replace(sm_nominal, rig=rig_mu)
+    sm = build_sim_model(p.plant(rig), rotor)
     case = load_case(job.case_path, rig)
     nominal = case.unbalance
     ub = Unbalance.on_disks(
@@ -180,22 +217,56 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     row["rub"] = True
     first = into.loaded_tdb
     row["rub_tdb"] = first
-    tr = InputTrajectory.read(job.trajectory_path, rig, job.allow_other_rig)
-    table = tr.to_table()
-    t_ref = table.offset_s
     start = t0 + p.start_shift_s
-    span = float(table.times_s[-1])
-    shifted = dataclasses.replace(table, offset_s=t_ref + p.start_shift_s)
-    _record(row, "optimal", _replay(sm, speed, ub, shifted, start + span + RECOVERED_WINDOW_S, opt, rub.final_state))
-    t_key = keyphasor_start_s(start, t_ref, case.revolution_s)
-    keyed = dataclasses.replace(table, offset_s=t_key)
-    _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
-    if p.index < job.replan_samples:
-        row.update(_replanned(case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
+    if job.trajectory_path is not None:
+        tr = InputTrajectory.read(job.trajectory_path, rig, job.allow_other_rig)
+        table = tr.to_table()
+        t_ref = table.offset_s
+        span = float(table.times_s[-1])
+        shifted = dataclasses.replace(table, offset_s=t_ref + p.start_shift_s)
+        _record(row, "optimal", _replay(sm, speed, ub, shifted, start + span + RECOVERED_WINDOW_S, opt, rub.final_state))
+        t_key = keyphasor_start_s(start, t_ref, case.revolution_s)
+        keyed = dataclasses.replace(table, offset_s=t_key)
+        _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
+        if p.index < job.replan_samples:
+            row.update(_replanned(case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
+    row.update(_release_and_hold(case, rig, rotor, sm, ub, into.run, start, p.index, opt))
     paper = run_paper_strategies(sm, rotor, ub, case.speed_rad_s, rub.final_state, start, PAPER_RUN_S, first, opt)
     for name, run in paper.items():
         _record(row, name, run)
     return row
+
+
+def _release_and_hold(
+    case: Case,
+    rig: Rig,
+    rotor: RotorModel,
+    sm: SimModel,
+    ub: Unbalance,
+    run: SimResult,
+    start_s: float,
+    index: int,
+    opt: SimOptions,
+) -> dict[str, Any]:
+    """The release-and-hold arm: the orbit the probes record before the blow,
+    the currents the nominal model gives for it, the strategy from ``run``'s
+    rub state."""
+    speed = SpeedProfile.constant(case.speed_rad_s)
+    blow = case.disturbance.start_s
+    rng = np.random.default_rng([index, 1])
+    orbit = orbit_before_blow(run, speed.angle(run.time_s), blow - ORBIT_WINDOW_S, blow, SENSOR_NOISE_M, rng)
+    strategy = ReleaseAndHold(compensation_from_orbit(rotor, rig, case.speed_rad_s, orbit), start_s)
+    st = run.final_state
+    end = start_s + STRATEGY_MAX_S + RECOVERED_WINDOW_S
+    sensors = Sensors(displacement_noise_m=SENSOR_NOISE_M, seed=index)
+    res = simulate(sm, SimSetup(end - st.t_s, speed, ub, True, strategies=[strategy], sensors=sensors), opt, st)
+    stop = strategy.stopped_s
+    ok = stop is not None and stop <= start_s + STRATEGY_MAX_S and res.contact_free_between(stop, stop + RECOVERED_WINDOW_S)
+    return {
+        "release_and_hold_success": bool(ok and not res.partial),
+        "release_and_hold_peak_N": res.peak_contact_force_N,
+        "release_and_hold_stopped_after_s": None if stop is None else stop - start_s,
+    }
 
 
 def replan_options(case: Case) -> list[SolverOptions]:
@@ -271,8 +342,8 @@ class Robustness:
 
     @property
     def strategies(self) -> list[str]:
-        replanned = any("optimal_replanned_success" in r for r in self.rows)
-        return ["optimal", "optimal_keyphasor", *(["optimal_replanned"] if replanned else []), *PAPER_STRATEGIES]
+        arms = ["optimal", "optimal_keyphasor", "optimal_replanned", "release_and_hold"]
+        return [a for a in arms if any(f"{a}_success" in r for r in self.rows)] + list(PAPER_STRATEGIES)
 
     def rates(self, only_replanned: bool = False) -> dict[str, dict[str, Any]]:
         """Success rates over the samples in rub (with ``only_replanned``:
@@ -312,11 +383,15 @@ class Robustness:
             "samples": len(self.rows),
             "samples_without_rub": sum(not r["rub"] and not r["message"] for r in self.rows),
             "samples_failed_before_strategies": [r["message"] for r in self.rows if r["message"]],
+            "design_seed": DESIGN_SEED,
             "perturbations": {
                 "mass_factor": MASS_RANGE,
                 "phase_deg": [-PHASE_RANGE_DEG, PHASE_RANGE_DEG],
                 "start_shift": "U(0, one revolution)",
                 "friction_coefficient": MU_RANGE,
+                "amb_force_coefficient_factor": AMB_FORCE_RANGE,
+                "tdb_support_stiffness_factor": TDB_STIFFNESS_RANGE,
+                "sensor_noise_m_rms": SENSOR_NOISE_M,
             },
             "success_window_s": RECOVERED_WINDOW_S,
             "strategies": self.rates(),
@@ -324,22 +399,24 @@ class Robustness:
         }
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:
-        """Success rates with their intervals; with a re-planned arm, a second
-        panel compares every strategy on the samples that ran it."""
+        """Success rates with their intervals (with a re-planned arm, also on
+        the samples that ran it) and the distributions of the peak contact
+        force, per strategy."""
         import matplotlib.pyplot as plt
 
         panels = [(self.rates(), "all samples in rub")]
         if self.replan_summary() is not None:
             panels.append((self.rates(only_replanned=True), "the samples that ran the re-plan"))
-        fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 3.6), squeeze=False)
+        fig, axes = plt.subplots(1, len(panels) + 1, figsize=(5.5 * (len(panels) + 1), 3.8), squeeze=False)
+        colours = {"optimal": "#74c476", "optimal_keyphasor": "#31a354", "optimal_replanned": "#006d2c"}
+        colours |= {"release_and_hold": "#fd8d3c", **dict(zip(PAPER_STRATEGIES, ("#9ecae1", "#6baed6", "#3182bd")))}
         for ax, (rates, label) in zip(axes[0], panels):
             names = list(rates)
             x = np.arange(len(names))
             r = np.array([rates[n]["success_rate"] for n in names])
             lo = np.array([rates[n]["ci95"][0] for n in names])
             hi = np.array([rates[n]["ci95"][1] for n in names])
-            greens = ["#31a354", "#74c476", "#006d2c"][: len(names) - len(PAPER_STRATEGIES)]
-            ax.bar(x, 100 * r, color=[*greens, "#9ecae1", "#6baed6", "#3182bd"])
+            ax.bar(x, 100 * r, color=[colours[n] for n in names])
             err = np.clip([100 * (r - lo), 100 * (hi - r)], 0.0, None)
             ax.errorbar(x, 100 * r, yerr=err, fmt="none", ecolor="k", capsize=4)
             ax.axhline(90, color="k", ls=":", lw=0.8)
@@ -349,6 +426,16 @@ class Robustness:
                 ax.text(xi, 106, f"n={n}", ha="center", fontsize=6)
             ax.set_title(f"case {self.case} (seed {self.seed}): {label}", fontsize=9)
             ax.set_ylim(0, 112)
+        ax = axes[0][-1]
+        names = list(panels[0][0])
+        rub = [row for row in self.rows if row["rub"]]
+        peaks = [[row[f"{n}_peak_N"] / 1e3 for row in rub if row.get(f"{n}_peak_N") is not None] for n in names]
+        box = ax.boxplot(peaks, patch_artist=True, showfliers=True, flierprops={"markersize": 2})
+        for patch, n in zip(box["boxes"], names):
+            patch.set_facecolor(colours[n])
+        ax.set_xticks(np.arange(1, len(names) + 1), [n.replace("_", "\n") for n in names], fontsize=7)
+        ax.set_ylabel("peak contact force (kN)")
+        ax.set_title("peak contact force over the samples in rub", fontsize=9)
         fig.tight_layout()
         return save_figure(fig, path_stem, pdf)
 
@@ -368,7 +455,7 @@ def robustness(
     rows: list[dict[str, Any] | None] = [None] * samples
     # the number of re-planned samples is not in the key: a stored row serves
     # if it has the arms the job asks of it (and loses those it does not)
-    traj = Path(job.trajectory_path)
+    traj = None if job.trajectory_path is None else Path(job.trajectory_path)
     # nor is the permission to use another rig's file: the rows depend on the file, not on it
     job_key = dataclasses.asdict(dataclasses.replace(job, replan_samples=0))
     job_key.pop("allow_other_rig")
@@ -376,7 +463,7 @@ def robustness(
         "job": job_key,
         "seed": seed,
         # a trajectory solved again under the same name must not reuse old rows
-        "trajectory_sha256": hashlib.sha256(traj.read_bytes()).hexdigest() if traj.exists() else None,
+        "trajectory_sha256": hashlib.sha256(traj.read_bytes()).hexdigest() if traj is not None and traj.exists() else None,
     }
     if checkpoint is not None and Path(checkpoint).exists():
         stored = json.loads(Path(checkpoint).read_text())

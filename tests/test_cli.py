@@ -173,7 +173,7 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     done = results.run_results(None, tmp_path, pdf=True, echo=False)
     linear = ["amb", "campbell", "bode", "bode_controller", "reduce"]
     rest = ["map", "orbits", "sensitivity", "schedules_m22g_tdb", "schedules_m24g_tdb", "recover"]
-    rest += ["reduction_replay_m22g", "atlas", "robustness_m22g"]
+    rest += ["reduction_replay_m22g", "atlas", "robustness_m22g", "robustness_m24g"]
     assert sorted(done) == sorted([*linear, *results.RESULT_SCENARIOS, *rest])
     by = {}
     for name, args, kw in calls:
@@ -192,7 +192,9 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     (args, kw) = by["run_robustness"][0]
     assert args == (None, "m22g", tmp_path / "robustness")
     assert kw["recovery_dir"] == str(tmp_path / "recovery") and kw["samples"] == 200
-    assert kw["replan_samples"] == results.ROBUSTNESS_CASES["m22g"]
+    assert kw["replan_samples"] == results.ROBUSTNESS_CASES["m22g"] and not kw["without_plan"]
+    (args, kw) = by["run_robustness"][1]
+    assert args == (None, "m24g", tmp_path / "robustness") and kw["without_plan"]  # no committed optimum for it
 
 
 def test_convert_writes_the_other_containers_with_units_and_metadata(tmp_path):

@@ -17,9 +17,10 @@ SOURCES = {"src/relev": "relev", "model": "relev.model", "ocp": "relev.ocp", "an
 
 HEAVY = ("casadi", "scipy", "matplotlib", "numba", "dask", "control", "relev.ocp", "relev.analysis")
 
-# The only relev.analysis modules relev.ocp may use: the paper's strategies,
-# which the recovery and robustness studies run beside the optimal inputs.
-OCP_MAY_IMPORT_FROM_ANALYSIS = {"relev.analysis.strategies"}
+# The only relev.analysis modules relev.ocp may use: the strategies the
+# recovery and robustness studies compare with the optimal inputs (the
+# paper's, and the release-and-hold strategy).
+OCP_MAY_IMPORT_FROM_ANALYSIS = {"relev.analysis.strategies", "relev.analysis.release_and_hold"}
 
 HELP_SCRIPT = """
 import contextlib, io, json, sys

@@ -176,6 +176,7 @@ OPTIONS = [
     (("reduction-replay", "--case", "m22g", "--trajectory", "x.npz", "--cutoffs-rad-s", "-1"), "--cutoffs-rad-s"),
     (("robustness", "--case", "m22g", "--samples", "0"), "--samples"),
     (("robustness", "--case", "m22g", "--seed", "-1"), "--seed"),
+    (("robustness", "--case", "m22g", "--seed", "7"), "--seed"),  # the design seed
     (("robustness", "--case", "m22g", "--step", "0"), "--step"),
     (("robustness", "--case", "m22g", "--replan-samples", "-1"), "--replan-samples"),
     (("sweep", "tiny", "--workers", "0"), "--workers"),

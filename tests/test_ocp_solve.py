@@ -222,7 +222,7 @@ def test_robustness_identity_sample_reproduces_the_replay(solved, rig, replayed)
     from relev.ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
 
     path, _, nominal = replayed
-    identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient)
+    identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient, 1.0, 1.0)
     row = run_sample(identity, Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5))
     assert row["rub"] and row["rub_tdb"] == solved.setup.first_tdb
     assert row["optimal_success"] == nominal.contact_free_at_end
@@ -231,6 +231,8 @@ def test_robustness_identity_sample_reproduces_the_replay(solved, rig, replayed)
     assert row["optimal_keyphasor_success"] == row["optimal_success"]
     assert row["optimal_keyphasor_peak_N"] == pytest.approx(row["optimal_peak_N"], rel=1e-12)
     assert "optimal_replanned_success" not in row
+    # the release-and-hold strategy recovers the nominal rub, stopping within its time
+    assert row["release_and_hold_success"] and row["release_and_hold_stopped_after_s"] < 1.5
     assert Perturbation.draw(5, 3, 3, 0.005) == Perturbation.draw(5, 3, 3, 0.005) != Perturbation.draw(5, 4, 3, 0.005)
     rates = Robustness("m22g", 0, [row]).rates()
     assert rates["optimal"]["samples_in_rub"] == 1
@@ -258,7 +260,7 @@ def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(replayed, r
     path, _, _ = replayed
     capped = rb.replan_options
     monkeypatch.setattr(rb, "replan_options", lambda case: [dataclasses.replace(o, max_iter=1) for o in capped(case)])
-    shifted = rb.Perturbation(0, (1.0,) * 3, (0.0,) * 3, 1e-3, rig.tdb.friction_coefficient)
+    shifted = rb.Perturbation(0, (1.0,) * 3, (0.0,) * 3, 1e-3, rig.tdb.friction_coefficient, 1.0, 1.0)
     row = rb.run_sample(shifted, rb.Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5, replan_samples=1))
     assert row["rub"] and row["replan_converged"] is False and len(row["replan_iterations"]) == 2
     assert row["optimal_replanned_success"] is False and row["optimal_replanned_peak_N"] is None

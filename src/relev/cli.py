@@ -258,6 +258,11 @@ def _robustness(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="also re-solve the OCP from the measured state on the first N samples (an OCP solve each, 10+ min)",
     )
+    p.add_argument(
+        "--without-plan",
+        action="store_true",
+        help="no optimal trajectory: the release-and-hold and the paper's strategies only (a case not solved yet)",
+    )
     _dask(p)
 
 

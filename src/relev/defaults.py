@@ -53,9 +53,10 @@ RESULT_MAP_SPEEDS_RAD_S = (850.0, 1300.0, 25.0)
 RESULT_MAP_MASSES_G = [7.5, 10, 12.5, 15, 17.5, 20, 22.5, 25]
 # the periodic-orbit map of the results: the same masses, a finer and wider speed grid
 RESULT_ORBIT_SPEEDS_RAD_S = (740.0, 1300.0, 20.0)
-# case -> re-planned samples: each is one OCP solve (10 min or more with the contact window),
-# so the closed-loop arm runs on the first few
-ROBUSTNESS_CASES = {"m22g": 4}
+# case -> re-planned samples: each is one OCP solve (10 min or more with the contact window,
+# and none of those tried converged within its wall-time cap), so the arm is off; a case
+# without a committed optimum runs the release-and-hold and the paper's strategies only
+ROBUSTNESS_CASES = {"m22g": 0, "m24g": 0}
 # each with the inputs its case file gives (a TDB-only run is a case of its own)
 RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
 # the TDB-only cases: TDB schedules beyond the paper's from their OCP start

@@ -227,6 +227,7 @@ def run_results(
                 recovery_dir=str(root / "recovery"),
                 step=ROBUSTNESS_STEP_S,
                 replan_samples=replanned,
+                without_plan=not (root / "recovery" / name / "optimal_inputs.npz").exists(),
                 scheduler=None,
                 workers=None,
                 pdf=pdf,

@@ -14,6 +14,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from relev.analysis.release_and_hold import DESIGN_SEED
 from relev.analysis.sweep.atlas import load_atlas
 from relev.analysis.sweep.engine import (
     SchedulerUnreachable,
@@ -132,38 +133,45 @@ def run_robustness(
     recovery_dir: str | Path = ROBUSTNESS_RECOVERY_DIR,
     step: float = ROBUSTNESS_STEP_S,
     replan_samples: int = 0,
+    without_plan: bool = False,
     scheduler: str | None = None,
     workers: int | None = None,
     pdf: bool = False,
 ) -> dict[str, Any]:
-    """Success rate of the case's optimal trajectory (``trajectory``, default: the one
+    """Success rates of the case's optimal trajectory (``trajectory``, default: the one
     ``relev recover`` exported under ``recovery_dir``; of another rig only with
-    ``allow_other_rig``) under ``samples`` seeded perturbations, the first
-    ``replan_samples`` also re-planned; resumes from its checkpoint.
+    ``allow_other_rig``; none with ``without_plan``), the release-and-hold
+    strategy and the paper's strategies under ``samples`` seeded
+    perturbations, the first ``replan_samples`` also re-planned; resumes from
+    its checkpoint.
 
     The rig, the case and the trajectory are read and checked here, before
     the Dask cluster starts, so a bad one is one message, not an error in
     every worker."""
+    if seed == DESIGN_SEED:
+        raise BadInput(f"--seed {seed}: the release-and-hold strategy was designed on this seed's samples; evaluate on another")
     r = load_rig(rig)
     c = load_case(case, r)
-    traj = Path(trajectory) if trajectory else Path(recovery_dir) / c.name / "optimal_inputs.npz"
-    if trajectory and not traj.is_file():
-        raise BadInput(f"--trajectory: {traj}: {'is a directory' if traj.is_dir() else 'file not found'}")
-    if not traj.exists():
-        raise CommandFailed(
-            f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' (it writes "
-            f"out/recover/{c.name}/optimal_inputs.npz), or pass --trajectory FILE "
-            f"(the committed one: results/recovery/{c.name}/optimal_inputs.npz)"
-        )
-    check_origin(c, InputTrajectory.read(traj, r, allow_other_rig))
+    traj = None
+    if not without_plan:
+        traj = Path(trajectory) if trajectory else Path(recovery_dir) / c.name / "optimal_inputs.npz"
+        if trajectory and not traj.is_file():
+            raise BadInput(f"--trajectory: {traj}: {'is a directory' if traj.is_dir() else 'file not found'}")
+        if not traj.exists():
+            raise CommandFailed(
+                f"no exported optimal trajectory at {traj}: run 'relev recover --case {c.name}' (it writes "
+                f"out/recover/{c.name}/optimal_inputs.npz), pass --trajectory FILE "
+                f"(the committed one: results/recovery/{c.name}/optimal_inputs.npz), or --without-plan"
+            )
+        check_origin(c, InputTrajectory.read(traj, r, allow_other_rig))
     o = out_dir(out, create=False)
-    job = Job(str(case_path(case)), rig, str(traj.resolve()), step, replan_samples, allow_other_rig)
+    job = Job(str(case_path(case)), rig, None if traj is None else str(traj.resolve()), step, replan_samples, allow_other_rig)
     stem = o / f"robustness_{c.name}"
     # finished samples survive a killed run: the same command resumes them
     partial = stem.with_suffix(".partial.json")
     with _cluster(scheduler, workers, out) as client:
         res = robustness(job, samples, seed, lambda fn, items, *a: dask_map(client, fn, items, *a), checkpoint=partial)
-    s = {**res.summary(), "trajectory": str(traj)}
+    s = {**res.summary(), "trajectory": None if traj is None else str(traj)}
     s["figures"] = [str(f) for f in res.plot(stem, pdf)]
     write_json(stem.with_suffix(".json"), {**s, "samples_table": res.rows})
     partial.unlink(missing_ok=True)
@@ -183,6 +191,7 @@ def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
         recovery_dir=args.recovery_dir,
         step=args.step,
         replan_samples=args.replan_samples,
+        without_plan=args.without_plan,
         scheduler=args.scheduler,
         workers=args.workers,
         pdf=args.pdf,
