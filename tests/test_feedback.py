@@ -158,6 +158,7 @@ def rub_m22g(models):
     return case, ub, speed, into
 
 
+@pytest.mark.slow
 def test_the_paper_strategies_on_the_interface_reproduce_the_kernel_law(models, rub_m22g):
     """From the 22 g case's rub, the paper's third strategy (TDB-B, the
     rubbing one, follows at once, TDB-A 0.3 s later, synchronous AMB

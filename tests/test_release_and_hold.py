@@ -45,6 +45,7 @@ def test_the_orbit_before_the_blow_gives_the_model_balancing_currents(m22g):
     assert np.max(np.abs(limited)) == pytest.approx(0.6 * rig.amb.bias_current_a)
 
 
+@pytest.mark.slow
 def test_release_and_hold_recovers_the_nominal_rub_below_the_paper_peak(m22g):
     """On the nominal 22 g rub with 1 um of sensor noise the strategy
     releases, withdraws its currents and stops; the rotor then stays

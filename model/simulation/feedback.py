@@ -99,7 +99,7 @@ class Measurement:
     Arrays: ``amb_sensor_m`` and ``amb_current_a`` are ``(n_axes,)``;
     ``tdb_probe_m`` is ``(2 n_tdb,)`` as ``(x, y)`` per TDB, or None without
     probes; ``piston_m`` is ``(2 n_tdb,)`` along each TDB's two piston axes.
-    ``keyphasor_s`` and ``revolution_s`` are NaN until two pulses are seen.
+    ``keyphasor_s`` is NaN until the first pulse, ``revolution_s`` until the second.
     """
 
     t_s: float

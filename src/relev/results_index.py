@@ -328,13 +328,16 @@ def write_index(root: Path) -> Path:
     robs = sorted((root / "robustness").glob("robustness_*.json")) if (root / "robustness").exists() else []
     if robs:
         lines += _table_head(
-            "## Robustness of the optimal trajectory (`robustness/robustness_<case>.png`)",
-            "| case | samples in rub / drawn | optimal (open-loop) | keyphasor-triggered | re-planned (closed loop) "
-            "| together | staggered | staggered + sync |",
+            "## Robustness of the recovery strategies (`robustness/robustness_<case>.png`)",
+            "| case | samples in rub / drawn | release-and-hold | optimal (open-loop) | keyphasor-triggered "
+            "| re-planned (closed loop) | together | staggered | staggered + sync |",
             [
-                "Unbalance x U(0.8, 1.2) and +-30 deg per disk, start within one revolution, friction 0.1-0.2. "
-                f"Success: no contact over the final {RECOVERED_WINDOW_S:g} s. Rates with their 95 % Wilson interval; "
-                "the re-planned arm runs on the first samples only (its n is given)."
+                "Unbalance x U(0.8, 1.2) and +-30 deg per disk, start within one revolution, friction 0.1-0.2, "
+                "AMB force coefficient x U(0.95, 1.05), TDB support stiffness x U(0.7, 1.3), 1 um rms sensor noise. "
+                f"Success: no contact over the final {RECOVERED_WINDOW_S:g} s (release-and-hold: the {RECOVERED_WINDOW_S:g} s "
+                "after it stops). Rates with their 95 % Wilson interval and the median peak contact force; "
+                "the re-planned arm runs on the first samples only (its n is given). The release-and-hold "
+                "strategy was tuned on samples of another seed (the summary's design_seed)."
             ],
         )
         replan_lines: list[str] = []
@@ -347,13 +350,15 @@ def write_index(root: Path) -> Path:
                     return "not run"
                 v = st[name]
                 lo, hi = v["ci95"]
-                return f"{100 * v['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] (n={v['samples_in_rub']})"
+                peak = v["median_peak_contact_force_N"] / 1e3
+                n = v["samples_in_rub"]
+                return f"{100 * v['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}] (n={n}), {peak:.1f} kN"
 
-            n_rub = st["optimal"]["samples_in_rub"]
+            n_rub = st["tdb_together"]["samples_in_rub"]
             lines.append(
-                f"| {r['case']} | {n_rub} / {r['samples']} | {rate('optimal')} | {rate('optimal_keyphasor')} | "
-                f"{rate('optimal_replanned')} | {rate('tdb_together')} | {rate('tdb_staggered')} | "
-                f"{rate('tdb_staggered_amb_sync')} |"
+                f"| {r['case']} | {n_rub} / {r['samples']} | {rate('release_and_hold')} | {rate('optimal')} | "
+                f"{rate('optimal_keyphasor')} | {rate('optimal_replanned')} | {rate('tdb_together')} | "
+                f"{rate('tdb_staggered')} | {rate('tdb_staggered_amb_sync')} |"
             )
             rp = r.get("replanned")
             if rp:
