@@ -12,8 +12,10 @@ strategy's own compute, between its measurement and its command):
   (:mod:`relev.analysis.sampled_strategies`);
 * the case's committed optimal plan, played from its start.
 
-Prints the median and the 99th percentile (us) per strategy against a
-100 us budget (a 10 kHz controller with room for its I/O), and the share of
+Each runs over the span where it acts (the release-and-hold strategy's
+updates are counted until it stops, after which it returns at once). Prints
+the median and the 99th percentile (us) per strategy against a 100 us
+budget (a 10 kHz controller with room for its I/O), and the share of
 updates over budget. The machine is noisy: the figures are one run's.
 """
 
@@ -55,7 +57,8 @@ class Timed:
     def update(self, m: Measurement) -> Command:
         t = time.perf_counter_ns()
         cmd = self.inner.update(m)
-        self.times_ns.append(time.perf_counter_ns() - t)
+        if getattr(self.inner, "phase", "release") != "done":
+            self.times_ns.append(time.perf_counter_ns() - t)
         return cmd
 
 
@@ -78,8 +81,8 @@ def main() -> None:
     strategies = {
         "release_and_hold": (ReleaseAndHold(compensation_from_orbit(rotor, rig, case.speed_rad_s, orbit), t0), 1.2),
         "follow_rotor": (FollowRotor(into.loaded_tdb, t0), 0.3),
-        "synchronous_compensation": (SynchronousCompensation(sync), 0.5),
-        "plan_playback": (PlanPlayback(plan), 0.3),
+        "synchronous_compensation": (SynchronousCompensation(sync), 0.4),
+        "plan_playback": (PlanPlayback(plan), float(plan.times_s[-1])),
     }
     rows = {}
     for name, (strategy, span) in strategies.items():
