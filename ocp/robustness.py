@@ -95,6 +95,8 @@ AMB_FORCE_RANGE = (0.95, 1.05)
 TDB_STIFFNESS_RANGE = (0.7, 1.3)
 SENSOR_NOISE_M = 1e-6
 """Rms noise on every displacement a sampled strategy reads."""
+PERTURBATIONS = ("mass", "phase", "start", "friction", "amb", "stiffness", "noise")
+"""The perturbations a study can take alone (``Job.perturbations``)."""
 STRATEGY_MAX_S = 1.5
 """A sampled strategy that has not stopped this long after its request has failed."""
 ORBIT_WINDOW_S = 0.15
@@ -143,6 +145,28 @@ class Perturbation:
             float(rng.uniform(*TDB_STIFFNESS_RANGE)),
         )
 
+    def only(self, kinds: tuple[str, ...], rig: Rig) -> Perturbation:
+        """This sample with every perturbation not in ``kinds`` (of
+        :data:`PERTURBATIONS`) at its nominal value (``rig``'s friction)."""
+        n = len(self.mass_factors)
+        keep = {
+            "mass_factors": "mass" in kinds,
+            "phase_offsets_deg": "phase" in kinds,
+            "start_shift_s": "start" in kinds,
+            "friction_coefficient": "friction" in kinds,
+            "amb_force_factor": "amb" in kinds,
+            "tdb_stiffness_factor": "stiffness" in kinds,
+        }
+        nominal = {
+            "mass_factors": (1.0,) * n,
+            "phase_offsets_deg": (0.0,) * n,
+            "start_shift_s": 0.0,
+            "friction_coefficient": rig.tdb.friction_coefficient,
+            "amb_force_factor": 1.0,
+            "tdb_stiffness_factor": 1.0,
+        }
+        return dataclasses.replace(self, **{k: v for k, v in nominal.items() if not keep[k]})
+
     def plant(self, rig: Rig) -> Rig:
         """``rig`` with this sample's friction, AMB force coefficient and TDB support stiffness."""
         tdb = dataclasses.replace(
@@ -166,6 +190,8 @@ class Job:
     replan_samples: int = 0
     allow_other_rig: bool = False
     """Replay a trajectory whose metadata name another rig (checked by the caller)."""
+    perturbations: tuple[str, ...] = PERTURBATIONS
+    """The perturbations drawn (of :data:`PERTURBATIONS`); the others stay nominal."""
 
 
 def keyphasor_start_s(t_request_s: float, t_reference_s: float, revolution_s: float) -> float:
@@ -191,10 +217,11 @@ def _record(row: dict[str, Any], name: str, run: SimResult) -> None:
 
 
 def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
-    """One perturbed sample: rub, then the optimal trajectory (open-loop,
-    keyphasor-triggered and, for the first samples, re-planned) and each
-    paper strategy."""
+    """One perturbed sample: rub, then the optimal trajectory when the job
+    has one (open-loop, keyphasor-triggered and, for the first samples,
+    re-planned), the release-and-hold strategy and each paper strategy."""
     rig, rotor, sm_nominal = load_models(job.rig_path)
+    p = p.only(job.perturbations, rig)
     sm = build_sim_model(p.plant(rig), rotor)
     case = load_case(job.case_path, rig)
     nominal = case.unbalance
@@ -230,7 +257,8 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
         _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
         if p.index < job.replan_samples:
             row.update(_replanned(case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
-    row.update(_release_and_hold(case, rig, rotor, sm, ub, into.run, start, p.index, opt))
+    noise_m = SENSOR_NOISE_M if "noise" in job.perturbations else 0.0
+    row.update(_release_and_hold(case, rig, rotor, sm, ub, into.run, start, p.index, noise_m, opt))
     paper = run_paper_strategies(sm, rotor, ub, case.speed_rad_s, rub.final_state, start, PAPER_RUN_S, first, opt)
     for name, run in paper.items():
         _record(row, name, run)
@@ -246,19 +274,20 @@ def _release_and_hold(
     run: SimResult,
     start_s: float,
     index: int,
+    noise_m: float,
     opt: SimOptions,
 ) -> dict[str, Any]:
-    """The release-and-hold arm: the orbit the probes record before the blow,
-    the currents the nominal model gives for it, the strategy from ``run``'s
-    rub state."""
+    """The release-and-hold arm: the orbit the probes record (with
+    ``noise_m`` rms) before the blow, the currents the nominal model gives
+    for it, the strategy from ``run``'s rub state."""
     speed = SpeedProfile.constant(case.speed_rad_s)
     blow = case.disturbance.start_s
     rng = np.random.default_rng([index, 1])
-    orbit = orbit_before_blow(run, speed.angle(run.time_s), blow - ORBIT_WINDOW_S, blow, SENSOR_NOISE_M, rng)
+    orbit = orbit_before_blow(run, speed.angle(run.time_s), blow - ORBIT_WINDOW_S, blow, noise_m, rng)
     strategy = ReleaseAndHold(compensation_from_orbit(rotor, rig, case.speed_rad_s, orbit), start_s)
     st = run.final_state
     end = start_s + STRATEGY_MAX_S + RECOVERED_WINDOW_S
-    sensors = Sensors(displacement_noise_m=SENSOR_NOISE_M, seed=index)
+    sensors = Sensors(displacement_noise_m=noise_m, seed=index)
     res = simulate(sm, SimSetup(end - st.t_s, speed, ub, True, strategies=[strategy], sensors=sensors), opt, st)
     stop = strategy.stopped_s
     ok = stop is not None and stop <= start_s + STRATEGY_MAX_S and res.contact_free_between(stop, stop + RECOVERED_WINDOW_S)
@@ -339,6 +368,7 @@ class Robustness:
     case: str
     seed: int
     rows: list[dict[str, Any]]
+    perturbed: tuple[str, ...] = PERTURBATIONS
 
     @property
     def strategies(self) -> list[str]:
@@ -384,6 +414,8 @@ class Robustness:
             "samples_without_rub": sum(not r["rub"] and not r["message"] for r in self.rows),
             "samples_failed_before_strategies": [r["message"] for r in self.rows if r["message"]],
             "design_seed": DESIGN_SEED,
+            "perturbed": list(self.perturbed),
+            "every_perturbation": set(self.perturbed) == set(PERTURBATIONS),
             "perturbations": {
                 "mass_factor": MASS_RANGE,
                 "phase_deg": [-PHASE_RANGE_DEG, PHASE_RANGE_DEG],
@@ -486,4 +518,4 @@ def robustness(
             write_json(checkpoint, {"key": key, "rows": [r for r in rows if r is not None]})
         prog.update(done, f"{done} done, {failed} failed")
     prog.close()
-    return Robustness(case.name, seed, [r for r in rows if r is not None])
+    return Robustness(case.name, seed, [r for r in rows if r is not None], job.perturbations)

@@ -215,3 +215,15 @@ def test_convert_writes_the_other_containers_with_units_and_metadata(tmp_path):
         back = TimeSeries.read(p)
         assert back.units == src.units and back.metadata["case"] == "x"
         assert np.allclose(back.channels["amb_A+45_current_A"], src.channels["amb_A+45_current_A"], rtol=1e-12)
+
+
+def test_the_robustness_perturbations_the_cli_offers_are_the_studys():
+    import argparse
+
+    import relev.cli as cli
+    from relev.ocp.robustness import PERTURBATIONS
+
+    p = argparse.ArgumentParser()
+    cli._robustness(p)
+    perturb = next(a for a in p._actions if a.dest == "perturb")
+    assert tuple(perturb.choices) == PERTURBATIONS

@@ -263,6 +263,14 @@ def _robustness(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="no optimal trajectory: the release-and-hold and the paper's strategies only (a case not solved yet)",
     )
+    p.add_argument(
+        "--perturb",
+        nargs="+",
+        choices=("mass", "phase", "start", "friction", "amb", "stiffness", "noise"),
+        metavar="KIND",
+        help="draw only these perturbations (mass, phase, start, friction, amb, stiffness, noise), the rest nominal "
+        "(written as robustness_<case>_<kinds>) (default: all)",
+    )
     _dask(p)
 
 

@@ -341,9 +341,18 @@ def write_index(root: Path) -> Path:
             ],
         )
         replan_lines: list[str] = []
+        alone: list[str] = []
         for p in robs:
             r = json.loads(p.read_text())
             st = r["strategies"]
+            if not r.get("every_perturbation", True):
+                rh, best = st["release_and_hold"], st["tdb_staggered_amb_sync"]
+                alone.append(
+                    f"| {r['case']} | {', '.join(r['perturbed'])} | {rh['samples_in_rub']} / {r['samples']} | "
+                    f"{100 * rh['success_rate']:.0f} % [{100 * rh['ci95'][0]:.0f}, {100 * rh['ci95'][1]:.0f}] | "
+                    f"{100 * best['success_rate']:.0f} % [{100 * best['ci95'][0]:.0f}, {100 * best['ci95'][1]:.0f}] |"
+                )
+                continue
 
             def rate(name: str, st: dict = st) -> str:
                 if name not in st:
@@ -368,5 +377,10 @@ def write_index(root: Path) -> Path:
                     f"(median {rp['median_solve_time_s']:.0f} s per solve). On those samples: {paired}."
                 )
         lines += ["", *replan_lines] if replan_lines else []
+        if alone:
+            lines += ["", "Each perturbation taken alone (the others nominal):", ""]
+            lines += ["| case | perturbed | samples in rub / drawn | release-and-hold | staggered + sync |"]
+            lines += ["|---|---|---|---|---|"]
+            lines += alone
         lines.append("")
     return write_text(root / "README.md", "\n".join(lines) + "\n")

@@ -36,7 +36,7 @@ from relev.model.rig import load_rig
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import case_path, load_case
 from relev.ocp.recover import check_origin
-from relev.ocp.robustness import Job, robustness
+from relev.ocp.robustness import PERTURBATIONS, Job, robustness
 
 
 @contextlib.contextmanager
@@ -134,6 +134,7 @@ def run_robustness(
     step: float = ROBUSTNESS_STEP_S,
     replan_samples: int = 0,
     without_plan: bool = False,
+    perturb: tuple[str, ...] | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
     pdf: bool = False,
@@ -142,8 +143,10 @@ def run_robustness(
     ``relev recover`` exported under ``recovery_dir``; of another rig only with
     ``allow_other_rig``; none with ``without_plan``), the release-and-hold
     strategy and the paper's strategies under ``samples`` seeded
-    perturbations, the first ``replan_samples`` also re-planned; resumes from
-    its checkpoint.
+    perturbations (only those in ``perturb``, of
+    :data:`relev.ocp.robustness.PERTURBATIONS`, when given: the study is then
+    written as ``robustness_<case>_<perturb>``), the first ``replan_samples``
+    also re-planned; resumes from its checkpoint.
 
     The rig, the case and the trajectory are read and checked here, before
     the Dask cluster starts, so a bad one is one message, not an error in
@@ -165,8 +168,10 @@ def run_robustness(
             )
         check_origin(c, InputTrajectory.read(traj, r, allow_other_rig))
     o = out_dir(out, create=False)
-    job = Job(str(case_path(case)), rig, None if traj is None else str(traj.resolve()), step, replan_samples, allow_other_rig)
-    stem = o / f"robustness_{c.name}"
+    kinds = PERTURBATIONS if perturb is None else tuple(perturb)
+    plan = None if traj is None else str(traj.resolve())
+    job = Job(str(case_path(case)), rig, plan, step, replan_samples, allow_other_rig, kinds)
+    stem = o / (f"robustness_{c.name}" if perturb is None else f"robustness_{c.name}_{'+'.join(kinds)}")
     # finished samples survive a killed run: the same command resumes them
     partial = stem.with_suffix(".partial.json")
     with _cluster(scheduler, workers, out) as client:
@@ -192,6 +197,7 @@ def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
         step=args.step,
         replan_samples=args.replan_samples,
         without_plan=args.without_plan,
+        perturb=args.perturb,
         scheduler=args.scheduler,
         workers=args.workers,
         pdf=args.pdf,
