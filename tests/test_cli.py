@@ -174,6 +174,7 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     linear = ["amb", "campbell", "bode", "bode_controller", "reduce"]
     rest = ["map", "orbits", "sensitivity", "schedules_m22g_tdb", "schedules_m24g_tdb", "recover"]
     rest += ["reduction_replay_m22g", "atlas", "robustness_m22g", "robustness_m24g"]
+    rest += [f"robustness_m24g_{k}" for k in results.ROBUSTNESS_KINDS]
     assert sorted(done) == sorted([*linear, *results.RESULT_SCENARIOS, *rest])
     by = {}
     for name, args, kw in calls:
@@ -195,6 +196,9 @@ def test_results_runs_each_part_with_its_options_into_its_folder(tmp_path, monke
     assert kw["replan_samples"] == results.ROBUSTNESS_CASES["m22g"] and not kw["without_plan"]
     (args, kw) = by["run_robustness"][1]
     assert args == (None, "m24g", tmp_path / "robustness") and kw["without_plan"]  # no committed optimum for it
+    alone = by["run_robustness"][2:]
+    assert [kw["perturb"] for _, kw in alone] == [(k,) for k in results.ROBUSTNESS_KINDS]
+    assert all(kw["samples"] == 40 and kw["without_plan"] for _, kw in alone)
 
 
 def test_convert_writes_the_other_containers_with_units_and_metadata(tmp_path):
@@ -218,12 +222,7 @@ def test_convert_writes_the_other_containers_with_units_and_metadata(tmp_path):
 
 
 def test_the_robustness_perturbations_the_cli_offers_are_the_studys():
-    import argparse
-
-    import relev.cli as cli
+    from relev.defaults import ROBUSTNESS_KINDS
     from relev.ocp.robustness import PERTURBATIONS
 
-    p = argparse.ArgumentParser()
-    cli._robustness(p)
-    perturb = next(a for a in p._actions if a.dest == "perturb")
-    assert tuple(perturb.choices) == PERTURBATIONS
+    assert ROBUSTNESS_KINDS == PERTURBATIONS

@@ -266,7 +266,7 @@ def _robustness(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--perturb",
         nargs="+",
-        choices=("mass", "phase", "start", "friction", "amb", "stiffness", "noise"),
+        choices=D.ROBUSTNESS_KINDS,
         metavar="KIND",
         help="draw only these perturbations (mass, phase, start, friction, amb, stiffness, noise), the rest nominal "
         "(written as robustness_<case>_<kinds>) (default: all)",

@@ -57,6 +57,9 @@ RESULT_ORBIT_SPEEDS_RAD_S = (740.0, 1300.0, 20.0)
 # and none of those tried converged within its wall-time cap), so the arm is off; a case
 # without a committed optimum runs the release-and-hold and the paper's strategies only
 ROBUSTNESS_CASES = {"m22g": 0, "m24g": 0}
+# case -> samples of a study with each perturbation alone (the case the strategy misses on)
+ROBUSTNESS_ALONE = {"m24g": 40}
+ROBUSTNESS_KINDS = ("mass", "phase", "start", "friction", "amb", "stiffness", "noise")
 # each with the inputs its case file gives (a TDB-only run is a case of its own)
 RESULT_CASES = ("m22g", "m24g", "m24g_tdb", "m22g_tdb", "m13p5g")
 # the TDB-only cases: TDB schedules beyond the paper's from their OCP start

@@ -36,7 +36,9 @@ from relev.defaults import (
     RESULT_ORBIT_SPEEDS_RAD_S,
     RESULT_PARTS,
     RESULT_SCENARIOS,
+    ROBUSTNESS_ALONE,
     ROBUSTNESS_CASES,
+    ROBUSTNESS_KINDS,
     ROBUSTNESS_SAMPLES,
     ROBUSTNESS_SEED,
     ROBUSTNESS_STEP_S,
@@ -233,6 +235,22 @@ def run_results(
                 pdf=pdf,
             )
             part(f"robustness_{name}", d, wc.robustness_text)
+        for name, n in [(n, k) for n, k in ROBUSTNESS_ALONE.items() if keep(n)]:
+            for kind in ROBUSTNESS_KINDS:
+                log(f"results: robustness {name}, {kind} alone")
+                d = wc.run_robustness(
+                    rig,
+                    name,
+                    root / "robustness",
+                    samples=n,
+                    seed=ROBUSTNESS_SEED,
+                    recovery_dir=str(root / "recovery"),
+                    step=ROBUSTNESS_STEP_S,
+                    without_plan=True,
+                    perturb=(kind,),
+                    pdf=pdf,
+                )
+                part(f"robustness_{name}_{kind}", d, wc.robustness_text)
     write_index(root)
     return done
 
