@@ -497,6 +497,7 @@ def robustness(
         # a trajectory solved again under the same name must not reuse old rows
         "trajectory_sha256": hashlib.sha256(traj.read_bytes()).hexdigest() if traj is not None and traj.exists() else None,
     }
+    key = json.loads(json.dumps(key))  # as the checkpoint stores it (tuples become lists)
     if checkpoint is not None and Path(checkpoint).exists():
         stored = json.loads(Path(checkpoint).read_text())
         if stored.get("key") == key:
