@@ -104,8 +104,7 @@ def main() -> None:
         },
     )
     for name, o in outcomes.items():
-        end = "" if o.time_to_contact_free_s is None else f", contact-free after {o.time_to_contact_free_s * 1e3:.1f} ms"
-        print(f"{name}: {o.label}, peak contact force {o.peak_contact_force_N:.0f} N{end} ({runs[name].wall_time_s:.1f} s)")
+        print(f"{name}: {o.line()}, {runs[name].wall_time_s:.1f} s of wall time")
     print(f"wrote summary.json in {args.out}")
 
 

@@ -78,8 +78,7 @@ def main() -> None:
     s |= {"runs": {name: o.to_dict() for name, o in outcomes.items()}, "files": [str(p) for p in files]}
     write_json(args.out / "summary.json", s)
     for name, o in outcomes.items():
-        end = "" if o.time_to_contact_free_s is None else f", contact-free after {o.time_to_contact_free_s * 1e3:.1f} ms"
-        print(f"{name}: {o.label} ({o.status}), peak contact force {o.peak_contact_force_N:.0f} N{end}")
+        print(f"{name}: {o.line()}")
     print(f"wrote {', '.join(p.name for p in files)} and summary.json in {args.out}")
 
 

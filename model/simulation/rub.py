@@ -155,6 +155,12 @@ class Outcome:
             run.simulated_time_s,
         )
 
+    def line(self) -> str:
+        """The outcome in words: label, run status, peak force and, for a
+        recovered run, the time to contact-free."""
+        end = "" if self.time_to_contact_free_s is None else f", contact-free after {self.time_to_contact_free_s * 1e3:.1f} ms"
+        return f"{self.label} ({self.status}), peak contact force {self.peak_contact_force_N:.0f} N{end}"
+
     def to_dict(self) -> dict[str, Any]:
         """The outcome as JSON-ready values, units in the key names."""
         return {
