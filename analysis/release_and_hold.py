@@ -42,7 +42,7 @@ import math
 
 import numpy as np
 
-from relev.analysis.strategies import influence_coefficients
+from relev.analysis.strategies import cancelling_currents, influence_coefficients
 from relev.model.rig import Rig
 from relev.model.rotor import Rotor
 from relev.model.simulation.feedback import Command, Layout, Measurement
@@ -70,10 +70,7 @@ def compensation_from_orbit(
     orbit at the TDB planes (``(x, y)`` per TDB, m) in the linear model,
     scaled down to ``max_current_fraction`` of the bias current if larger."""
     t_i, _, _ = influence_coefficients(rotor, rig, speed_rad_s)
-    c, *_ = np.linalg.lstsq(t_i, -np.asarray(tdb_phasors_m), rcond=None)
-    peak = float(np.max(np.abs(c)))
-    limit = max_current_fraction * rig.amb.bias_current_a
-    return c * min(1.0, limit / peak) if peak > 0 else c
+    return cancelling_currents(t_i, tdb_phasors_m, rig, max_current_fraction)[0]
 
 
 def orbit_before_blow(

@@ -85,12 +85,22 @@ def synchronous_compensation(
     whose fraction is kept in ``SynchronousCurrent.fraction``.
     """
     t_i, t_f, _ = influence_coefficients(rotor, rig, speed_rad_s, targets)
-    resp = t_f @ unbalance.phasor(rotor, speed_rad_s)
-    c, *_ = np.linalg.lstsq(t_i, -resp, rcond=None)
+    c, fraction = cancelling_currents(t_i, t_f @ unbalance.phasor(rotor, speed_rad_s), rig, max_current_fraction)
+    return SynchronousCurrent(tuple(complex(x) for x in c), start_s, stop_s, ramp_s, fraction)
+
+
+def cancelling_currents(
+    t_current: np.ndarray, response_m: np.ndarray, rig: Rig, max_current_fraction: float
+) -> tuple[np.ndarray, float]:
+    """AMB current phasors (A, per axis) whose response through ``t_current``
+    (m/A, :func:`influence_coefficients`) cancels ``response_m`` (least
+    squares), scaled down to ``max_current_fraction`` of the bias current if
+    larger; and the fraction of the exact currents kept (1 if unscaled)."""
+    c, *_ = np.linalg.lstsq(t_current, -np.asarray(response_m), rcond=None)
     limit = max_current_fraction * rig.amb.bias_current_a
     peak = float(np.max(np.abs(c)))
     fraction = min(1.0, limit / peak) if peak > 0 else 1.0
-    return SynchronousCurrent(tuple(complex(x) * fraction for x in c), start_s, stop_s, ramp_s, fraction)
+    return c * fraction, fraction
 
 
 PAPER_STAGGER_S = 0.3
