@@ -149,23 +149,15 @@ class Perturbation:
         """This sample with every perturbation not in ``kinds`` (of
         :data:`PERTURBATIONS`) at its nominal value (``rig``'s friction)."""
         n = len(self.mass_factors)
-        keep = {
-            "mass_factors": "mass" in kinds,
-            "phase_offsets_deg": "phase" in kinds,
-            "start_shift_s": "start" in kinds,
-            "friction_coefficient": "friction" in kinds,
-            "amb_force_factor": "amb" in kinds,
-            "tdb_stiffness_factor": "stiffness" in kinds,
-        }
         nominal = {
-            "mass_factors": (1.0,) * n,
-            "phase_offsets_deg": (0.0,) * n,
-            "start_shift_s": 0.0,
-            "friction_coefficient": rig.tdb.friction_coefficient,
-            "amb_force_factor": 1.0,
-            "tdb_stiffness_factor": 1.0,
+            "mass": ("mass_factors", (1.0,) * n),
+            "phase": ("phase_offsets_deg", (0.0,) * n),
+            "start": ("start_shift_s", 0.0),
+            "friction": ("friction_coefficient", rig.tdb.friction_coefficient),
+            "amb": ("amb_force_factor", 1.0),
+            "stiffness": ("tdb_stiffness_factor", 1.0),
         }
-        return dataclasses.replace(self, **{k: v for k, v in nominal.items() if not keep[k]})
+        return dataclasses.replace(self, **dict(v for kind, v in nominal.items() if kind not in kinds))
 
     def plant(self, rig: Rig) -> Rig:
         """``rig`` with this sample's friction, AMB force coefficient and TDB support stiffness."""
