@@ -217,40 +217,41 @@ def run_results(
     if "robustness" in parts:
         from relev import sweep_commands as wc
 
-        for name, replanned in [(n, k) for n, k in ROBUSTNESS_CASES.items() if keep(n)]:
-            log(f"results: robustness {name}")
+        # the whole studies, then the one-perturbation ones: (part, case, options)
+        studies = [
+            (
+                f"robustness_{name}",
+                name,
+                {
+                    "samples": ROBUSTNESS_SAMPLES,
+                    "replan_samples": replanned,
+                    "without_plan": not (root / "recovery" / name / "optimal_inputs.npz").exists(),
+                },
+            )
+            for name, replanned in ROBUSTNESS_CASES.items()
+        ]
+        studies += [
+            (f"robustness_{name}_{kind}", name, {"samples": n, "without_plan": True, "perturb": (kind,)})
+            for name, n in ROBUSTNESS_ALONE.items()
+            for kind in ROBUSTNESS_KINDS
+        ]
+        for label, name, options in [s for s in studies if keep(s[1])]:
+            alone = f", {options['perturb'][0]} alone" if "perturb" in options else ""
+            log(f"results: robustness {name}{alone}")
             d = wc.run_robustness(
                 rig,
                 name,
                 root / "robustness",
-                samples=ROBUSTNESS_SAMPLES,
                 seed=ROBUSTNESS_SEED,
                 trajectory=None,
                 recovery_dir=str(root / "recovery"),
                 step=ROBUSTNESS_STEP_S,
-                replan_samples=replanned,
-                without_plan=not (root / "recovery" / name / "optimal_inputs.npz").exists(),
                 scheduler=None,
                 workers=None,
                 pdf=pdf,
+                **options,
             )
-            part(f"robustness_{name}", d, wc.robustness_text)
-        for name, n in [(n, k) for n, k in ROBUSTNESS_ALONE.items() if keep(n)]:
-            for kind in ROBUSTNESS_KINDS:
-                log(f"results: robustness {name}, {kind} alone")
-                d = wc.run_robustness(
-                    rig,
-                    name,
-                    root / "robustness",
-                    samples=n,
-                    seed=ROBUSTNESS_SEED,
-                    recovery_dir=str(root / "recovery"),
-                    step=ROBUSTNESS_STEP_S,
-                    without_plan=True,
-                    perturb=(kind,),
-                    pdf=pdf,
-                )
-                part(f"robustness_{name}_{kind}", d, wc.robustness_text)
+            part(label, d, wc.robustness_text)
     write_index(root)
     return done
 
