@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -10,6 +11,10 @@ from relev.model.config import ConfigError
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model
+
+# the suite builds its own solvers: a user's solver cache is neither read
+# nor filled (tests/test_solver_cache.py gives its own directories)
+os.environ["RELEV_CACHE_DIR"] = "off"
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,144 @@
+"""A disk cache of built NLP solvers, keyed by the NLP and the solver's options.
+
+Building a solver of the recovery NLP expands the whole problem and its
+derivatives to SX (FATROP always, IPOPT with
+:attr:`relev.ocp.solver.SolverOptions.ipopt_expand`); for ``m22g`` that is
+about 45 s, several minutes for the larger cases. The built solver is saved
+with CasADi's serialisation and loaded again by any later solve of the same
+NLP with the same options.
+
+The key is a SHA-256 of the CasADi version, the solver plugin, its options
+and the serialised NLP (objective and constraints as functions of the
+variables). Bounds and start points are arguments of a solve, not part of
+the NLP, so a re-solve from another state or with other bounds hits the
+cache, while any change to a case that changes the problem (grid, weights,
+model, scaling) misses it. Files are written to a temporary name and then
+renamed, so an interrupted save leaves no partial entry; an entry that
+fails to load is rebuilt.
+
+The directory is ``$RELEV_CACHE_DIR``, else ``$XDG_CACHE_HOME/relev/solvers``,
+else ``~/.cache/relev/solvers``; ``RELEV_CACHE_DIR=off`` turns the cache
+off. The oldest entries are removed once the directory holds more than
+``$RELEV_CACHE_MAX_GB`` (default 8) GB: an entry of ``m22g``'s FATROP solver
+is about 0.7 GB.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+
+CACHE_ENV = "RELEV_CACHE_DIR"
+MAX_GB_ENV = "RELEV_CACHE_MAX_GB"
+DEFAULT_MAX_GB = 8.0
+SUFFIX = ".casadi"
+
+
+def default_cache_dir() -> Path | None:
+    """The cache directory the environment gives (``None``: the cache is off).
+
+    Examples
+    --------
+    >>> import os
+    >>> os.environ["RELEV_CACHE_DIR"] = "off"
+    >>> default_cache_dir() is None
+    True
+    >>> del os.environ["RELEV_CACHE_DIR"]
+    """
+    env = os.environ.get(CACHE_ENV)
+    if env is not None:
+        return None if env.strip().lower() in ("", "off", "0", "none") else Path(env).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "relev" / "solvers"
+
+
+def solver_key(nlp: dict, plugin: str, options: dict[str, Any]) -> str:
+    """The cache key of a solver: CasADi version, plugin, options and the serialised NLP.
+
+    Parameters
+    ----------
+    nlp
+        ``{"x": ..., "f": ..., "g": ...}`` as given to :func:`casadi.nlpsol`.
+    plugin
+        ``"fatrop"``, ``"ipopt"``, ...
+    options
+        The solver's options (JSON-serialisable values).
+    """
+    digest = hashlib.sha256()
+    digest.update(ca.__version__.encode())
+    digest.update(plugin.encode())
+    digest.update(json.dumps(options, sort_keys=True, default=str).encode())
+    problem = ca.Function("nlp", [nlp["x"]], [nlp["f"], nlp["g"]])
+    digest.update(problem.serialize().encode())
+    return digest.hexdigest()
+
+
+def cached_nlpsol(name: str, plugin: str, nlp: dict, options: dict[str, Any], directory: Path | None) -> tuple[ca.Function, bool]:
+    """:func:`casadi.nlpsol`, loaded from ``directory`` when built before.
+
+    Returns
+    -------
+    (solver, hit)
+        The solver, and whether it came from the cache.
+    """
+    if directory is None:
+        return ca.nlpsol(name, plugin, nlp, options), False
+    path = Path(directory) / f"{plugin}-{solver_key(nlp, plugin, options)}{SUFFIX}"
+    if path.is_file():
+        try:
+            solver = ca.Function.load(str(path))
+        except RuntimeError:
+            path.unlink(missing_ok=True)
+        else:
+            os.utime(path)
+            return solver, True
+    solver = ca.nlpsol(name, plugin, nlp, options)
+    _save(solver, path)
+    return solver, False
+
+
+def _save(solver: ca.Function, path: Path) -> None:
+    """Write ``solver`` to ``path`` through a temporary file; a full disk loses only the entry."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=SUFFIX)
+        os.close(fd)
+    except OSError:
+        return
+    try:
+        solver.save(tmp)
+        os.replace(tmp, path)
+    except (OSError, RuntimeError):
+        Path(tmp).unlink(missing_ok=True)
+        return
+    prune(path.parent)
+
+
+def prune(directory: Path, max_bytes: float | None = None) -> list[Path]:
+    """Remove the least recently used entries until ``directory`` holds at most ``max_bytes``.
+
+    ``max_bytes`` defaults to ``$RELEV_CACHE_MAX_GB`` (8 GB); the most recent
+    entry is always kept. Returns the removed entries.
+    """
+    if max_bytes is None:
+        try:
+            max_bytes = float(os.environ.get(MAX_GB_ENV, DEFAULT_MAX_GB)) * 1e9
+        except ValueError:
+            max_bytes = DEFAULT_MAX_GB * 1e9
+    # temporary files of saves in progress are neither counted nor removed
+    entries = [p for p in Path(directory).glob(f"*{SUFFIX}") if not p.name.startswith(".")]
+    entries.sort(key=lambda p: p.stat().st_mtime, reverse=True)
+    total, removed = 0, []
+    for i, p in enumerate(entries):
+        total += p.stat().st_size
+        # the newest entry stays, even alone over the limit: it is the one just used
+        if total > max_bytes and i > 0:
+            p.unlink(missing_ok=True)
+            removed.append(p)
+    return removed
