@@ -54,10 +54,12 @@ class IterationWatch:
     """Context manager: the solver's iteration table read during a solve,
     one progress line on stderr per ``every_s`` with the elapsed time."""
 
-    def __init__(self, label: str, every_s: float = 10.0, enabled: bool = True) -> None:
+    def __init__(self, label: str, every_s: float = 10.0, enabled: bool = True, report: bool = True) -> None:
         self.label = label
         self.every_s = every_s
         self.enabled = enabled
+        self.report = report
+        """Write the progress lines (``False``: read the table only, for :meth:`idle_s`)."""
         self.last: tuple[int, float, float, float] | None = None
         self.iterations = 0
         self._done = threading.Event()
@@ -68,6 +70,7 @@ class IterationWatch:
         if not self.enabled:
             return self
         self._t0 = time.perf_counter()
+        self._row_s = self._t0
         self._reported_s = -float("inf")
         sys.stdout.flush()
         _flush_c_stdio()
@@ -103,6 +106,7 @@ class IterationWatch:
             for line in pipe:
                 row = parse_iteration(line)
                 if row is not None:
+                    self._row_s = time.perf_counter()
                     self.last = row
                     self.iterations = row[0]
                     self._report(first=row[0] == 0)
@@ -112,10 +116,14 @@ class IterationWatch:
             _flush_c_stdio()
             self._report()
 
+    def idle_s(self) -> float:
+        """Seconds since the table's last row (or since the solve began); 0 when not reading."""
+        return time.perf_counter() - self._row_s if self.enabled else 0.0
+
     def _report(self, first: bool = False) -> None:
         now = time.perf_counter() - self._t0
         with self._lock:
-            if self.last is None or not (first or now - self._reported_s >= self.every_s):
+            if not self.report or self.last is None or not (first or now - self._reported_s >= self.every_s):
                 return
             self._reported_s = now
             it, obj, inf_pr, inf_du = self.last
