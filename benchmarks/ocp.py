@@ -1,12 +1,22 @@
 """OCP performance: NLP size, iterations and time per homotopy stage, per case.
 
-Run: ``python benchmarks/ocp.py [--case m22g] [--solver hybrid|ipopt|fatrop] [--guess FILE] [--json]``.
+Run: ``python benchmarks/ocp.py [--case m22g] [--solver hybrid|ipopt|fatrop] [--guess FILE] [--baseline] [--json]``.
 The high-fidelity preparation (bringing the rotor into rub, the initial
 guess) is timed apart from the solve. ``--guess`` solves as ``relev recover
 --guess`` does: the initial guess is the simulation of a trajectory solved
 before, and one IPOPT homotopy runs from ``hold_sigma_start`` with every
 terminal condition (how the committed 24 g, 24 g TDB-only and 13.5 g results
 were made).
+
+Each stage's row gives its iterations, seconds per iteration and the share
+of its time outside the function evaluations (the linear solver's
+factorisations and solves, and the solver's own bookkeeping); the solver
+builds say which solvers came from the cache (:mod:`relev.ocp.solver_cache`:
+run twice to time the reload).
+
+``--baseline`` solves again with the earlier path (:data:`BASELINE`: IPOPT's
+default warm-start push, MX functions, the homotopy to its end) and prints
+the ratio of the two, measured in one run.
 
 ``--compare-linear`` times IPOPT's first iterations from the initial guess
 under MUMPS orderings and scalings instead (median of ``--repeats`` runs, with
@@ -32,7 +42,7 @@ from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model
 from relev.model.trajectory import InputTrajectory
-from relev.ocp.case import load_case
+from relev.ocp.case import Case, load_case
 from relev.ocp.problem import RecoveryNlp, build_nlp
 from relev.ocp.recover import check_origin, initial_guess
 from relev.ocp.solver import SolverOptions, options_for, solve
@@ -48,7 +58,9 @@ LINEAR_SETTINGS = [
     ("PORD", {"mumps_pivot_order": 4, "mumps_scaling": 77}),
     ("PORD, no MUMPS scaling", {"mumps_pivot_order": 4, "mumps_scaling": 0}),
 ]
-EXPAND_SETTINGS = [("MX functions (the default)", {"ipopt_expand": False}), ("expanded to SX", {"ipopt_expand": True})]
+BASELINE = {"warm_start_push": 1e-3, "ipopt_expand": False, "polish_from_sigma": None}
+"""The path before the warm-start push, the expanded IPOPT functions and the closing solve."""
+EXPAND_SETTINGS = [("expanded to SX (the default)", {"ipopt_expand": True}), ("MX functions", {"ipopt_expand": False})]
 
 
 def time_first_iterations(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, repeats: int) -> dict[str, float]:
@@ -104,6 +116,9 @@ def main() -> None:
     ap.add_argument("--compare-expand", action="store_true", help="time IPOPT on MX against SX-expanded functions")
     ap.add_argument("--iterations", type=int, default=12, help="with --compare-linear or --compare-expand")
     ap.add_argument("--repeats", type=int, default=3, help="with --compare-linear or --compare-expand")
+    ap.add_argument(
+        "--baseline", action="store_true", help="also solve with the earlier path (BASELINE) and print the ratio of the two"
+    )
     args = ap.parse_args()
     rig = load_rig()
     rotor = build_rotor(rig)
@@ -124,9 +139,38 @@ def main() -> None:
         compare(nlp, z0, settings, options_for(case), args.iterations, args.repeats, args.json)
         return
     opts = dataclasses.replace(options_for(case, progress=not args.json), solver=args.solver)
+    runs = [("default", opts)] + ([("baseline", dataclasses.replace(opts, **BASELINE))] if args.baseline else [])
+    outs = []
+    for label, o in runs:
+        if not args.json:
+            print(f"== {label}" + ("" if label == "default" else f": {BASELINE}"))
+        outs.append(run(args, case, nlp, z0, o, guess, t_prep, t_build))
+    if args.baseline and not args.json:
+        a, b = outs
+        print(
+            f"default against baseline: homotopy {a['homotopy_total_s']:.1f} s / {b['homotopy_total_s']:.1f} s "
+            f"= {a['homotopy_total_s'] / b['homotopy_total_s']:.2f}; "
+            f"iterations {a['iterations_total']} / {b['iterations_total']}; "
+            f"predicted peak {a['predicted_peak_N']:.1f} N / {b['predicted_peak_N']:.1f} N"
+        )
+    if args.json:
+        print(json.dumps(outs if args.baseline else outs[0], indent=2))
+
+
+def run(
+    args: argparse.Namespace,
+    case: Case,
+    nlp: RecoveryNlp,
+    z0: np.ndarray,
+    opts: SolverOptions,
+    guess: InputTrajectory | None,
+    t_prep: float,
+    t_build: float,
+) -> dict:
+    """Solve once with ``opts`` and report: a table per stage, or the figures as a dict."""
     sol = solve(nlp, z0, opts, warm_start=guess is not None)
     # a warm start runs IPOPT only (ocp.solver.solve)
-    solver_name = "ipopt" if guess is not None else args.solver
+    solver_name = "ipopt" if guess is not None else opts.solver
     how = f"{solver_name} (warm start)" if guess is not None else solver_name
     total = t_build + sol.build_time_s + sol.solve_time_s
     iterations = sum(s.iterations for s in sol.stages)
@@ -147,6 +191,7 @@ def main() -> None:
         "prepare_s": t_prep,
         "nlp_build_s": t_build,
         "solver_build_s": sol.build_time_s,
+        "solver_builds": sol.solver_builds,
         "solve_s": sol.solve_time_s,
         "homotopy_total_s": total,
         "iterations_total": iterations,
@@ -157,27 +202,33 @@ def main() -> None:
         "ratio_to_goal": total / GOAL_S,
         "stages": [s.__dict__ for s in sol.stages],
         "success": sol.success,
+        "predicted_peak_N": sol.predicted_peak_contact_force_N,
     }
     if args.json:
-        print(json.dumps(out, indent=2))
-        return
+        return out
     print(
         f"{case.name} with {how}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
         f"{'/'.join(map(str, sizes))} states per node, {case.n_intervals} intervals"
     )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
-    print("stage  sigma    status                       iterations  time (s)  s/iteration  evaluations")
+    for b in sol.solver_builds:
+        how = "loaded from the cache" if b["cached"] else "built"
+        print(f"  {b['solver']}{' (warm)' if b['warm'] else ''}: {how} in {b['time_s']:.1f} s")
+    print("stage  sigma    solver          status                       iterations  time (s)  s/iteration  linear solver")
     for k, s in enumerate(sol.stages):
         per_it = s.time_s / max(s.iterations, 1)
+        sigma = "fixed" if s.active_set_fixed else f"{s.sigma:.0e}"
+        # what an iteration spends outside the function evaluations: the KKT factorisation and solves
         print(
-            f"{k + 1:5d}  {s.sigma:.0e}  {s.status:<28} {s.iterations:10d}  {s.time_s:8.1f}  "
-            f"{per_it:11.3f}  {100 * s.evaluation_share:10.0f} %"
+            f"{k + 1:5d}  {sigma:<6} {' '.join(filter(None, (s.solver, s.barrier))):<15} {s.status:<28} "
+            f"{s.iterations:10d}  {s.time_s:8.1f}  {per_it:11.3f}  {100 * (1 - s.evaluation_share):12.0f} %"
         )
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
     print(
         f"{iterations} iterations at {s_per_it:.2f} s each, {linear_s_per_it:.2f} s of it outside the function "
         f"evaluations; at that rate the goal allows {allowed:.0f} iterations"
     )
+    return out
 
 
 if __name__ == "__main__":

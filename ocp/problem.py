@@ -256,6 +256,11 @@ class RecoveryNlp:
             at += ns
         return z
 
+    def gaps(self, x: np.ndarray, lam_n: np.ndarray) -> np.ndarray:
+        """``(2, nodes)``: the contact gap (m) at each TDB and node, from states and forces (N)."""
+        y = self.model.output_map @ x
+        return np.array([np.asarray(self.gap_fn(y[:, k], lam_n[:, k])).ravel() for k in range(x.shape[1])]).T
+
     def unscale(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         lay = self.layout
         z = np.asarray(z).ravel()

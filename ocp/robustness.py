@@ -304,8 +304,13 @@ def replan_options(case: Case) -> list[SolverOptions]:
     * then the case's full homotopy from sigma = 1.
     * Each stage is held to :data:`REPLAN_MAX_ITER` iterations and a wall
       time (:data:`REPLAN_STAGE_WALL_S`), so a sample's solve is bounded.
+    * Each sample's NLP is scaled by its own guess, so it is a new NLP: its
+      functions stay MX (a build of seconds, not the expanded build of tens
+      of seconds) and no solver is cached.
     """
-    base = dataclasses.replace(options_for(case, False), solver="ipopt", max_iter=REPLAN_MAX_ITER)
+    base = dataclasses.replace(
+        options_for(case, False), solver="ipopt", max_iter=REPLAN_MAX_ITER, ipopt_expand=False, cache_dir=None
+    )
     short, full = REPLAN_STAGE_WALL_S
     return [
         dataclasses.replace(base, sigma_start=1e-2, max_wall_time_s=short),

@@ -6,7 +6,8 @@
 * an initial guess sampled at the shooting nodes: with TDB inputs, both TDBs
   follow the rotor for ``guess_follow_revolutions`` and are released before
   the final revolution (a heuristic recovery); with AMB inputs only, the
-  zero-input continuation;
+  zero-input continuation; after a contact window, the contact-free orbit
+  (:func:`_spliced_nodes`);
 * the contact-free orbit state at the phases of the nodes the terminal
   condition holds (:attr:`relev.ocp.case.Case.orbit_nodes`: the final node, or all
   of the final revolutions), from a run that never touches the TDBs;
@@ -170,6 +171,23 @@ def case_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | None = No
     return rub
 
 
+def _spliced_nodes(case: Case, warm: bool) -> np.ndarray:
+    """The nodes whose guess is the contact-free orbit: those after the contact
+    window, for a guess from the follow-the-rotor heuristic (none for a warm
+    start, or without a window).
+
+    The heuristic is still in rub when the window ends (22 g: 8 um into the
+    clearance between the nodes after a one-revolution window; 24 g: 25 um
+    after three), where the NLP allows no contact: from that guess the 24 g
+    case's first stage diverged in FATROP and in IPOPT alike. After the
+    window the guess is therefore the orbit the terminal conditions aim for,
+    with no force and no input; the one defect left is at the window's end.
+    """
+    if warm or case.contact_revolutions == 0:
+        return np.zeros(0, dtype=int)
+    return np.arange(case.fine_intervals + 1, case.n_intervals + 1)
+
+
 def plan_from(
     case: Case,
     rig: Rig,
@@ -225,18 +243,26 @@ def plan_from(
         u_guess[:4] = amb.T
     for k, s in enumerate(snaps):
         u_guess[4:, k] = np.concatenate([e @ s.demand[2 * j : 2 * j + 2] for j in range(2)])
-    # free orbit at the phases of the held nodes: the same phase modulo one revolution
+    # free orbit at the phases of the held nodes (and, for the guess, of every
+    # node after the contact window): the same phase modulo one revolution
     t_final = node_t[-1]
     n_rev = np.ceil((ORBIT_SETTLE_S) / case.revolution_s)
     t_orbit = float(n_rev * case.revolution_s + (t_final % case.revolution_s))
-    t_held = node_t[case.orbit_nodes]
-    free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt, snapshot_times_s=t_orbit - (t_final - t_held[:-1]))
-    if free.partial or not free.contact_free_between(0.0, t_orbit) or len(free.snapshots) != len(t_held) - 1:
+    splice = _spliced_nodes(case, guess_inputs is not None)
+    wanted = np.union1d(case.orbit_nodes[:-1], splice[:-1]).astype(int)
+    free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt, snapshot_times_s=t_orbit - (t_final - node_t[wanted]))
+    if free.partial or not free.contact_free_between(0.0, t_orbit) or len(free.snapshots) != len(wanted):
         raise RuntimeError(f"case {case.name}: no contact-free orbit at {case.speed_rad_s} rad/s to aim for")
     # a snapshot is taken at the simulator step nearest the node's phase (within
     # half a step: under 2 um along a 0.3 mm orbit at 1170 rad/s); its
     # oscillator takes the phase of that step
-    orbit = [(s, float(s.t_s) - t_orbit + t_final) for s in free.snapshots] + [(free.final_state, t_final)]
-    x_orbit = np.column_stack([state_from_simulation(om, s, n_full, case.speed_rad_s * t) for s, t in orbit])
+    on_orbit = dict(zip(wanted.tolist(), [(s, float(s.t_s) - t_orbit + t_final) for s in free.snapshots]))
+    on_orbit[len(node_t) - 1] = (free.final_state, t_final)
+    x_on = {k: state_from_simulation(om, s, n_full, case.speed_rad_s * t) for k, (s, t) in on_orbit.items()}
+    x_orbit = np.column_stack([x_on[int(k)] for k in case.orbit_nodes])
+    for k in splice:
+        x_guess[:, k] = x_on[int(k)]
+    lam_guess[:, splice] = 0.0
+    u_guess[:, splice] = 0.0
     x_init = state_from_simulation(om, s0, n_full, case.speed_rad_s * t0)
     return OcpSetup(case, om, s0, rub, cont, guess, t0, x_init, x_guess, lam_guess, u_guess, x_orbit, free.final_state)

@@ -38,17 +38,26 @@ def test_the_22_g_ocp_solves_with_complementarity_and_bounds(solved, rig):
 def test_warm_stages_keep_the_barrier_monotone_down_to_its_sigma(solved):
     """After the first stage (FATROP, its own rule) each IPOPT stage starts
     from the one before; it keeps the barrier parameter monotone while sigma
-    is at least ``monotone_down_to_sigma`` and lets IPOPT adapt it below."""
-    from relev.ocp.solver import SolverOptions
+    is at least ``monotone_down_to_sigma`` and lets IPOPT adapt it below.
+    The homotopy closes with the contact fixed once sigma reaches
+    ``polish_from_sigma``: that solve is the last stage, monotone, and exactly
+    complementary."""
+    from relev.ocp.solver import RESIDUAL_GOAL_N, SolverOptions
 
     stages = solved.solution.stages
-    edge = SolverOptions().monotone_down_to_sigma
+    defaults = SolverOptions()
+    edge = defaults.monotone_down_to_sigma
     # the first stage is FATROP's or, where FATROP stopped, IPOPT's from the guess (adaptive)
     assert (stages[0].solver, stages[0].barrier) in (("fatrop", ""), ("ipopt", "adaptive"))
     assert all(s.solver == "ipopt" for s in stages[1:])
-    expected = ["monotone" if s.sigma >= edge * (1 - 1e-9) else "adaptive" for s in stages[1:]]
-    assert [s.barrier for s in stages[1:]] == expected
-    assert "monotone" in expected and "adaptive" in expected
+    relaxed = [s for s in stages[1:] if not s.active_set_fixed]
+    expected = ["monotone" if s.sigma >= edge * (1 - 1e-9) else "adaptive" for s in relaxed]
+    assert [s.barrier for s in relaxed] == expected
+    fixed = [s for s in stages if s.active_set_fixed]
+    if fixed:
+        assert fixed == [stages[-1]] and fixed[0].sigma == 0.0 and fixed[0].barrier == "monotone"
+        assert stages[-2].sigma <= defaults.polish_from_sigma * (1 + 1e-9)
+        assert fixed[0].complementarity_residual_N < 1e-6 * RESIDUAL_GOAL_N
 
 
 def test_prediction_is_converged_in_the_step(solved):

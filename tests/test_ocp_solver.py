@@ -32,10 +32,25 @@ def test_warm_ipopt_gets_the_barrier_rule_it_is_labelled_with(monkeypatch):
     for warm, monotone in ((False, False), (True, False), (True, True)):
         so._make_solver(Nlp(), opts, "ipopt", warm, monotone)
     rules = [(o["ipopt.mu_strategy"], o.get("ipopt.mu_init")) for _, o in seen]
+    # a warm stage starts a hair inside its bounds, not at IPOPT's default 1e-3
+    pushes = [o.get("ipopt.warm_start_bound_push") for _, o in seen]
+    assert pushes == [None, opts.warm_start_push, opts.warm_start_push] and opts.warm_start_push == 1e-6
     assert rules == [("adaptive", None), ("adaptive", so.WARM_ADAPTIVE_MU_INIT), ("monotone", so.WARM_MU_INIT)]
     assert so.WARM_MU_INIT < so.WARM_ADAPTIVE_MU_INIT
     assert [so._monotone(opts, s, True) for s in (1e-2, 1e-4, 1e-5)] == [True, True, False]
     assert not so._monotone(opts, 1e-2, False)
+
+
+def test_the_closing_solve_comes_once_sigma_is_small_and_never_last():
+    import relev.ocp.solver as so
+
+    opts = so.SolverOptions(progress=False)
+    sigmas = opts.sigmas()
+    assert [so._polishes(opts, s, k, sigmas) for k, s in enumerate(sigmas)] == [s <= 1e-2 * (1 + 1e-9) for s in sigmas[:-1]] + [
+        False
+    ]
+    assert not any(so._polishes(so.SolverOptions(polish_from_sigma=None), s, k, sigmas) for k, s in enumerate(sigmas))
+    assert not any(so._polishes(so.SolverOptions(solver="fatrop"), s, k, sigmas) for k, s in enumerate(sigmas))
 
 
 def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
