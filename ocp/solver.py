@@ -21,136 +21,23 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
 from relev.model.progress import log, ticking
-from relev.ocp import isolated
-from relev.ocp.interrupts import check as check_interrupt
 from relev.ocp.interrupts import interrupt_guard
 from relev.ocp.polish import fixed_contact_bounds
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
-from relev.ocp.solver_cache import cached_nlpsol, default_cache_dir
-from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
+from relev.ocp.solver_calls import _attempt, _kind, _make_solver, _Run, _stopped_words
+from relev.ocp.solver_options import SolverOptions, options_for
 
-WARM_MU_INIT = 1e-6
-"""FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
-WARM_ADAPTIVE_MU_INIT = 1e-4
-"""IPOPT's initial barrier parameter on an adaptive warm stage."""
 RESIDUAL_GOAL_N = 1.0
 RESIDUAL_GOAL_M = 10e-9
 """A converged solution is complementary within 1 N or 10 nm at every node."""
 WORST_REPORTED = 4
 """Constraint groups reported for a failed stage (``worst_violations``)."""
-
-
-@dataclass(frozen=True)
-class SolverOptions:
-    """FATROP, IPOPT and homotopy settings (from the case file when built by :func:`options_for`)."""
-
-    sigma_start: float = 1.0
-    sigma_end: float = 1e-8
-    sigma_factor: float = 0.1
-    tol: float = 1e-6
-    max_iter: int = 300
-    linear_solver: str = "mumps"
-    mumps_pivot_order: int = 4
-    """MUMPS's fill-reducing ordering: 4 is PORD, the fastest on this NLP
-    (``python benchmarks/ocp.py --compare-linear`` compares them)."""
-    mumps_scaling: int = 0
-    """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand (kN, 0.1 mm)."""
-    print_level: int = 0
-    """The solvers' own output (0: none); with ``progress`` their iteration
-    table is read instead and summarised on stderr (:mod:`relev.ocp.solver_progress`)."""
-    progress: bool = True
-    progress_every_s: float = 10.0
-    """The interval between a running stage's progress lines."""
-    solver: str = "hybrid"
-    fatrop_down_to_sigma: float = 1.0
-    """With ``hybrid``: FATROP for the stages with sigma at or above this (the
-    first, long one from the initial guess, where its Riccati step is the
-    cheaper), IPOPT below it, where FATROP carries the homotopy poorly. A
-    failed FATROP stage is retried with IPOPT from the same point."""
-    hold_sigma_start: float = 1e-2
-    """With an orbit hold, where the first homotopy (without the hold) ends and
-    the second (IPOPT, with the hold, from that solution) starts; also where
-    a warm-started homotopy starts (:func:`solve`). The hold is hard to meet
-    from the initial guess, easy from the solution without it."""
-    ipopt_expand: bool = True
-    """Expand IPOPT's NLP to SX before solving, as FATROP's is: its
-    evaluations then cost next to nothing (as MX graphs they were 40-45 % of
-    a warm iteration), and the longer build is paid once by the solver cache
-    (``python benchmarks/ocp.py --compare-expand``)."""
-    monotone_down_to_sigma: float = 1e-4
-    """A warm-started IPOPT stage with sigma at or above this keeps the barrier
-    parameter monotone from :data:`WARM_MU_INIT`; the smaller sigmas let
-    IPOPT adapt it from :data:`WARM_ADAPTIVE_MU_INIT`. At the larger sigmas
-    the adaptive rule can raise the barrier far from a warm point; at the
-    smaller ones it is the faster. A first stage from a simulated guess (no
-    multipliers) stays adaptive."""
-    max_wall_time_s: float | None = None
-    """The wall-clock limit per stage, of either solver: a bound on a solve
-    that must not hold up the rest, such as a re-plan in a study."""
-    fatrop_stall_s: float = 60.0
-    """A FATROP stage that prints no new iteration for this long is stopped
-    (:mod:`relev.ocp.isolated`) and, with ``hybrid``, retried with IPOPT:
-    its iterations take about a second, and from some starts one never ends."""
-    fatrop_dual_limit: float = 1e10
-    """A FATROP stage whose dual infeasibility passes this is stopped as
-    diverged, and with ``hybrid`` retried with IPOPT. On ``m22g`` the largest
-    is 3e5; the 24 g case's first stage passed 1e9 at iteration 40 and went
-    on to 3e18 before it stalled."""
-    warm_start_push: float = 1e-6
-    """IPOPT's ``warm_start_bound_push``, ``warm_start_mult_bound_push`` and
-    ``warm_start_slack_bound_push`` on a warm stage: how far the previous
-    stage's solution is moved inside its bounds. IPOPT's default, 1e-3,
-    pushes a converged homotopy stage far from its own solution: on ``m22g``
-    the warm stages took 363 iterations with it and 192 with 1e-6."""
-    polish_from_sigma: float | None = 1e-2
-    """After the first converged stage at or below this sigma, fix each node's
-    contact as that stage has it and solve once without the relaxation
-    (:mod:`relev.ocp.polish`); if that converges and is complementary, it
-    ends the homotopy, else the homotopy goes on. ``None``: the homotopy runs
-    to ``sigma_end``. On ``m22g`` it replaced six stages (106 iterations)
-    by 31 iterations, at an objective 3 % lower."""
-    polish_max_iter: int = 80
-    """The closing solve's iteration cap (or ``max_iter``, if smaller): where it fails, it fails slowly
-    (from the 22 g stage at sigma = 0.1, whose contact read is wrong, it had
-    not converged after 117 iterations), and the homotopy then goes on."""
-    cache_dir: Path | None = field(default_factory=default_cache_dir)
-    """Where built solvers are kept and found again (:mod:`relev.ocp.solver_cache`); ``None``: no cache."""
-
-    def sigmas(self) -> list[float]:
-        """The stages' relaxation bounds, ``sigma_start`` down to ``sigma_end``
-        (one stage when they are equal)."""
-        n = max(0, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
-        out = [self.sigma_start * self.sigma_factor**k for k in range(n + 1)]
-        out[-1] = min(out[-1], self.sigma_end) if out[-1] > self.sigma_end else out[-1]
-        return out
-
-
-def options_for(case: Any, progress: bool = True) -> SolverOptions:
-    """The solver settings a case file gives.
-
-    Parameters
-    ----------
-    case
-        A :class:`relev.ocp.case.Case`.
-    progress
-        Log a line per stage.
-    """
-    return SolverOptions(
-        case.sigma_start,
-        case.sigma_end,
-        case.sigma_factor,
-        case.ipopt_tol,
-        case.max_iter_per_stage,
-        progress=progress,
-        solver=case.solver,
-    )
 
 
 @dataclass
@@ -268,125 +155,6 @@ def complementarity_residuals(lam_n: np.ndarray, gap_m: np.ndarray) -> tuple[flo
     r_n = float(np.max(np.minimum(lam, gap / RESIDUAL_GOAL_M * RESIDUAL_GOAL_N), initial=0.0))
     r_m = float(np.max(np.minimum(gap, lam / RESIDUAL_GOAL_N * RESIDUAL_GOAL_M), initial=0.0))
     return r_n, r_m
-
-
-def _kind(opts: SolverOptions, sigma: float) -> str:
-    if opts.solver == "hybrid":
-        return "fatrop" if sigma >= opts.fatrop_down_to_sigma * (1 - 1e-9) else "ipopt"
-    return opts.solver
-
-
-def _monotone(opts: SolverOptions, sigma: float, warm: bool) -> bool:
-    return warm and sigma >= opts.monotone_down_to_sigma * (1 - 1e-9)
-
-
-def _barrier(opts: SolverOptions, kind: str, sigma: float, warm: bool) -> str:
-    """IPOPT's barrier rule for a stage (``monotone`` or ``adaptive``); empty for FATROP, which has its own."""
-    if kind != "ipopt":
-        return ""
-    return "monotone" if _monotone(opts, sigma, warm) else "adaptive"
-
-
-def _watched(opts: SolverOptions, kind: str = "ipopt") -> bool:
-    """Whether a stage's iteration table is read: for progress, and for
-    FATROP always, whose stalls are seen in it (unless the solvers' own output is on)."""
-    return (opts.progress or kind == "fatrop") and opts.print_level == 0
-
-
-def _print_level(opts: SolverOptions, kind: str = "ipopt") -> int:
-    return SOLVER_PRINT_LEVEL if _watched(opts, kind) else opts.print_level
-
-
-def _fatrop_trouble(watch: IterationWatch, opts: SolverOptions) -> str | None:
-    """Why a running FATROP stage must be stopped, if it must: no new
-    iteration for ``fatrop_stall_s``, or a dual infeasibility past
-    ``fatrop_dual_limit`` (it has never come back from there)."""
-    if watch.idle_s() > opts.fatrop_stall_s:
-        return isolated.STALLED
-    if watch.last is not None and watch.last[3] > opts.fatrop_dual_limit:
-        return isolated.DIVERGED
-    return None
-
-
-def _stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
-    """A stage's end in words: a cap reached is said so."""
-    if iterations >= opts.max_iter or "Maximum_Iterations" in status:
-        return f"reached its iteration cap of {opts.max_iter} ({status})"
-    if "Wall_Time" in status:
-        return f"reached its wall-time cap ({status})"
-    if status == isolated.STALLED:
-        return f"stalled: no new iteration in {opts.fatrop_stall_s:.0f} s"
-    if status == isolated.DIVERGED:
-        return f"diverged: dual infeasibility above {opts.fatrop_dual_limit:.0e}"
-    return status
-
-
-def _make_solver(
-    nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False
-) -> tuple[ca.Function, bool]:
-    """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
-    ``monotone`` for a warm IPOPT stage with a monotone barrier parameter.
-    Also whether it came from the cache."""
-    if kind == "fatrop":
-        st = nlp.structure
-        fopts: dict[str, Any] = {"print_level": _print_level(opts, kind), "tol": opts.tol, "max_iter": opts.max_iter}
-        if warm:
-            fopts["mu_init"] = WARM_MU_INIT
-        return _nlpsol(
-            nlp,
-            opts,
-            "fatrop",
-            {
-                "structure_detection": "manual",
-                "N": st["N"],
-                "nx": st["nx"],
-                "nu": st["nu"],
-                "ng": st["ng"],
-                "expand": True,
-                "print_time": 0,
-                "fatrop": fopts,
-            },
-        )
-    ipopt = {
-        "ipopt.linear_solver": opts.linear_solver,
-        "ipopt.mumps_pivot_order": opts.mumps_pivot_order,
-        "ipopt.mumps_scaling": opts.mumps_scaling,
-        "ipopt.print_level": _print_level(opts),
-        "ipopt.sb": "yes",
-        "ipopt.tol": opts.tol,
-        "ipopt.acceptable_tol": 10 * opts.tol,
-        "ipopt.max_iter": opts.max_iter,
-        "ipopt.mu_strategy": "adaptive",
-        "ipopt.bound_relax_factor": 0.0,
-        "print_time": 0,
-        "expand": opts.ipopt_expand,
-    }
-    if opts.max_wall_time_s is not None:
-        ipopt["ipopt.max_wall_time"] = float(opts.max_wall_time_s)
-    if warm:
-        push = opts.warm_start_push
-        ipopt.update(
-            {
-                "ipopt.warm_start_init_point": "yes",
-                "ipopt.mu_init": WARM_ADAPTIVE_MU_INIT,
-                "ipopt.warm_start_bound_push": push,
-                "ipopt.warm_start_mult_bound_push": push,
-                "ipopt.warm_start_slack_bound_push": push,
-            }
-        )
-    if warm and monotone:
-        ipopt.update({"ipopt.mu_strategy": "monotone", "ipopt.mu_init": WARM_MU_INIT})
-    return _nlpsol(nlp, opts, "ipopt", ipopt)
-
-
-def _nlpsol(nlp: RecoveryNlp, opts: SolverOptions, plugin: str, options: dict[str, Any]) -> tuple[ca.Function, bool]:
-    """The solver, from the cache when it was built before; says which on stderr."""
-    t = time.perf_counter()
-    solver, hit = cached_nlpsol("recovery", plugin, nlp.nlp, options, opts.cache_dir)
-    if opts.progress and opts.cache_dir is not None:
-        how = "loaded from the cache" if hit else "built and cached"
-        log(f"ocp: {plugin} solver {how} in {time.perf_counter() - t:.1f} s")
-    return solver, hit
 
 
 def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool = False) -> OcpSolution:
@@ -524,71 +292,6 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
     return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds, *multipliers)
 
 
-@dataclass
-class _Run:
-    """One stage's solve: what it returned (``None``: stopped before it
-    returned) and its cost, over every solver tried."""
-
-    res: dict[str, Any] | None
-    status: str
-    ok: bool
-    kind: str
-    barrier: str
-    iterations: int
-    time_s: float
-    evaluation_time_s: float
-
-    def point(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return tuple(np.asarray(self.res[key]).ravel() for key in ("x", "lam_g", "lam_x"))  # type: ignore[index]
-
-
-def _attempt(
-    kinds: list[str],
-    start: tuple[np.ndarray, np.ndarray | None, np.ndarray | None],
-    bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-    sigma: float,
-    solver_for: Any,
-    label: str,
-    opts: SolverOptions,
-) -> _Run:
-    """Solve from ``start`` (``z``, multipliers or ``None``) within ``bounds``
-    (``lbx, ubx, lbg, ubg``) with each of ``kinds`` in turn until one converges."""
-    z, lam_g, lam_x = start
-    lbx, ubx, lbg, ubg = bounds
-    total, iters, evals = 0.0, 0, 0.0
-    for kind in kinds:
-        args: dict[str, Any] = {"x0": z, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
-        if lam_g is not None:
-            args["lam_g0"] = lam_g
-            args["lam_x0"] = lam_x
-        warm = lam_g is not None
-        barrier = _barrier(opts, kind, sigma, warm)
-        solver = solver_for(kind, warm, barrier == "monotone", opts.max_iter)
-        ts = time.perf_counter()
-        watch = IterationWatch(f"{label} ({kind})", opts.progress_every_s, _watched(opts, kind), opts.progress)
-        with watch:
-            if kind == "fatrop":
-                stop = lambda w=watch: _fatrop_trouble(w, opts)  # noqa: E731
-                res, st = isolated.call(solver, args, stop=stop, max_wall_s=opts.max_wall_time_s)
-            else:
-                res, st = solver(**args), solver.stats()
-        # a stage stopped by Ctrl-C returns like a failed one: stop the run, not the stage
-        check_interrupt()
-        dt = time.perf_counter() - ts
-        total += dt
-        # a solve stopped before it returned: its iterations are those the table showed
-        n_it = int(st["iter_count"]) if res is not None else watch.iterations
-        iters += n_it
-        evals += sum(float(v) for key, v in st.items() if key.startswith("t_wall_nlp_"))
-        status = str(st["return_status"])
-        ok = bool(st.get("success")) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-        if ok or kind == kinds[-1]:
-            break
-        if opts.progress:
-            log(f"{label}: {kind} {_stopped_words(status, n_it, opts)} after {n_it} iterations, {dt:.1f} s; retrying with IPOPT")
-    return _Run(res, status, ok, kind, barrier, iters, total, evals)
-
-
 def _stage(nlp: RecoveryNlp, z: np.ndarray, run: _Run, sigma: float, held: bool) -> Stage:
     x, lam_n, _ = nlp.unscale(z)
     r_n, r_m = complementarity_residuals(lam_n, nlp.gaps(x, lam_n))
@@ -636,4 +339,4 @@ def _polishes(opts: SolverOptions, sigma: float, k: int, sigmas: list[float]) ->
     )
 
 
-__all__ = ["DISP_SCALE_M", "FORCE_SCALE_N", "OcpSolution", "SolverOptions", "solve"]
+__all__ = ["DISP_SCALE_M", "FORCE_SCALE_N", "OcpSolution", "SolverOptions", "Stage", "options_for", "solve"]

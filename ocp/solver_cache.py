@@ -2,7 +2,7 @@
 
 Building a solver of the recovery NLP expands the whole problem and its
 derivatives to SX (FATROP always, IPOPT with
-:attr:`relev.ocp.solver.SolverOptions.ipopt_expand`); for ``m22g`` that is
+:attr:`relev.ocp.solver_options.SolverOptions.ipopt_expand`); for ``m22g`` that is
 about 45 s, several minutes for the larger cases. The built solver is saved
 with CasADi's serialisation and loaded again by any later solve of the same
 NLP with the same options.

@@ -20,7 +20,7 @@ def test_warm_ipopt_gets_the_barrier_rule_it_is_labelled_with(monkeypatch):
     """The options that reach IPOPT: a cold stage adaptive from IPOPT's own
     start, a warm one adaptive from 1e-4, and a warm one marked monotone
     with a monotone barrier from 1e-6."""
-    import relev.ocp.solver as so
+    import relev.ocp.solver_calls as so
 
     seen = []
     monkeypatch.setattr(so.ca, "nlpsol", lambda name, plugin, nlp, o: seen.append((plugin, o)))

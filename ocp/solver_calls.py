@@ -1,0 +1,208 @@
+"""Building the recovery NLP's solvers and running one homotopy stage on them.
+
+A stage runs FATROP in a watched child process (:mod:`relev.ocp.isolated`)
+or IPOPT in the process itself, with each solver built once or loaded from
+the cache (:mod:`relev.ocp.solver_cache`); with ``hybrid`` a failed FATROP
+stage is retried with IPOPT from the same point.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from relev.model.progress import log
+from relev.ocp import isolated
+from relev.ocp.interrupts import check as check_interrupt
+from relev.ocp.problem import RecoveryNlp
+from relev.ocp.solver_cache import cached_nlpsol
+from relev.ocp.solver_options import WARM_ADAPTIVE_MU_INIT, WARM_MU_INIT, SolverOptions
+from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
+
+
+def _kind(opts: SolverOptions, sigma: float) -> str:
+    if opts.solver == "hybrid":
+        return "fatrop" if sigma >= opts.fatrop_down_to_sigma * (1 - 1e-9) else "ipopt"
+    return opts.solver
+
+
+def _monotone(opts: SolverOptions, sigma: float, warm: bool) -> bool:
+    return warm and sigma >= opts.monotone_down_to_sigma * (1 - 1e-9)
+
+
+def _barrier(opts: SolverOptions, kind: str, sigma: float, warm: bool) -> str:
+    """IPOPT's barrier rule for a stage (``monotone`` or ``adaptive``); empty for FATROP, which has its own."""
+    if kind != "ipopt":
+        return ""
+    return "monotone" if _monotone(opts, sigma, warm) else "adaptive"
+
+
+def _watched(opts: SolverOptions, kind: str = "ipopt") -> bool:
+    """Whether a stage's iteration table is read: for progress, and for
+    FATROP always, whose stalls are seen in it (unless the solvers' own output is on)."""
+    return (opts.progress or kind == "fatrop") and opts.print_level == 0
+
+
+def _print_level(opts: SolverOptions, kind: str = "ipopt") -> int:
+    return SOLVER_PRINT_LEVEL if _watched(opts, kind) else opts.print_level
+
+
+def _fatrop_trouble(watch: IterationWatch, opts: SolverOptions) -> str | None:
+    """Why a running FATROP stage must be stopped, if it must: no new
+    iteration for ``fatrop_stall_s``, or a dual infeasibility past
+    ``fatrop_dual_limit`` (it has never come back from there)."""
+    if watch.idle_s() > opts.fatrop_stall_s:
+        return isolated.STALLED
+    if watch.last is not None and watch.last[3] > opts.fatrop_dual_limit:
+        return isolated.DIVERGED
+    return None
+
+
+def _stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
+    """A stage's end in words: a cap reached is said so."""
+    if iterations >= opts.max_iter or "Maximum_Iterations" in status:
+        return f"reached its iteration cap of {opts.max_iter} ({status})"
+    if "Wall_Time" in status:
+        return f"reached its wall-time cap ({status})"
+    if status == isolated.STALLED:
+        return f"stalled: no new iteration in {opts.fatrop_stall_s:.0f} s"
+    if status == isolated.DIVERGED:
+        return f"diverged: dual infeasibility above {opts.fatrop_dual_limit:.0e}"
+    return status
+
+
+def _make_solver(
+    nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False
+) -> tuple[ca.Function, bool]:
+    """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
+    ``monotone`` for a warm IPOPT stage with a monotone barrier parameter.
+    Also whether it came from the cache."""
+    if kind == "fatrop":
+        st = nlp.structure
+        fopts: dict[str, Any] = {"print_level": _print_level(opts, kind), "tol": opts.tol, "max_iter": opts.max_iter}
+        if warm:
+            fopts["mu_init"] = WARM_MU_INIT
+        return _nlpsol(
+            nlp,
+            opts,
+            "fatrop",
+            {
+                "structure_detection": "manual",
+                "N": st["N"],
+                "nx": st["nx"],
+                "nu": st["nu"],
+                "ng": st["ng"],
+                "expand": True,
+                "print_time": 0,
+                "fatrop": fopts,
+            },
+        )
+    ipopt = {
+        "ipopt.linear_solver": opts.linear_solver,
+        "ipopt.mumps_pivot_order": opts.mumps_pivot_order,
+        "ipopt.mumps_scaling": opts.mumps_scaling,
+        "ipopt.print_level": _print_level(opts),
+        "ipopt.sb": "yes",
+        "ipopt.tol": opts.tol,
+        "ipopt.acceptable_tol": 10 * opts.tol,
+        "ipopt.max_iter": opts.max_iter,
+        "ipopt.mu_strategy": "adaptive",
+        "ipopt.bound_relax_factor": 0.0,
+        "print_time": 0,
+        "expand": opts.ipopt_expand,
+    }
+    if opts.max_wall_time_s is not None:
+        ipopt["ipopt.max_wall_time"] = float(opts.max_wall_time_s)
+    if warm:
+        push = opts.warm_start_push
+        ipopt.update(
+            {
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.mu_init": WARM_ADAPTIVE_MU_INIT,
+                "ipopt.warm_start_bound_push": push,
+                "ipopt.warm_start_mult_bound_push": push,
+                "ipopt.warm_start_slack_bound_push": push,
+            }
+        )
+    if warm and monotone:
+        ipopt.update({"ipopt.mu_strategy": "monotone", "ipopt.mu_init": WARM_MU_INIT})
+    return _nlpsol(nlp, opts, "ipopt", ipopt)
+
+
+def _nlpsol(nlp: RecoveryNlp, opts: SolverOptions, plugin: str, options: dict[str, Any]) -> tuple[ca.Function, bool]:
+    """The solver, from the cache when it was built before; says which on stderr."""
+    t = time.perf_counter()
+    solver, hit = cached_nlpsol("recovery", plugin, nlp.nlp, options, opts.cache_dir)
+    if opts.progress and opts.cache_dir is not None:
+        how = "loaded from the cache" if hit else "built and cached"
+        log(f"ocp: {plugin} solver {how} in {time.perf_counter() - t:.1f} s")
+    return solver, hit
+
+
+@dataclass
+class _Run:
+    """One stage's solve: what it returned (``None``: stopped before it
+    returned) and its cost, over every solver tried."""
+
+    res: dict[str, Any] | None
+    status: str
+    ok: bool
+    kind: str
+    barrier: str
+    iterations: int
+    time_s: float
+    evaluation_time_s: float
+
+    def point(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return tuple(np.asarray(self.res[key]).ravel() for key in ("x", "lam_g", "lam_x"))  # type: ignore[index]
+
+
+def _attempt(
+    kinds: list[str],
+    start: tuple[np.ndarray, np.ndarray | None, np.ndarray | None],
+    bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+    sigma: float,
+    solver_for: Any,
+    label: str,
+    opts: SolverOptions,
+) -> _Run:
+    """Solve from ``start`` (``z``, multipliers or ``None``) within ``bounds``
+    (``lbx, ubx, lbg, ubg``) with each of ``kinds`` in turn until one converges."""
+    z, lam_g, lam_x = start
+    lbx, ubx, lbg, ubg = bounds
+    total, iters, evals = 0.0, 0, 0.0
+    for kind in kinds:
+        args: dict[str, Any] = {"x0": z, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
+        if lam_g is not None:
+            args["lam_g0"] = lam_g
+            args["lam_x0"] = lam_x
+        warm = lam_g is not None
+        barrier = _barrier(opts, kind, sigma, warm)
+        solver = solver_for(kind, warm, barrier == "monotone", opts.max_iter)
+        ts = time.perf_counter()
+        watch = IterationWatch(f"{label} ({kind})", opts.progress_every_s, _watched(opts, kind), opts.progress)
+        with watch:
+            if kind == "fatrop":
+                stop = lambda w=watch: _fatrop_trouble(w, opts)  # noqa: E731
+                res, st = isolated.call(solver, args, stop=stop, max_wall_s=opts.max_wall_time_s)
+            else:
+                res, st = solver(**args), solver.stats()
+        # a stage stopped by Ctrl-C returns like a failed one: stop the run, not the stage
+        check_interrupt()
+        dt = time.perf_counter() - ts
+        total += dt
+        # a solve stopped before it returned: its iterations are those the table showed
+        n_it = int(st["iter_count"]) if res is not None else watch.iterations
+        iters += n_it
+        evals += sum(float(v) for key, v in st.items() if key.startswith("t_wall_nlp_"))
+        status = str(st["return_status"])
+        ok = bool(st.get("success")) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+        if ok or kind == kinds[-1]:
+            break
+        if opts.progress:
+            log(f"{label}: {kind} {_stopped_words(status, n_it, opts)} after {n_it} iterations, {dt:.1f} s; retrying with IPOPT")
+    return _Run(res, status, ok, kind, barrier, iters, total, evals)

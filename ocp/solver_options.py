@@ -1,0 +1,125 @@
+"""Settings of the recovery NLP's solvers and homotopy (:class:`SolverOptions`).
+
+A case file gives the homotopy's range and the iteration cap
+(:func:`options_for`); the rest are the choices ``docs/solver.md`` explains.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from relev.ocp.solver_cache import default_cache_dir
+
+WARM_MU_INIT = 1e-6
+"""FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
+WARM_ADAPTIVE_MU_INIT = 1e-4
+"""IPOPT's initial barrier parameter on an adaptive warm stage."""
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """FATROP, IPOPT and homotopy settings (from the case file when built by :func:`options_for`)."""
+
+    sigma_start: float = 1.0
+    sigma_end: float = 1e-8
+    sigma_factor: float = 0.1
+    tol: float = 1e-6
+    max_iter: int = 300
+    linear_solver: str = "mumps"
+    mumps_pivot_order: int = 4
+    """MUMPS's fill-reducing ordering: 4 is PORD, the fastest on this NLP
+    (``python benchmarks/ocp.py --compare-linear`` compares them)."""
+    mumps_scaling: int = 0
+    """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand (kN, 0.1 mm)."""
+    print_level: int = 0
+    """The solvers' own output (0: none); with ``progress`` their iteration
+    table is read instead and summarised on stderr (:mod:`relev.ocp.solver_progress`)."""
+    progress: bool = True
+    progress_every_s: float = 10.0
+    """The interval between a running stage's progress lines."""
+    solver: str = "hybrid"
+    fatrop_down_to_sigma: float = 1.0
+    """With ``hybrid``: FATROP for the stages with sigma at or above this (the
+    first, long one from the initial guess, where its Riccati step is the
+    cheaper), IPOPT below it, where FATROP carries the homotopy poorly. A
+    failed FATROP stage is retried with IPOPT from the same point."""
+    hold_sigma_start: float = 1e-2
+    """With an orbit hold, where the first homotopy (without the hold) ends and
+    the second (IPOPT, with the hold, from that solution) starts; also where
+    a warm-started homotopy starts (:func:`solve`). The hold is hard to meet
+    from the initial guess, easy from the solution without it."""
+    ipopt_expand: bool = True
+    """Expand IPOPT's NLP to SX before solving, as FATROP's is: its
+    evaluations then cost next to nothing (as MX graphs they were 40-45 % of
+    a warm iteration), and the longer build is paid once by the solver cache
+    (``python benchmarks/ocp.py --compare-expand``)."""
+    monotone_down_to_sigma: float = 1e-4
+    """A warm-started IPOPT stage with sigma at or above this keeps the barrier
+    parameter monotone from :data:`WARM_MU_INIT`; the smaller sigmas let
+    IPOPT adapt it from :data:`WARM_ADAPTIVE_MU_INIT`. At the larger sigmas
+    the adaptive rule can raise the barrier far from a warm point; at the
+    smaller ones it is the faster. A first stage from a simulated guess (no
+    multipliers) stays adaptive."""
+    max_wall_time_s: float | None = None
+    """The wall-clock limit per stage, of either solver: a bound on a solve
+    that must not hold up the rest, such as a re-plan in a study."""
+    fatrop_stall_s: float = 60.0
+    """A FATROP stage that prints no new iteration for this long is stopped
+    (:mod:`relev.ocp.isolated`) and, with ``hybrid``, retried with IPOPT:
+    its iterations take about a second, and from some starts one never ends."""
+    fatrop_dual_limit: float = 1e10
+    """A FATROP stage whose dual infeasibility passes this is stopped as
+    diverged, and with ``hybrid`` retried with IPOPT. On ``m22g`` the largest
+    is 3e5; the 24 g case's first stage passed 1e9 at iteration 40 and went
+    on to 3e18 before it stalled."""
+    warm_start_push: float = 1e-6
+    """IPOPT's ``warm_start_bound_push``, ``warm_start_mult_bound_push`` and
+    ``warm_start_slack_bound_push`` on a warm stage: how far the previous
+    stage's solution is moved inside its bounds. IPOPT's default, 1e-3,
+    pushes a converged homotopy stage far from its own solution: on ``m22g``
+    the warm stages took 363 iterations with it and 192 with 1e-6."""
+    polish_from_sigma: float | None = 1e-2
+    """After the first converged stage at or below this sigma, fix each node's
+    contact as that stage has it and solve once without the relaxation
+    (:mod:`relev.ocp.polish`); if that converges and is complementary, it
+    ends the homotopy, else the homotopy goes on. ``None``: the homotopy runs
+    to ``sigma_end``. On ``m22g`` it replaced six stages (106 iterations)
+    by 31 iterations, at an objective 3 % lower."""
+    polish_max_iter: int = 80
+    """The closing solve's iteration cap (or ``max_iter``, if smaller): where it fails, it fails slowly
+    (from the 22 g stage at sigma = 0.1, whose contact read is wrong, it had
+    not converged after 117 iterations), and the homotopy then goes on."""
+    cache_dir: Path | None = field(default_factory=default_cache_dir)
+    """Where built solvers are kept and found again (:mod:`relev.ocp.solver_cache`); ``None``: no cache."""
+
+    def sigmas(self) -> list[float]:
+        """The stages' relaxation bounds, ``sigma_start`` down to ``sigma_end``
+        (one stage when they are equal)."""
+        n = max(0, math.ceil(math.log(self.sigma_end / self.sigma_start) / math.log(self.sigma_factor) - 1e-9))
+        out = [self.sigma_start * self.sigma_factor**k for k in range(n + 1)]
+        out[-1] = min(out[-1], self.sigma_end) if out[-1] > self.sigma_end else out[-1]
+        return out
+
+
+def options_for(case: Any, progress: bool = True) -> SolverOptions:
+    """The solver settings a case file gives.
+
+    Parameters
+    ----------
+    case
+        A :class:`relev.ocp.case.Case`.
+    progress
+        Log a line per stage.
+    """
+    return SolverOptions(
+        case.sigma_start,
+        case.sigma_end,
+        case.sigma_factor,
+        case.ipopt_tol,
+        case.max_iter_per_stage,
+        progress=progress,
+        solver=case.solver,
+    )
