@@ -5,7 +5,11 @@ The relaxation bound ``sigma`` of ``lambda * gap <= sigma`` goes from
 defaults: 1 to 1e-8 by 0.1). Only the bounds of the complementarity rows
 change between stages, so each solver is built once, and each stage starts
 from the previous primal and dual solution. By default (``hybrid``) FATROP
-solves the first, long stage from the initial guess and IPOPT the rest.
+solves the first, long stage from the initial guess and IPOPT the rest
+(:mod:`relev.ocp.solver_calls`). Once a stage at or below
+:attr:`SolverOptions.polish_from_sigma` has converged, one solve with each
+node's contact fixed closes the homotopy if it converges
+(:mod:`relev.ocp.polish`); otherwise the stages go on.
 
 With an orbit hold (:attr:`relev.ocp.case.Case.orbit_hold_revolutions`) or
 integral-current rows
@@ -30,7 +34,7 @@ from relev.model.progress import log, ticking
 from relev.ocp.interrupts import interrupt_guard
 from relev.ocp.polish import fixed_contact_bounds
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
-from relev.ocp.solver_calls import _attempt, _kind, _make_solver, _Run, _stopped_words
+from relev.ocp.solver_calls import StageRun, attempt, make_solver, solver_kind, stopped_words
 from relev.ocp.solver_options import SolverOptions, options_for
 
 RESIDUAL_GOAL_N = 1.0
@@ -93,11 +97,11 @@ class OcpSolution:
     n_constraints: int
     gap_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solver_builds: list[dict[str, Any]] = field(default_factory=list)
+    """Per solver built: ``{"solver", "warm", "cached", "time_s"}``, ``cached``
+    when it was loaded from the cache (:mod:`relev.ocp.solver_cache`)."""
     lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
     lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """The last stage's constraint and bound multipliers (empty if no stage returned any)."""
-    """Per solver built: ``{"solver", "warm", "cached", "time_s"}``, ``cached``
-    when it was loaded from the cache (:mod:`relev.ocp.solver_cache`)."""
 
     @property
     def status(self) -> str:
@@ -233,12 +237,12 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         key = (kind, warm, monotone, opts.max_iter if max_iter is None else max_iter)
         if key not in solvers:
             t = time.perf_counter()
-            solvers[key], hit = _make_solver(nlp, replace(opts, max_iter=key[3]), kind, warm, monotone)
+            solvers[key], hit = make_solver(nlp, replace(opts, max_iter=key[3]), kind, warm, monotone)
             builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
         return solvers[key]
 
     with ticking("ocp: building the solver", enabled=opts.progress):
-        solver_for(_kind(opts, sigmas[0]), False)
+        solver_for(solver_kind(opts, sigmas[0]), False)
     build = builds[0]["time_s"]
     n_var = int(nlp.nlp["x"].numel())
     n_con = int(nlp.nlp["g"].numel())
@@ -252,11 +256,11 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
     ubg = nlp.ubg.copy()
     for k, sigma in enumerate(sigmas):
         ubg[nlp.comp_rows] = sigma
-        kinds = [_kind(opts, sigma)]
+        kinds = [solver_kind(opts, sigma)]
         if kinds[0] == "fatrop" and opts.solver == "hybrid":
             kinds.append("ipopt")
         bounds = (nlp.lbx, nlp.ubx, nlp.lbg, ubg)
-        run = _attempt(kinds, (z, lam_g, lam_x), bounds, sigma, solver_for, f"{label} {k + 1}", opts)
+        run = attempt(kinds, (z, lam_g, lam_x), bounds, sigma, solver_for, f"{label} {k + 1}", opts)
         solve_time += run.time_s
         if run.res is not None:
             z, lam_g, lam_x = run.point()
@@ -272,7 +276,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
         if _polishes(opts, sigma, k, sigmas):
             fixed = fixed_contact_bounds(nlp, z)
             polish_opts = replace(opts, max_iter=min(opts.polish_max_iter, opts.max_iter))
-            run = _attempt(["ipopt"], (z, lam_g, lam_x), fixed, sigma, solver_for, f"{label} {k + 1} polish", polish_opts)
+            run = attempt(["ipopt"], (z, lam_g, lam_x), fixed, sigma, solver_for, f"{label} {k + 1} polish", polish_opts)
             solve_time += run.time_s
             polished = _stage(nlp, run.point()[0], run, 0.0, held) if run.res is not None else None
             polished_ok = polished is not None and polished.success and _complementary(polished)
@@ -292,7 +296,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
     return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds, *multipliers)
 
 
-def _stage(nlp: RecoveryNlp, z: np.ndarray, run: _Run, sigma: float, held: bool) -> Stage:
+def _stage(nlp: RecoveryNlp, z: np.ndarray, run: StageRun, sigma: float, held: bool) -> Stage:
     x, lam_n, _ = nlp.unscale(z)
     r_n, r_m = complementarity_residuals(lam_n, nlp.gaps(x, lam_n))
     return Stage(
@@ -318,7 +322,7 @@ def _log_stage(label: str, stage: Stage, z: np.ndarray, nlp: RecoveryNlp, opts: 
     peak = float(np.max(nlp.unscale(z)[1]))
     log(
         f"{label}: sigma={stage.sigma:.0e} {' '.join(filter(None, (stage.solver, stage.barrier)))} "
-        f"{'converged' if stage.success else _stopped_words(stage.status, stage.iterations, opts)} "
+        f"{'converged' if stage.success else stopped_words(stage.status, stage.iterations, opts)} "
         f"in {stage.iterations} it, {stage.time_s:.1f} s; "
         f"peak {peak:.0f} N; complementarity {stage.complementarity_residual_N:.2g} N / "
         f"{stage.complementarity_residual_m:.2g} m"

@@ -24,7 +24,8 @@ from relev.ocp.solver_options import WARM_ADAPTIVE_MU_INIT, WARM_MU_INIT, Solver
 from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
 
 
-def _kind(opts: SolverOptions, sigma: float) -> str:
+def solver_kind(opts: SolverOptions, sigma: float) -> str:
+    """The solver of a stage at ``sigma``: with ``hybrid``, FATROP down to ``fatrop_down_to_sigma``, IPOPT below."""
     if opts.solver == "hybrid":
         return "fatrop" if sigma >= opts.fatrop_down_to_sigma * (1 - 1e-9) else "ipopt"
     return opts.solver
@@ -62,7 +63,7 @@ def _fatrop_trouble(watch: IterationWatch, opts: SolverOptions) -> str | None:
     return None
 
 
-def _stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
+def stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
     """A stage's end in words: a cap reached is said so."""
     if iterations >= opts.max_iter or "Maximum_Iterations" in status:
         return f"reached its iteration cap of {opts.max_iter} ({status})"
@@ -75,9 +76,7 @@ def _stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
     return status
 
 
-def _make_solver(
-    nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False
-) -> tuple[ca.Function, bool]:
+def make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False) -> tuple[ca.Function, bool]:
     """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
     ``monotone`` for a warm IPOPT stage with a monotone barrier parameter.
     Also whether it came from the cache."""
@@ -144,7 +143,7 @@ def _nlpsol(nlp: RecoveryNlp, opts: SolverOptions, plugin: str, options: dict[st
 
 
 @dataclass
-class _Run:
+class StageRun:
     """One stage's solve: what it returned (``None``: stopped before it
     returned) and its cost, over every solver tried."""
 
@@ -161,7 +160,7 @@ class _Run:
         return tuple(np.asarray(self.res[key]).ravel() for key in ("x", "lam_g", "lam_x"))  # type: ignore[index]
 
 
-def _attempt(
+def attempt(
     kinds: list[str],
     start: tuple[np.ndarray, np.ndarray | None, np.ndarray | None],
     bounds: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
@@ -169,7 +168,7 @@ def _attempt(
     solver_for: Any,
     label: str,
     opts: SolverOptions,
-) -> _Run:
+) -> StageRun:
     """Solve from ``start`` (``z``, multipliers or ``None``) within ``bounds``
     (``lbx, ubx, lbg, ubg``) with each of ``kinds`` in turn until one converges."""
     z, lam_g, lam_x = start
@@ -204,5 +203,5 @@ def _attempt(
         if ok or kind == kinds[-1]:
             break
         if opts.progress:
-            log(f"{label}: {kind} {_stopped_words(status, n_it, opts)} after {n_it} iterations, {dt:.1f} s; retrying with IPOPT")
-    return _Run(res, status, ok, kind, barrier, iters, total, evals)
+            log(f"{label}: {kind} {stopped_words(status, n_it, opts)} after {n_it} iterations, {dt:.1f} s; retrying with IPOPT")
+    return StageRun(res, status, ok, kind, barrier, iters, total, evals)

@@ -30,7 +30,7 @@ def test_warm_ipopt_gets_the_barrier_rule_it_is_labelled_with(monkeypatch):
 
     opts = so.SolverOptions(progress=False)
     for warm, monotone in ((False, False), (True, False), (True, True)):
-        so._make_solver(Nlp(), opts, "ipopt", warm, monotone)
+        so.make_solver(Nlp(), opts, "ipopt", warm, monotone)
     rules = [(o["ipopt.mu_strategy"], o.get("ipopt.mu_init")) for _, o in seen]
     # a warm stage starts a hair inside its bounds, not at IPOPT's default 1e-3
     pushes = [o.get("ipopt.warm_start_bound_push") for _, o in seen]
