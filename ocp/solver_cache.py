@@ -29,6 +29,7 @@ import hashlib
 import json
 import os
 import tempfile
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -40,21 +41,26 @@ DEFAULT_MAX_GB = 8.0
 SUFFIX = ".casadi"
 
 
-def default_cache_dir() -> Path | None:
+def default_cache_dir(environ: Mapping[str, str] | None = None) -> Path | None:
     """The cache directory the environment gives (``None``: the cache is off).
+
+    Parameters
+    ----------
+    environ
+        The environment to read (default: the process's).
 
     Examples
     --------
-    >>> import os
-    >>> os.environ["RELEV_CACHE_DIR"] = "off"
-    >>> default_cache_dir() is None
+    >>> default_cache_dir({"RELEV_CACHE_DIR": "off"}) is None
     True
-    >>> del os.environ["RELEV_CACHE_DIR"]
+    >>> default_cache_dir({"XDG_CACHE_HOME": "/var/cache"}).as_posix()
+    '/var/cache/relev/solvers'
     """
-    env = os.environ.get(CACHE_ENV)
-    if env is not None:
-        return None if env.strip().lower() in ("", "off", "0", "none") else Path(env).expanduser()
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    env = os.environ if environ is None else environ
+    chosen = env.get(CACHE_ENV)
+    if chosen is not None:
+        return None if chosen.strip().lower() in ("", "off", "0", "none") else Path(chosen).expanduser()
+    base = env.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(base) / "relev" / "solvers"
 
 

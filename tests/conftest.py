@@ -13,8 +13,14 @@ from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model
 
 # the suite builds its own solvers: a user's solver cache is neither read
-# nor filled (tests/test_solver_cache.py gives its own directories)
+# nor filled (tests/test_solver_cache.py gives its own directories); set for
+# the subprocesses, and again for each test, whatever one before it changed
 os.environ["RELEV_CACHE_DIR"] = "off"
+
+
+@pytest.fixture(autouse=True)
+def _no_solver_cache(monkeypatch):
+    monkeypatch.setenv("RELEV_CACHE_DIR", "off")
 
 
 @pytest.fixture(scope="session")

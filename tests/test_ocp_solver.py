@@ -28,7 +28,7 @@ def test_warm_ipopt_gets_the_barrier_rule_it_is_labelled_with(monkeypatch):
     class Nlp:
         nlp = None
 
-    opts = so.SolverOptions(progress=False)
+    opts = so.SolverOptions(progress=False, cache_dir=None)
     for warm, monotone in ((False, False), (True, False), (True, True)):
         so.make_solver(Nlp(), opts, "ipopt", warm, monotone)
     rules = [(o["ipopt.mu_strategy"], o.get("ipopt.mu_init")) for _, o in seen]
