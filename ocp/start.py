@@ -182,6 +182,7 @@ def _spliced_nodes(case: Case, warm: bool) -> np.ndarray:
     case's first stage diverged in FATROP and in IPOPT alike. After the
     window the guess is therefore the orbit the terminal conditions aim for,
     with no force and no input; the one defect left is at the window's end.
+    ``docs/solver.md`` gives what it changes in each case measured.
     """
     if warm or case.contact_revolutions == 0:
         return np.zeros(0, dtype=int)
