@@ -26,19 +26,16 @@ from __future__ import annotations
 import numpy as np
 
 from relev.ocp.problem import RecoveryNlp
-
-GOAL_N = 1.0
-GOAL_M = 10e-9
-"""A node touches where its force in units of 1 N exceeds its gap in units
-of 10 nm: the goals of the complementarity residual
-(:func:`relev.ocp.solver.complementarity_residuals`)."""
+from relev.ocp.solver_options import RESIDUAL_GOAL_M, RESIDUAL_GOAL_N
 
 
 def contact_at_nodes(nlp: RecoveryNlp, z: np.ndarray) -> np.ndarray:
-    """``(2, nodes)``: where the rotor touches each TDB at the scaled point ``z``."""
+    """``(2, nodes)``: where the rotor touches each TDB at the scaled point ``z``:
+    where its force in units of 1 N exceeds its gap in units of 10 nm (the
+    goals of :func:`relev.ocp.solver.complementarity_residuals`)."""
     x, lam_n, _ = nlp.unscale(z)
     gap = nlp.gaps(x, lam_n)
-    return np.maximum(lam_n, 0.0) / GOAL_N > np.maximum(gap, 0.0) / GOAL_M
+    return np.maximum(lam_n, 0.0) / RESIDUAL_GOAL_N > np.maximum(gap, 0.0) / RESIDUAL_GOAL_M
 
 
 def fixed_contact_bounds(nlp: RecoveryNlp, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -35,11 +35,8 @@ from relev.ocp.interrupts import interrupt_guard
 from relev.ocp.polish import fixed_contact_bounds
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 from relev.ocp.solver_calls import StageRun, attempt, make_solver, solver_kind, stopped_words
-from relev.ocp.solver_options import SolverOptions, options_for
+from relev.ocp.solver_options import RESIDUAL_GOAL_M, RESIDUAL_GOAL_N, SolverOptions, options_for
 
-RESIDUAL_GOAL_N = 1.0
-RESIDUAL_GOAL_M = 10e-9
-"""A converged solution is complementary within 1 N or 10 nm at every node."""
 WORST_REPORTED = 4
 """Constraint groups reported for a failed stage (``worst_violations``)."""
 
@@ -99,9 +96,6 @@ class OcpSolution:
     solver_builds: list[dict[str, Any]] = field(default_factory=list)
     """Per solver built: ``{"solver", "warm", "cached", "time_s"}``, ``cached``
     when it was loaded from the cache (:mod:`relev.ocp.solver_cache`)."""
-    lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    lam_x: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """The last stage's constraint and bound multipliers (empty if no stage returned any)."""
 
     @property
     def status(self) -> str:
@@ -118,12 +112,7 @@ class OcpSolution:
     @property
     def success(self) -> bool:
         """Converged at every stage and complementary within 1 N / 10 nm at the end."""
-        return (
-            bool(self.stages)
-            and all(s.success for s in self.stages)
-            and self.complementarity_residual_N <= RESIDUAL_GOAL_N
-            and self.complementarity_residual_m <= RESIDUAL_GOAL_M
-        )
+        return bool(self.stages) and all(s.success for s in self.stages) and _complementary(self.stages[-1])
 
     @property
     def predicted_peak_contact_force_N(self) -> float:
@@ -292,8 +281,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
     x, lam_n, u = nlp.unscale(z)
     times = nlp.times_s
     build = sum(b["time_s"] for b in builds)
-    multipliers = [np.zeros(0) if m is None else m for m in (lam_g, lam_x)]
-    return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds, *multipliers)
+    return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds)
 
 
 def _stage(nlp: RecoveryNlp, z: np.ndarray, run: StageRun, sigma: float, held: bool) -> Stage:
@@ -343,4 +331,14 @@ def _polishes(opts: SolverOptions, sigma: float, k: int, sigmas: list[float]) ->
     )
 
 
-__all__ = ["DISP_SCALE_M", "FORCE_SCALE_N", "OcpSolution", "SolverOptions", "Stage", "options_for", "solve"]
+__all__ = [
+    "DISP_SCALE_M",
+    "FORCE_SCALE_N",
+    "RESIDUAL_GOAL_M",
+    "RESIDUAL_GOAL_N",
+    "OcpSolution",
+    "SolverOptions",
+    "Stage",
+    "options_for",
+    "solve",
+]

@@ -13,6 +13,9 @@ from typing import Any
 
 from relev.ocp.solver_cache import default_cache_dir
 
+RESIDUAL_GOAL_N = 1.0
+RESIDUAL_GOAL_M = 10e-9
+"""A converged solution is complementary within 1 N or 10 nm at every node."""
 WARM_MU_INIT = 1e-6
 """FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
 WARM_ADAPTIVE_MU_INIT = 1e-4
