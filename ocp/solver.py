@@ -222,16 +222,16 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
     solvers: dict[tuple[str, bool, bool, int], ca.Function] = {}
     builds: list[dict[str, Any]] = []
 
-    def solver_for(kind: str, warm: bool, monotone: bool = False, max_iter: int | None = None) -> ca.Function:
-        key = (kind, warm, monotone, opts.max_iter if max_iter is None else max_iter)
+    def solver_for(kind: str, warm: bool, monotone: bool, max_iter: int) -> ca.Function:
+        key = (kind, warm, monotone, max_iter)
         if key not in solvers:
             t = time.perf_counter()
-            solvers[key], hit = make_solver(nlp, replace(opts, max_iter=key[3]), kind, warm, monotone)
+            solvers[key], hit = make_solver(nlp, replace(opts, max_iter=max_iter), kind, warm, monotone)
             builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
         return solvers[key]
 
     with ticking("ocp: building the solver", enabled=opts.progress):
-        solver_for(solver_kind(opts, sigmas[0]), False)
+        solver_for(solver_kind(opts, sigmas[0]), False, False, opts.max_iter)
     build = builds[0]["time_s"]
     n_var = int(nlp.nlp["x"].numel())
     n_con = int(nlp.nlp["g"].numel())
@@ -267,14 +267,15 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             polish_opts = replace(opts, max_iter=min(opts.polish_max_iter, opts.max_iter))
             run = attempt(["ipopt"], (z, lam_g, lam_x), fixed, sigma, solver_for, f"{label} {k + 1} polish", polish_opts)
             solve_time += run.time_s
-            polished = _stage(nlp, run.point()[0], run, 0.0, held) if run.res is not None else None
+            point = run.point() if run.res is not None else None
+            polished = _stage(nlp, point[0], run, 0.0, held) if point is not None else None
             polished_ok = polished is not None and polished.success and _complementary(polished)
             if opts.progress:
                 words = "converged" if polished_ok else f"did not close the homotopy ({run.status})"
                 log(f"{label} {k + 1}: contact fixed at each node, {words} in {run.iterations} it, {run.time_s:.1f} s")
             if polished_ok:
                 polished.active_set_fixed = True
-                z, lam_g, lam_x = run.point()
+                z, lam_g, lam_x = point
                 stages.append(polished)
                 _log_stage(f"{label} {k + 1} polish", polished, z, nlp, opts)
                 break
