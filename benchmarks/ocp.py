@@ -18,6 +18,13 @@ run twice to time the reload).
 default warm-start push, MX functions, the homotopy to its end) and prints
 the ratio of the two, measured in one run.
 
+``--replan N`` then re-plans the solved case from ``N`` perturbed rub states
+(the robustness study's draws, :data:`REPLAN_SEED`, measured at the
+keyphasor instant) with :class:`relev.ocp.replan.Replanner` on the nominal
+solve's NLP and multipliers; it prints each re-plan's time and iterations,
+their median against the :data:`REPLAN_GOAL_S` goal, and whether each plan,
+played on its perturbed plant, ends contact-free.
+
 ``--compare-linear`` times IPOPT's first iterations from the initial guess
 under MUMPS orderings and scalings instead (median of ``--repeats`` runs, with
 the ratio to IPOPT's defaults); ``--compare-expand`` the same with the NLP's
@@ -41,14 +48,21 @@ import numpy as np
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.inputs import SpeedProfile
+from relev.model.simulation.result import RECOVERED_WINDOW_S
+from relev.model.simulation.runner import SimOptions
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import Case, load_case
+from relev.ocp.perturbation import Perturbation, keyed_state, keyphasor_start_s, perturbed_rub, play
 from relev.ocp.problem import RecoveryNlp, build_nlp
-from relev.ocp.recover import check_origin, initial_guess
+from relev.ocp.recover import Recovery, check_origin, initial_guess, trajectory_of
+from relev.ocp.replan import Replanner
 from relev.ocp.solver import SolverOptions, options_for, solve
 from relev.ocp.start import prepare
 
 GOAL_S = 60.0
+REPLAN_GOAL_S = 10.0
+REPLAN_SEED = 0
 # (label, SolverOptions changes); the first is the ratios' base
 LINEAR_SETTINGS = [
     ("IPOPT default (auto ordering, scaling 77)", {"mumps_pivot_order": 7, "mumps_scaling": 77}),
@@ -119,6 +133,7 @@ def main() -> None:
     ap.add_argument(
         "--baseline", action="store_true", help="also solve with the earlier path (BASELINE) and print the ratio of the two"
     )
+    ap.add_argument("--replan", type=int, default=0, metavar="N", help="then re-plan from N perturbed rub states")
     args = ap.parse_args()
     rig = load_rig()
     rotor = build_rotor(rig)
@@ -144,7 +159,13 @@ def main() -> None:
     for label, o in runs:
         if not args.json:
             print(f"== {label}" + ("" if label == "default" else f": {BASELINE}"))
-        outs.append(run(args, case, nlp, z0, o, guess, t_prep, t_build))
+        out, sol = run(args, case, nlp, z0, o, guess, t_prep, t_build)
+        outs.append(out)
+        if label == "default" and args.replan:
+            if not sol.success:
+                raise SystemExit("the nominal solve did not converge: nothing to re-plan from")
+            planner = Replanner(Recovery(case, su, nlp, sol), rig, rotor, sm, o, SimOptions(energy_audit=False, progress=False))
+            out["replan"] = replans(planner, args.replan, args.json)
     if args.baseline and not args.json:
         a, b = outs
         print(
@@ -205,7 +226,7 @@ def run(
         "predicted_peak_N": sol.predicted_peak_contact_force_N,
     }
     if args.json:
-        return out
+        return out, sol
     print(
         f"{case.name} with {how}: {sol.n_variables} variables, {sol.n_constraints} constraints, "
         f"{'/'.join(map(str, sizes))} states per node, {case.n_intervals} intervals"
@@ -228,7 +249,65 @@ def run(
         f"{iterations} iterations at {s_per_it:.2f} s each, {linear_s_per_it:.2f} s of it outside the function "
         f"evaluations; at that rate the goal allows {allowed:.0f} iterations"
     )
-    return out
+    return out, sol
+
+
+def replans(planner: Replanner, n: int, as_json: bool) -> dict:
+    """Re-plan from the first ``n`` perturbed rub states of the robustness draws; time each, play each on its plant."""
+    case, rig, rotor = planner.case, planner.rig, planner.rotor
+    opt = planner.sim_options
+    speed = SpeedProfile.constant(case.speed_rad_s)
+    table = trajectory_of(planner.nominal).to_table()
+    rows, k = [], 0
+    while len(rows) < n:
+        p = Perturbation.draw(REPLAN_SEED, k, len(case.unbalance.disks), case.revolution_s)
+        k += 1
+        sm, ub, into = perturbed_rub(p, case, rig, rotor, opt)
+        if into.stopped or not into.in_rub:
+            continue
+        t_key = keyphasor_start_s(case.ocp_start_s + p.start_shift_s, table.offset_s, case.revolution_s)
+        keyed = dataclasses.replace(table, offset_s=t_key)
+        measured = keyed_state(sm, ub, speed, into.run, keyed, opt)
+        t0 = time.perf_counter()
+        rec = planner.plan(measured, keyed)
+        wall = time.perf_counter() - t0
+        sol = rec.solution
+        row = {
+            "sample": p.index,
+            "wall_s": wall,
+            "solver_build_s": sol.build_time_s,
+            "iterations": [s.iterations for s in sol.stages],
+            "converged": sol.success,
+            "predicted_peak_N": sol.predicted_peak_contact_force_N,
+            "contact_free_when_played": None,
+        }
+        if sol.success:
+            end = t_key + case.horizon_s + RECOVERED_WINDOW_S
+            run = play(sm, speed, ub, trajectory_of(rec).to_table(), end, opt, measured.final_state)
+            row["contact_free_when_played"] = run.contact_free_at_end
+        rows.append(row)
+        if not as_json:
+            print(
+                f"re-plan {len(rows)} (sample {p.index}): {wall:.1f} s, iterations {row['iterations']}, "
+                f"{'converged' if sol.success else sol.status}, predicted peak {row['predicted_peak_N']:.0f} N, "
+                f"contact-free when played: {row['contact_free_when_played']}"
+            )
+    walls = [r["wall_s"] for r in rows]
+    summary = {
+        "samples": rows,
+        "seed": REPLAN_SEED,
+        "median_wall_s": statistics.median(walls),
+        "goal_s": REPLAN_GOAL_S,
+        "converged": sum(r["converged"] for r in rows),
+        "contact_free_when_played": sum(bool(r["contact_free_when_played"]) for r in rows),
+    }
+    if not as_json:
+        print(
+            f"re-plan median {summary['median_wall_s']:.1f} s ({summary['median_wall_s'] / REPLAN_GOAL_S:.1f} x the "
+            f"{REPLAN_GOAL_S:.0f} s goal) over {n}; converged {summary['converged']}, "
+            f"contact-free when played {summary['contact_free_when_played']}"
+        )
+    return summary
 
 
 if __name__ == "__main__":

@@ -282,6 +282,7 @@ def build_nlp(
     x_orbit: np.ndarray,
     simulate_only: bool = False,
     fixed_u: np.ndarray | None = None,
+    scales: dict[str, np.ndarray] | None = None,
 ) -> RecoveryNlp:
     """Assemble the NLP of ``case``.
 
@@ -305,6 +306,12 @@ def build_nlp(
     fixed_u
         With ``simulate_only``, the controls (physical, ``8 x (N + 1)``);
         zero without it.
+    scales
+        The variable scaling of another NLP of the case
+        (:attr:`RecoveryNlp.scales`) instead of the guess's. With the same
+        scaling, ``x_orbit`` and model, two NLPs differ in their bounds only
+        (the initial state is a bound), so they share one solver: a re-plan
+        from a measured state reuses the nominal plan's.
     """
     steps = case.steps_s
     n = len(steps)
@@ -406,13 +413,15 @@ def build_nlp(
     w_fn = om.nonlinear_function()
     gap_fn = ca.Function("gap", [ys, ls], [om.gap(ys, ls)])
 
-    y_guess = c_out @ x_guess
-    w_guess = np.column_stack([np.asarray(w_fn(y_guess[:, k], lam_guess_n[:, k], np.zeros(N_U))).ravel() for k in range(k_n)])
-    zeta_guess = np.column_stack([vinv @ x_guess[:, k] - g1_node[k] @ w_guess[:, k] for k in range(k_n)])
-    s_z = np.maximum(np.max(np.abs(zeta_guess), axis=1), 1e-6 * np.max(np.abs(zeta_guess)))
-    s_y = np.maximum(np.max(np.abs(y_guess), axis=1), Y_FLOORS)
-    s_w = np.maximum(np.max(np.abs(w_guess), axis=1), W_FLOORS)
-    scales = {"zeta": s_z, "y": s_y, "w": s_w}
+    if scales is None:
+        y_guess = c_out @ x_guess
+        w_guess = np.column_stack([np.asarray(w_fn(y_guess[:, k], lam_guess_n[:, k], np.zeros(N_U))).ravel() for k in range(k_n)])
+        zeta_guess = np.column_stack([vinv @ x_guess[:, k] - g1_node[k] @ w_guess[:, k] for k in range(k_n)])
+        s_z = np.maximum(np.max(np.abs(zeta_guess), axis=1), 1e-6 * np.max(np.abs(zeta_guess)))
+        s_y = np.maximum(np.max(np.abs(y_guess), axis=1), Y_FLOORS)
+        s_w = np.maximum(np.max(np.abs(w_guess), axis=1), W_FLOORS)
+        scales = {"zeta": s_z, "y": s_y, "w": s_w}
+    s_z, s_y, s_w = scales["zeta"], scales["y"], scales["w"]
 
     def dm(a: np.ndarray) -> ca.DM:
         return ca.sparsify(ca.DM(a))

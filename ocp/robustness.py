@@ -25,12 +25,13 @@ case's optimal trajectory (when the job has one) is played three ways:
     the closed-loop element: at the keyphasor instant the plant state is
     measured and the case's OCP is solved again from it, on the planner's
     nominal model (nominal unbalance and friction: the planner does not
-    know the perturbation), with the nominal trajectory as the initial
-    guess; the new solution is played. Full-state measurement is assumed,
-    and the solve is taken as instantaneous (it takes minutes: this measures
-    what re-planning could achieve, not a real-time controller). It runs on
-    the first ``Job.replan_samples`` samples only; a solve that does not
-    converge counts as a failure.
+    know the perturbation), by :class:`relev.ocp.replan.Replanner`: the
+    nominal plan's NLP and multipliers, the nominal trajectory's
+    simulation from the measured state as the initial guess. Full-state
+    measurement is assumed, and the solve is taken as instantaneous (its
+    time is recorded: this measures what re-planning could achieve). It
+    runs on the first ``Job.replan_samples`` samples only; a solve that
+    does not converge counts as a failure.
 
 ``release_and_hold``
     :class:`relev.analysis.release_and_hold.ReleaseAndHold` at 20 kHz on
@@ -47,12 +48,6 @@ final :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S` of the run
 
 Sample ``k`` is drawn from ``numpy.random.default_rng([seed, k])``, so a
 sample does not depend on how many are drawn or where they run.
-
-Examples
---------
->>> lo, hi = wilson_interval(180, 200)
->>> round(lo, 3), round(hi, 3)
-(0.851, 0.934)
 """
 
 from __future__ import annotations
@@ -75,99 +70,43 @@ from relev.model.output import save_figure, write_json
 from relev.model.progress import Progress
 from relev.model.rig import Rig, load_rig
 from relev.model.rotor import RotorModel
-from relev.model.simulation.assembly import SimModel, build_sim_model, load_models
+from relev.model.simulation.assembly import SimModel, load_models
 from relev.model.simulation.feedback import Sensors
 from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
 from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
-from relev.model.simulation.rub import bring_into_rub
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import Case, load_case
+from relev.ocp.perturbation import (
+    AMB_FORCE_RANGE,
+    MASS_RANGE,
+    MU_RANGE,
+    PERTURBATIONS,
+    PHASE_RANGE_DEG,
+    SENSOR_NOISE_M,
+    TDB_STIFFNESS_RANGE,
+    Perturbation,
+    keyed_state,
+    keyphasor_start_s,
+    perturbed_rub,
+    play,
+    wilson_interval,
+)
 from relev.ocp.recover import solve_setup, trajectory_of
+from relev.ocp.replan import Replanner
 from relev.ocp.solver import SolverOptions, options_for
-from relev.ocp.start import plan_from
+from relev.ocp.start import prepare
 
-MASS_RANGE = (0.8, 1.2)
-PHASE_RANGE_DEG = 30.0
-MU_RANGE = (0.1, 0.2)
-AMB_FORCE_RANGE = (0.95, 1.05)
-TDB_STIFFNESS_RANGE = (0.7, 1.3)
-SENSOR_NOISE_M = 1e-6
-"""Rms noise on every displacement a sampled strategy reads."""
-PERTURBATIONS = ("mass", "phase", "start", "friction", "amb", "stiffness", "noise")
-"""The perturbations a study can take alone (``Job.perturbations``)."""
 STRATEGY_MAX_S = 1.5
 """A sampled strategy that has not stopped this long after its request has failed."""
 ORBIT_WINDOW_S = 0.15
 """How long before the blow the release-and-hold strategy records the orbit."""
-REPLAN_STAGE_WALL_S = (100.0, 200.0)
-REPLAN_MAX_ITER = 500
+REPLAN_STAGE_WALL_S = 100.0
+REPLAN_MAX_ITER = 300
 PAPER_RUN_S = 1.0
-Z95 = 1.959963984540054
 
 Mapper = Callable[[Callable[..., Any], Iterable[Any], Any], Iterator[tuple[int, Any]]]
-
-
-def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion (95 % by default)."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    den = 1 + z * z / n
-    mid = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    # exact ends where rounding would leave 1e-17 on a bound that is 0 or 1
-    return (0.0 if successes == 0 else max(0.0, mid - half), 1.0 if successes == n else min(1.0, mid + half))
-
-
-@dataclass(frozen=True)
-class Perturbation:
-    index: int
-    mass_factors: tuple[float, ...]
-    phase_offsets_deg: tuple[float, ...]
-    start_shift_s: float
-    friction_coefficient: float
-    amb_force_factor: float
-    tdb_stiffness_factor: float
-
-    @classmethod
-    def draw(cls, seed: int, index: int, n_disks: int, revolution_s: float) -> Perturbation:
-        rng = np.random.default_rng([seed, index])
-        # the later draws extend a sample, they do not change the earlier ones
-        return cls(
-            index,
-            tuple(float(x) for x in rng.uniform(*MASS_RANGE, n_disks)),
-            tuple(float(x) for x in rng.uniform(-PHASE_RANGE_DEG, PHASE_RANGE_DEG, n_disks)),
-            float(rng.uniform(0.0, revolution_s)),
-            float(rng.uniform(*MU_RANGE)),
-            float(rng.uniform(*AMB_FORCE_RANGE)),
-            float(rng.uniform(*TDB_STIFFNESS_RANGE)),
-        )
-
-    def only(self, kinds: tuple[str, ...], rig: Rig) -> Perturbation:
-        """This sample with every perturbation not in ``kinds`` (of
-        :data:`PERTURBATIONS`) at its nominal value (``rig``'s friction)."""
-        n = len(self.mass_factors)
-        nominal = {
-            "mass": ("mass_factors", (1.0,) * n),
-            "phase": ("phase_offsets_deg", (0.0,) * n),
-            "start": ("start_shift_s", 0.0),
-            "friction": ("friction_coefficient", rig.tdb.friction_coefficient),
-            "amb": ("amb_force_factor", 1.0),
-            "stiffness": ("tdb_stiffness_factor", 1.0),
-        }
-        return dataclasses.replace(self, **dict(v for kind, v in nominal.items() if kind not in kinds))
-
-    def plant(self, rig: Rig) -> Rig:
-        """``rig`` with this sample's friction, AMB force coefficient and TDB support stiffness."""
-        tdb = dataclasses.replace(
-            rig.tdb,
-            friction_coefficient=self.friction_coefficient,
-            support_stiffness_n_m=rig.tdb.support_stiffness_n_m * self.tdb_stiffness_factor,
-        )
-        amb = dataclasses.replace(rig.amb, force_coefficient_n_m2_a2=rig.amb.force_coefficient_n_m2_a2 * self.amb_force_factor)
-        return dataclasses.replace(rig, tdb=tdb, amb=amb)
 
 
 @dataclass(frozen=True)
@@ -186,23 +125,6 @@ class Job:
     """The perturbations drawn (of :data:`PERTURBATIONS`); the others stay nominal."""
 
 
-def keyphasor_start_s(t_request_s: float, t_reference_s: float, revolution_s: float) -> float:
-    """The first instant at or after ``t_request_s`` in phase with ``t_reference_s``.
-
-    >>> round(keyphasor_start_s(1.3, 1.0, 0.25), 6)
-    1.5
-    """
-    n = math.ceil((t_request_s - t_reference_s) / revolution_s - 1e-9)
-    return t_reference_s + max(n, 0) * revolution_s
-
-
-def _replay(
-    sm: SimModel, speed: SpeedProfile, ub: Unbalance, table: TimeTable, end_s: float, opt: SimOptions, state: Any
-) -> SimResult:
-    """Play ``table`` on ``sm`` from ``state`` until ``end_s``."""
-    return simulate(sm, SimSetup(end_s - state.t_s, speed, ub, True, inputs=[table]), opt, state)
-
-
 def _record(row: dict[str, Any], name: str, run: SimResult) -> None:
     row[f"{name}_success"] = run.contact_free_at_end
     row[f"{name}_peak_N"] = run.peak_contact_force_N
@@ -214,19 +136,12 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     re-planned), the release-and-hold strategy and each paper strategy."""
     rig, rotor, sm_nominal = load_models(job.rig_path)
     p = p.only(job.perturbations, rig)
-    sm = build_sim_model(p.plant(rig), rotor)
     case = load_case(job.case_path, rig)
-    nominal = case.unbalance
-    ub = Unbalance.on_disks(
-        rig,
-        {d: m * f for d, m, f in zip(nominal.disks, nominal.masses_kg, p.mass_factors)},
-        {d: ph + dph for d, ph, dph in zip(nominal.disks, nominal.phases_deg, p.phase_offsets_deg)},
-    )
     speed = SpeedProfile.constant(case.speed_rad_s)
     opt = SimOptions(step_s=job.step_s, energy_audit=False, progress=False)
     t0 = case.ocp_start_s
     row: dict[str, Any] = {**dataclasses.asdict(p), "rub": False, "message": ""}
-    into = bring_into_rub(sm, ub, speed, case.disturbance, case.settle_s, opt)
+    sm, ub, into = perturbed_rub(p, case, rig, rotor, opt)
     rub = into.run
     if into.stopped:
         row["message"] = rub.message
@@ -243,12 +158,12 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
         t_ref = table.offset_s
         span = float(table.times_s[-1])
         shifted = dataclasses.replace(table, offset_s=t_ref + p.start_shift_s)
-        _record(row, "optimal", _replay(sm, speed, ub, shifted, start + span + RECOVERED_WINDOW_S, opt, rub.final_state))
+        _record(row, "optimal", play(sm, speed, ub, shifted, start + span + RECOVERED_WINDOW_S, opt, rub.final_state))
         t_key = keyphasor_start_s(start, t_ref, case.revolution_s)
         keyed = dataclasses.replace(table, offset_s=t_key)
-        _record(row, "optimal_keyphasor", _replay(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
+        _record(row, "optimal_keyphasor", play(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
         if p.index < job.replan_samples:
-            row.update(_replanned(case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
+            row.update(_replanned(job, case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
     noise_m = SENSOR_NOISE_M if "noise" in job.perturbations else 0.0
     row.update(_release_and_hold(case, rig, rotor, sm, ub, into.run, start, p.index, noise_m, opt))
     paper = run_paper_strategies(sm, rotor, ub, case.speed_rad_s, rub.final_state, start, PAPER_RUN_S, first, opt)
@@ -290,35 +205,41 @@ def _release_and_hold(
     }
 
 
-def replan_options(case: Case) -> list[SolverOptions]:
-    """Solver settings of a re-plan, tried in turn until one converges.
+def replan_options(case: Case) -> SolverOptions:
+    """Solver settings of a re-plan (:class:`relev.ocp.replan.Replanner`):
+    the case's, with each stage held to :data:`REPLAN_MAX_ITER` iterations
+    and :data:`REPLAN_STAGE_WALL_S`, so a sample's solve is bounded."""
+    return dataclasses.replace(options_for(case, False), max_iter=REPLAN_MAX_ITER, max_wall_time_s=REPLAN_STAGE_WALL_S)
 
-    * IPOPT throughout: FATROP's restoration phase ran for more than 10
-      minutes from perturbed rub states without returning (its iteration
-      limit does not bound it).
-    * First a short homotopy from sigma = 1e-2, since the guess (the nominal
-      trajectory) is already near complementary: from the 22 g rub state one
-      revolution late it converged in 150 iterations where the full
-      homotopy took more than 300 at sigma = 0.1. From other states that
-      first stage does not converge in its time, so:
-    * then the case's full homotopy from sigma = 1.
-    * Each stage is held to :data:`REPLAN_MAX_ITER` iterations and a wall
-      time (:data:`REPLAN_STAGE_WALL_S`), so a sample's solve is bounded.
-    * Each sample's NLP is scaled by its own guess, so it is a new NLP: its
-      functions stay MX (a build of seconds, not the expanded build of tens
-      of seconds) and no solver is cached.
+
+_REPLANNERS: dict[tuple[Any, ...], Replanner] = {}
+
+
+def replanner(job: Job, case: Case, models: tuple[Rig, RotorModel, SimModel], opt: SimOptions) -> Replanner:
+    """The job's re-planner, made once per process: the nominal plan solved
+    again from the job's trajectory (a warm start), for its NLP and multipliers.
+
+    Raises
+    ------
+    RuntimeError
+        If the nominal warm solve does not converge.
     """
-    base = dataclasses.replace(
-        options_for(case, False), solver="ipopt", max_iter=REPLAN_MAX_ITER, ipopt_expand=False, cache_dir=None
-    )
-    short, full = REPLAN_STAGE_WALL_S
-    return [
-        dataclasses.replace(base, sigma_start=1e-2, max_wall_time_s=short),
-        dataclasses.replace(base, max_wall_time_s=full),
-    ]
+    key = (job.case_path, job.rig_path, job.trajectory_path, job.step_s)
+    if key not in _REPLANNERS:
+        rig, rotor, sm = models
+        tr = InputTrajectory.read(job.trajectory_path, rig, job.allow_other_rig)
+        options = dataclasses.replace(replan_options(case), keep_solvers=True)
+        su = prepare(case, rig, rotor, sm, opt, guess_inputs=tr.to_table())
+        rec = solve_setup(su, progress=False, attempts=[options], warm_start=True)
+        if not rec.solution.success:
+            raise RuntimeError(f"the nominal plan's warm solve did not converge ({rec.solution.status})")
+        _REPLANNERS.clear()
+        _REPLANNERS[key] = Replanner(rec, rig, rotor, sm, options, opt)
+    return _REPLANNERS[key]
 
 
 def _replanned(
+    job: Job,
     case: Case,
     models: tuple[Rig, RotorModel, SimModel],
     sm_plant: SimModel,
@@ -330,24 +251,19 @@ def _replanned(
     """The closed-loop arm: measure the plant at the keyphasor instant
     ``keyed.offset_s``, re-solve from there (the nominal trajectory as the
     initial guess), play the new solution."""
-    rig, rotor, sm_planner = models
     speed = SpeedProfile.constant(case.speed_rad_s)
-    t_key = keyed.offset_s
-    measured = rub
-    if t_key > rub.final_state.t_s + 1e-12:
-        measured = simulate(sm_plant, SimSetup(t_key - rub.final_state.t_s, speed, ub, True), opt, rub.final_state)
+    measured = keyed_state(sm_plant, ub, speed, rub, keyed, opt)
     out: dict[str, Any] = {"optimal_replanned_success": False, "optimal_replanned_peak_N": None}
-    wall = time.perf_counter()
     try:
-        su = plan_from(case, rig, rotor, sm_planner, measured, opt, guess_inputs=keyed)
-        rec = solve_setup(su, progress=False, attempts=replan_options(case))
+        planner = replanner(job, case, models, opt)
+        wall = time.perf_counter()
+        rec = planner.plan(measured, keyed)
     except RuntimeError as e:
         return {**out, "replan_converged": False, "replan_message": str(e)}
     sol = rec.solution
     out.update(
         replan_converged=sol.success,
         replan_status=sol.status,
-        replan_attempt=len(rec.attempts) - 1,
         replan_iterations=[[st.iterations for st in a.stages] for a in rec.attempts],
         replan_solve_s=time.perf_counter() - wall,
         replan_predicted_peak_N=sol.predicted_peak_contact_force_N,
@@ -355,7 +271,7 @@ def _replanned(
     if not sol.success:
         return out
     table = trajectory_of(rec).to_table()
-    run = _replay(sm_plant, speed, ub, table, t_key + case.horizon_s + RECOVERED_WINDOW_S, opt, measured.final_state)
+    run = play(sm_plant, speed, ub, table, keyed.offset_s + case.horizon_s + RECOVERED_WINDOW_S, opt, measured.final_state)
     peak = max(run.peak_contact_force_N, measured.peak_contact_force_N if measured is not rub else 0.0)
     return {**out, "optimal_replanned_success": run.contact_free_at_end, "optimal_replanned_peak_N": peak}
 

@@ -34,7 +34,7 @@ from relev.model.progress import log, ticking
 from relev.ocp.interrupts import interrupt_guard
 from relev.ocp.polish import fixed_contact_bounds
 from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
-from relev.ocp.solver_calls import StageRun, attempt, make_solver, solver_kind, stopped_words
+from relev.ocp.solver_calls import StageRun, attempt, barrier_rule, make_solver, solver_kind, stopped_words
 from relev.ocp.solver_options import RESIDUAL_GOAL_M, RESIDUAL_GOAL_N, SolverOptions, options_for
 
 WORST_REPORTED = 4
@@ -96,6 +96,10 @@ class OcpSolution:
     solver_builds: list[dict[str, Any]] = field(default_factory=list)
     """Per solver built: ``{"solver", "warm", "cached", "time_s"}``, ``cached``
     when it was loaded from the cache (:mod:`relev.ocp.solver_cache`)."""
+    lam_g: np.ndarray | None = None
+    lam_x: np.ndarray | None = None
+    """The multipliers of the constraints and of the variable bounds at ``z``
+    (``None`` if no stage returned): a re-plan's warm start (:mod:`relev.ocp.replan`)."""
 
     @property
     def status(self) -> str:
@@ -150,7 +154,13 @@ def complementarity_residuals(lam_n: np.ndarray, gap_m: np.ndarray) -> tuple[flo
     return r_n, r_m
 
 
-def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool = False) -> OcpSolution:
+def solve(
+    nlp: RecoveryNlp,
+    z0: np.ndarray,
+    opts: SolverOptions,
+    warm_start: bool = False,
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None,
+) -> OcpSolution:
     """Run the homotopy from ``z0``.
 
     Without hold conditions, one homotopy. With an orbit hold or
@@ -170,6 +180,11 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
     warm_start
         ``z0`` is near a solution (a solved trajectory's simulation): one
         IPOPT homotopy from ``hold_sigma_start`` with every condition in place.
+    multipliers
+        With ``warm_start``: ``(lam_g, lam_x)`` to start from, such as those of
+        a solution of the same NLP from another initial state
+        (:attr:`OcpSolution.lam_g`); without them IPOPT starts its
+        multipliers afresh.
 
     Returns
     -------
@@ -183,13 +198,15 @@ def solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: boo
         On Ctrl-C, as soon as the solver returns (:mod:`relev.ocp.interrupts`).
     """
     with interrupt_guard():
-        return _solve(nlp, z0, opts, warm_start)
+        return _solve(nlp, z0, opts, warm_start, multipliers)
 
 
-def _solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool) -> OcpSolution:
+def _solve(
+    nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool, multipliers: tuple[np.ndarray, np.ndarray] | None
+) -> OcpSolution:
     held_opts = replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start)
     if warm_start:
-        return _homotopy(nlp, z0, held_opts, held=nlp.holds)
+        return _homotopy(nlp, z0, held_opts, held=nlp.holds, multipliers=multipliers)
     if not nlp.holds:
         return _homotopy(nlp, z0, opts)
     start = f"from sigma = {opts.hold_sigma_start:.0e}"
@@ -216,7 +233,13 @@ def _solve(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bo
     return sol
 
 
-def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool = False) -> OcpSolution:
+def _homotopy(
+    nlp: RecoveryNlp,
+    z0: np.ndarray,
+    opts: SolverOptions,
+    held: bool = False,
+    multipliers: tuple[np.ndarray, np.ndarray] | None = None,
+) -> OcpSolution:
     sigmas = opts.sigmas()
     label = "ocp held stage" if held else "ocp stage"
     solvers: dict[tuple[str, bool, bool, int], ca.Function] = {}
@@ -230,16 +253,17 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
             builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
         return solvers[key]
 
+    lam_g, lam_x = (None, None) if multipliers is None else (np.asarray(m, dtype=float).copy() for m in multipliers)
+    warm = lam_g is not None
     with ticking("ocp: building the solver", enabled=opts.progress):
-        solver_for(solver_kind(opts, sigmas[0]), False, False, opts.max_iter)
+        first = solver_kind(opts, sigmas[0])
+        solver_for(first, warm, barrier_rule(opts, first, sigmas[0], warm) == "monotone", opts.max_iter)
     build = builds[0]["time_s"]
     n_var = int(nlp.nlp["x"].numel())
     n_con = int(nlp.nlp["g"].numel())
     if opts.progress:
         log(f"ocp: {n_var} variables, {n_con} constraints, built in {build:.1f} s; homotopy {len(sigmas)} stages")
     z = np.asarray(z0, dtype=float).copy()
-    lam_g: np.ndarray | None = None
-    lam_x: np.ndarray | None = None
     stages: list[Stage] = []
     solve_time = 0.0
     ubg = nlp.ubg.copy()
@@ -282,7 +306,7 @@ def _homotopy(nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, held: bool 
     x, lam_n, u = nlp.unscale(z)
     times = nlp.times_s
     build = sum(b["time_s"] for b in builds)
-    return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds)
+    return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds, lam_g, lam_x)
 
 
 def _stage(nlp: RecoveryNlp, z: np.ndarray, run: StageRun, sigma: float, held: bool) -> Stage:

@@ -29,6 +29,7 @@ import hashlib
 import json
 import os
 import tempfile
+from collections import OrderedDict
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -39,6 +40,9 @@ CACHE_ENV = "RELEV_CACHE_DIR"
 MAX_GB_ENV = "RELEV_CACHE_MAX_GB"
 DEFAULT_MAX_GB = 8.0
 SUFFIX = ".casadi"
+KEPT_SOLVERS = 4
+"""How many solvers :func:`cached_nlpsol` keeps in the process with ``keep``."""
+_KEPT: OrderedDict[str, ca.Function] = OrderedDict()
 
 
 def default_cache_dir(environ: Mapping[str, str] | None = None) -> Path | None:
@@ -85,17 +89,37 @@ def solver_key(nlp: dict, plugin: str, options: dict[str, Any]) -> str:
     return digest.hexdigest()
 
 
-def cached_nlpsol(name: str, plugin: str, nlp: dict, options: dict[str, Any], directory: Path | None) -> tuple[ca.Function, bool]:
+def cached_nlpsol(
+    name: str, plugin: str, nlp: dict, options: dict[str, Any], directory: Path | None, keep: bool = False
+) -> tuple[ca.Function, bool]:
     """:func:`casadi.nlpsol`, loaded from ``directory`` when built before.
+
+    With ``keep``, the solver is also kept in this process (the last
+    :data:`KEPT_SOLVERS` kept), and a later call for the same key returns it
+    without a build or a load: a re-plan's solves, one after the other.
 
     Returns
     -------
     (solver, hit)
-        The solver, and whether it came from the cache.
+        The solver, and whether it came from the cache (on disk or kept).
     """
-    if directory is None:
+    if directory is None and not keep:
         return ca.nlpsol(name, plugin, nlp, options), False
-    path = Path(directory) / f"{plugin}-{solver_key(nlp, plugin, options)}{SUFFIX}"
+    key = f"{plugin}-{solver_key(nlp, plugin, options)}"
+    if keep and key in _KEPT:
+        _KEPT.move_to_end(key)
+        return _KEPT[key], True
+    solver, hit = _load_or_build(name, plugin, nlp, options, None if directory is None else Path(directory) / f"{key}{SUFFIX}")
+    if keep:
+        _KEPT[key] = solver
+        while len(_KEPT) > KEPT_SOLVERS:
+            _KEPT.popitem(last=False)
+    return solver, hit
+
+
+def _load_or_build(name: str, plugin: str, nlp: dict, options: dict[str, Any], path: Path | None) -> tuple[ca.Function, bool]:
+    if path is None:
+        return ca.nlpsol(name, plugin, nlp, options), False
     if path.is_file():
         try:
             solver = ca.Function.load(str(path))

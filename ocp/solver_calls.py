@@ -20,7 +20,7 @@ from relev.ocp import isolated
 from relev.ocp.interrupts import check as check_interrupt
 from relev.ocp.problem import RecoveryNlp
 from relev.ocp.solver_cache import cached_nlpsol
-from relev.ocp.solver_options import WARM_ADAPTIVE_MU_INIT, WARM_MU_INIT, SolverOptions
+from relev.ocp.solver_options import INERTIA_FREE_TOL, WARM_ADAPTIVE_MU_INIT, WARM_MU_INIT, SolverOptions
 from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
 
 
@@ -35,7 +35,7 @@ def _monotone(opts: SolverOptions, sigma: float, warm: bool) -> bool:
     return warm and sigma >= opts.monotone_down_to_sigma * (1 - 1e-9)
 
 
-def _barrier(opts: SolverOptions, kind: str, sigma: float, warm: bool) -> str:
+def barrier_rule(opts: SolverOptions, kind: str, sigma: float, warm: bool) -> str:
     """IPOPT's barrier rule for a stage (``monotone`` or ``adaptive``); empty for FATROP, which has its own."""
     if kind != "ipopt":
         return ""
@@ -114,6 +114,8 @@ def make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, mo
         "print_time": 0,
         "expand": opts.ipopt_expand,
     }
+    if opts.inertia_free:
+        ipopt["ipopt.neg_curv_test_tol"] = INERTIA_FREE_TOL
     if opts.max_wall_time_s is not None:
         ipopt["ipopt.max_wall_time"] = float(opts.max_wall_time_s)
     if warm:
@@ -135,7 +137,7 @@ def make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, mo
 def _nlpsol(nlp: RecoveryNlp, opts: SolverOptions, plugin: str, options: dict[str, Any]) -> tuple[ca.Function, bool]:
     """The solver, from the cache when it was built before; says which on stderr."""
     t = time.perf_counter()
-    solver, hit = cached_nlpsol("recovery", plugin, nlp.nlp, options, opts.cache_dir)
+    solver, hit = cached_nlpsol("recovery", plugin, nlp.nlp, options, opts.cache_dir, opts.keep_solvers)
     if opts.progress and opts.cache_dir is not None:
         how = "loaded from the cache" if hit else "built and cached"
         log(f"ocp: {plugin} solver {how} in {time.perf_counter() - t:.1f} s")
@@ -180,7 +182,7 @@ def attempt(
             args["lam_g0"] = lam_g
             args["lam_x0"] = lam_x
         warm = lam_g is not None
-        barrier = _barrier(opts, kind, sigma, warm)
+        barrier = barrier_rule(opts, kind, sigma, warm)
         solver = solver_for(kind, warm, barrier == "monotone", opts.max_iter)
         ts = time.perf_counter()
         watch = IterationWatch(f"{label} ({kind})", opts.progress_every_s, _watched(opts, kind), opts.progress)

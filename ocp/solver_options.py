@@ -20,6 +20,9 @@ WARM_MU_INIT = 1e-6
 """FATROP's barrier parameter on a warm start, and IPOPT's on a monotone warm stage."""
 WARM_ADAPTIVE_MU_INIT = 1e-4
 """IPOPT's initial barrier parameter on an adaptive warm stage."""
+INERTIA_FREE_TOL = 1e-12
+"""IPOPT's ``neg_curv_test_tol`` with :attr:`SolverOptions.inertia_free`: the
+curvature a step must show along itself to be taken without the inertia test."""
 
 
 @dataclass(frozen=True)
@@ -95,6 +98,16 @@ class SolverOptions:
     """The closing solve's iteration cap (or ``max_iter``, if smaller): where it fails, it fails slowly
     (from the 22 g stage at sigma = 0.1, whose contact read is wrong, it had
     not converged after 117 iterations), and the homotopy then goes on."""
+    inertia_free: bool = False
+    """IPOPT accepts a step whose KKT matrix has the wrong inertia when the
+    step is a descent direction for the barrier problem
+    (``neg_curv_test_tol``, Chiang and Zavala's inertia-free test), instead
+    of adding ``delta_w I`` to the Hessian and factorising again until the
+    inertia is right."""
+    keep_solvers: bool = False
+    """Keep the built solvers in the process for later solves of the same
+    NLP (:func:`relev.ocp.solver_cache.cached_nlpsol`): a re-planner's
+    (:mod:`relev.ocp.replan`), whose NLPs differ in their bounds only."""
     cache_dir: Path | None = field(default_factory=default_cache_dir)
     """Where built solvers are kept and found again (:mod:`relev.ocp.solver_cache`); ``None``: no cache."""
 

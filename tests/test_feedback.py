@@ -19,7 +19,7 @@ from relev.model.simulation.rub import bring_into_rub
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import load_case
-from relev.ocp.robustness import keyphasor_start_s
+from relev.ocp.perturbation import keyphasor_start_s
 
 OPT = SimOptions(progress=False, energy_audit=False)
 

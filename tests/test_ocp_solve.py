@@ -261,17 +261,50 @@ def test_plan_from_the_rub_run_is_the_prepared_setup(solved, rig, rotor, sim_mod
         assert np.array_equal(getattr(again, name), getattr(su, name)), name
 
 
-def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(replayed, rig, monkeypatch):
+def test_a_replan_from_the_nominal_state_is_the_nominal_plan_on_its_solver(solved, replayed, rig, rotor, sim_model):
+    """The re-planner's NLP from the nominal rub state is the nominal NLP (the
+    same solver key), and warm from the nominal trajectory it converges at once
+    to the nominal plan: the same peak within 1 %, the same inputs within 1 %
+    of their range."""
+    import dataclasses
+
+    from relev.model.simulation.runner import SimOptions
+    from relev.ocp.replan import Replanner
+    from relev.ocp.robustness import replan_options
+    from relev.ocp.solver_cache import solver_key
+
+    _, tr, _ = replayed
+    options = dataclasses.replace(replan_options(solved.case), ipopt_expand=False, cache_dir=None)
+    planner = Replanner(solved, rig, rotor, sim_model, options, SimOptions(progress=False))
+    rec = planner.plan(solved.setup.rub_run, tr.to_table())
+    assert solver_key(rec.nlp.nlp, "ipopt", {}) == solver_key(solved.nlp.nlp, "ipopt", {})
+    assert len(rec.attempts) == 1 and rec.solution.success, rec.solution.summary()
+    nominal = solved.solution
+    assert rec.solution.predicted_peak_contact_force_N == pytest.approx(nominal.predicted_peak_contact_force_N, rel=0.01)
+    span = np.abs(nominal.u).max(axis=1, keepdims=True) + 1e-12
+    assert np.abs((rec.solution.u - nominal.u) / span).max() < 0.01
+    # a state a quarter of a revolution on is refused before any work
+    run = solved.setup.rub_run
+    off = dataclasses.replace(run.final_state, t_s=run.final_state.t_s + 0.25 * solved.case.revolution_s)
+    with pytest.raises(ValueError, match="in phase"):
+        planner.plan(dataclasses.replace(run, final_state=off), tr.to_table())
+
+
+def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(solved, replayed, rig, rotor, sim_model, monkeypatch):
     import dataclasses
 
     import relev.ocp.robustness as rb
+    from relev.ocp.replan import Replanner
 
     path, _, _ = replayed
-    capped = rb.replan_options
-    monkeypatch.setattr(rb, "replan_options", lambda case: [dataclasses.replace(o, max_iter=1) for o in capped(case)])
+    # IPOPT on MX functions alone: a solver built in seconds
+    capped = dataclasses.replace(rb.replan_options(solved.case), solver="ipopt", max_iter=1, ipopt_expand=False, cache_dir=None)
+    planner = Replanner(solved, rig, rotor, sim_model, capped, rb.SimOptions(progress=False))
+    monkeypatch.setattr(rb, "replanner", lambda *args: planner)
     shifted = rb.Perturbation(0, (1.0,) * 3, (0.0,) * 3, 1e-3, rig.tdb.friction_coefficient, 1.0, 1.0)
     row = rb.run_sample(shifted, rb.Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5, replan_samples=1))
-    assert row["rub"] and row["replan_converged"] is False and len(row["replan_iterations"]) == 2
+    # the warm attempt, then the cold one, each stopped at its first stage
+    assert row["rub"] and row["replan_converged"] is False and row["replan_iterations"] == [[1], [1]]
     assert row["optimal_replanned_success"] is False and row["optimal_replanned_peak_N"] is None
     res = rb.Robustness("m22g", 0, [row, {**row, "index": 1}, {k: v for k, v in row.items() if "replan" not in k}])
     assert res.strategies[:3] == ["optimal", "optimal_keyphasor", "optimal_replanned"]

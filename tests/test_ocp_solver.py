@@ -65,7 +65,7 @@ def test_orbit_hold_is_a_second_homotopy_from_the_first_solution(monkeypatch):
 
     calls = []
 
-    def fake(nlp, z0, opts, held=False):
+    def fake(nlp, z0, opts, held=False, multipliers=None):
         calls.append((nlp.name, float(z0[0]), opts.solver, opts.sigma_start, opts.sigma_end, held))
         ok = nlp.name not in failing
         status = "Solve_Succeeded" if ok else "Infeasible_Problem_Detected"

@@ -106,3 +106,36 @@ def test_the_environment_sets_or_turns_off_the_cache(monkeypatch, tmp_path):
     monkeypatch.delenv("RELEV_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     assert solver_cache.default_cache_dir() == tmp_path / "relev" / "solvers"
+
+
+def test_kept_solvers_are_reused_and_the_oldest_dropped(monkeypatch):
+    x = ca.MX.sym("x")
+    opts = {"print_time": 0, "ipopt.print_level": 0, "ipopt.sb": "yes"}
+    nlps = [{"x": x, "f": (x - k) ** 2, "g": x} for k in range(solver_cache.KEPT_SOLVERS + 1)]
+    monkeypatch.setattr(solver_cache, "_KEPT", type(solver_cache._KEPT)())
+    first, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None, keep=True)
+    assert not hit
+    again, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None, keep=True)
+    assert hit and again is first
+    # without keep nothing is kept or looked up
+    plain, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None)
+    assert not hit and plain is not first
+    for nlp in nlps[1:]:
+        solver_cache.cached_nlpsol("s", "ipopt", nlp, opts, None, keep=True)
+    assert len(solver_cache._KEPT) == solver_cache.KEPT_SOLVERS
+    _, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None, keep=True)
+    assert not hit
+
+
+def test_a_replan_from_another_state_with_the_nominal_scaling_has_the_same_solver(small):
+    """Only bounds carry the initial state: with the nominal NLP's scaling and
+    orbit targets, an NLP from another state and guess is the same function."""
+    case, su, nlp = small
+    options = {"ipopt.print_level": 0}
+    key = solver_cache.solver_key(nlp.nlp, "ipopt", options)
+    x_init, x_guess = su.x_guess[:, 3], 1.1 * su.x_guess
+    own = build_nlp(case, su.model, x_init, x_guess, su.lam_guess_n, su.x_orbit)
+    assert solver_cache.solver_key(own.nlp, "ipopt", options) != key
+    shared = build_nlp(case, su.model, x_init, x_guess, su.lam_guess_n, su.x_orbit, scales=nlp.scales)
+    assert solver_cache.solver_key(shared.nlp, "ipopt", options) == key
+    assert not np.array_equal(shared.lbg, nlp.lbg)
