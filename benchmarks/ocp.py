@@ -21,7 +21,8 @@ the ratio of the two, measured in one run.
 ``--replan N`` then re-plans the solved case from ``N`` perturbed rub states
 (the robustness study's draws, :data:`REPLAN_SEED`, measured at the
 keyphasor instant) with :class:`relev.ocp.replan.Replanner` on the nominal
-solve's NLP and multipliers; it prints each re-plan's time and iterations,
+solve's NLP and multipliers, under the robustness study's caps
+(:func:`relev.ocp.robustness.replan_options`); it prints each re-plan's time and iterations,
 their median against the :data:`REPLAN_GOAL_S` goal, and whether each plan,
 played on its perturbed plant, ends contact-free.
 
@@ -57,6 +58,7 @@ from relev.ocp.perturbation import Perturbation, keyed_state, keyphasor_start_s,
 from relev.ocp.problem import RecoveryNlp, build_nlp
 from relev.ocp.recover import Recovery, check_origin, initial_guess, trajectory_of
 from relev.ocp.replan import Replanner
+from relev.ocp.robustness import replan_options
 from relev.ocp.solver import SolverOptions, options_for, solve
 from relev.ocp.start import prepare
 
@@ -164,7 +166,9 @@ def main() -> None:
         if label == "default" and args.replan:
             if not sol.success:
                 raise SystemExit("the nominal solve did not converge: nothing to re-plan from")
-            planner = Replanner(Recovery(case, su, nlp, sol), rig, rotor, sm, o, SimOptions(energy_audit=False, progress=False))
+            sim = SimOptions(energy_audit=False, progress=False)
+            capped = dataclasses.replace(replan_options(case), progress=not args.json)
+            planner = Replanner(Recovery(case, su, nlp, sol), rig, rotor, sm, capped, sim)
             out["replan"] = replans(planner, args.replan, args.json)
     if args.baseline and not args.json:
         a, b = outs
@@ -276,7 +280,7 @@ def replans(planner: Replanner, n: int, as_json: bool) -> dict:
             "sample": p.index,
             "wall_s": wall,
             "solver_build_s": sol.build_time_s,
-            "iterations": [s.iterations for s in sol.stages],
+            "iterations": [[s.iterations for s in a.stages] for a in rec.attempts],
             "converged": sol.success,
             "predicted_peak_N": sol.predicted_peak_contact_force_N,
             "contact_free_when_played": None,

@@ -96,6 +96,8 @@ class Case:
     max_iter_per_stage: int
     replay_extra_s: float
     guess_follow_revolutions: int
+    guess_orbit_after_window: bool = True
+    """The cold guess after the contact window is the contact-free orbit (:func:`relev.ocp.start.plan_from`)."""
     solver: str = "hybrid"
     """``hybrid`` (FATROP first stage, IPOPT after), ``ipopt`` or ``fatrop``; see :mod:`relev.ocp.solver`."""
     contact_revolutions: int = 0
@@ -279,6 +281,7 @@ def load_case(name_or_path: str | Path, rig: Rig | None = None) -> Case:
         max_iter_per_stage=o.integer("max_iter_per_stage", 300, minimum=1),
         replay_extra_s=o.positive("replay_extra_s", 0.5),
         guess_follow_revolutions=o.integer("guess_follow_revolutions", 3, minimum=0),
+        guess_orbit_after_window=o.boolean("guess_orbit_after_window", Case.guess_orbit_after_window),
         solver=o.string("solver", Case.solver, choices=("hybrid", "ipopt", "fatrop")),
         contact_revolutions=o.integer("contact_revolutions", Case.contact_revolutions, minimum=0),
         contact_intervals_per_revolution=o.integer(

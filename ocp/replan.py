@@ -90,7 +90,7 @@ class Replanner:
         sol = self.nominal.solution
         if not sol.success or sol.lam_g is None or sol.lam_x is None:
             raise ValueError(f"case {self.case.name}: a re-planner needs a converged nominal solution with its multipliers")
-        self.options = dataclasses.replace(self.options, keep_solvers=True, progress=False)
+        self.options = dataclasses.replace(self.options, keep_solvers=True)
 
     @property
     def case(self) -> Case:

@@ -204,6 +204,8 @@ def solve(
 def _solve(
     nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, warm_start: bool, multipliers: tuple[np.ndarray, np.ndarray] | None
 ) -> OcpSolution:
+    if multipliers is not None and not warm_start:
+        raise ValueError("multipliers start a warm homotopy: pass warm_start=True with them")
     held_opts = replace(opts, solver="ipopt", sigma_start=opts.hold_sigma_start)
     if warm_start:
         return _homotopy(nlp, z0, held_opts, held=nlp.holds, multipliers=multipliers)

@@ -7,7 +7,7 @@
   follow the rotor for ``guess_follow_revolutions`` and are released before
   the final revolution (a heuristic recovery); with AMB inputs only, the
   zero-input continuation; after a contact window, the contact-free orbit
-  (:func:`_spliced_nodes`);
+  (:func:`spliced_nodes`);
 * the contact-free orbit state at the phases of the nodes the terminal
   condition holds (:attr:`relev.ocp.case.Case.orbit_nodes`: the final node, or all
   of the final revolutions), from a run that never touches the TDBs;
@@ -171,10 +171,11 @@ def case_rub(case: Case, rig: Rig, sm: SimModel, options: SimOptions | None = No
     return rub
 
 
-def _spliced_nodes(case: Case, warm: bool) -> np.ndarray:
+def spliced_nodes(case: Case, warm: bool) -> np.ndarray:
     """The nodes whose guess is the contact-free orbit: those after the contact
     window, for a guess from the follow-the-rotor heuristic (none for a warm
-    start, or without a window).
+    start, without a window, or where the case turns it off with
+    ``guess_orbit_after_window``).
 
     The heuristic is still in rub when the window ends (22 g: 8 um into the
     clearance between the nodes after a one-revolution window; 24 g: 25 um
@@ -184,7 +185,7 @@ def _spliced_nodes(case: Case, warm: bool) -> np.ndarray:
     with no force and no input; the one defect left is at the window's end.
     ``docs/solver.md`` gives what it changes in each case measured.
     """
-    if warm or case.contact_revolutions == 0:
+    if warm or case.contact_revolutions == 0 or not case.guess_orbit_after_window:
         return np.zeros(0, dtype=int)
     return np.arange(case.fine_intervals + 1, case.n_intervals + 1)
 
@@ -249,7 +250,7 @@ def plan_from(
     t_final = node_t[-1]
     n_rev = np.ceil((ORBIT_SETTLE_S) / case.revolution_s)
     t_orbit = float(n_rev * case.revolution_s + (t_final % case.revolution_s))
-    splice = _spliced_nodes(case, guess_inputs is not None)
+    splice = spliced_nodes(case, guess_inputs is not None)
     wanted = np.union1d(case.orbit_nodes[:-1], splice[:-1]).astype(int)
     free = simulate(sm, SimSetup(t_orbit, speed, ub, True), opt, snapshot_times_s=t_orbit - (t_final - node_t[wanted]))
     if free.partial or not free.contact_free_between(0.0, t_orbit) or len(free.snapshots) != len(wanted):

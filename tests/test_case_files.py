@@ -36,6 +36,12 @@ BAD = [
         "contact_revolutions = 1\nterminal_integral_current_tolerance_a = 0.0",
         "ocp.terminal_integral_current_tolerance_a: must be positive",
     ),
+    (
+        "splice flag not a boolean",
+        "contact_revolutions = 1",
+        "contact_revolutions = 1\nguess_orbit_after_window = 1",
+        "ocp.guess_orbit_after_window",
+    ),
 ]
 
 
@@ -57,6 +63,17 @@ def test_every_shipped_case_loads_and_the_results_run_names_them(rig):
     assert all(rel.split("/")[:2] in (["schedules", n] for n in SCHEDULE_CASES) for rel in RESULT_GUESSED_CASES.values())
     assert [cases[n].inputs for n in RESULT_CASES] == ["both", "both", "tdb", "tdb", "both"]
     assert cases["m24g_tdb"].inputs == "tdb"
+
+
+def test_the_orbit_is_spliced_into_the_cold_guess_after_the_window_unless_the_case_says_not(rig):
+    from relev.ocp.start import spliced_nodes
+
+    case = load_case("m22g", rig)
+    assert case.guess_orbit_after_window
+    spliced = spliced_nodes(case, warm=False)
+    assert spliced[0] == case.fine_intervals + 1 and spliced[-1] == case.n_intervals
+    assert spliced_nodes(case, warm=True).size == 0
+    assert spliced_nodes(load_case("m22g_tdb", rig), warm=False).size == 0
 
 
 def test_cli_refuses_a_bad_case_with_exit_2(tmp_path):

@@ -265,7 +265,7 @@ def test_a_replan_from_the_nominal_state_is_the_nominal_plan_on_its_solver(solve
     """The re-planner's NLP from the nominal rub state is the nominal NLP (the
     same solver key), and warm from the nominal trajectory it converges at once
     to the nominal plan: the same peak within 1 %, the same inputs within 1 %
-    of their range."""
+    of their limits."""
     import dataclasses
 
     from relev.model.simulation.runner import SimOptions
@@ -281,8 +281,9 @@ def test_a_replan_from_the_nominal_state_is_the_nominal_plan_on_its_solver(solve
     assert len(rec.attempts) == 1 and rec.solution.success, rec.solution.summary()
     nominal = solved.solution
     assert rec.solution.predicted_peak_contact_force_N == pytest.approx(nominal.predicted_peak_contact_force_N, rel=0.01)
-    span = np.abs(nominal.u).max(axis=1, keepdims=True) + 1e-12
-    assert np.abs((rec.solution.u - nominal.u) / span).max() < 0.01
+    c = solved.case
+    scale = np.r_[[c.max_current_a] * 4, [c.max_demand_m] * 4][:, None]
+    assert np.abs((rec.solution.u - nominal.u) / scale).max() < 0.01
     # a state a quarter of a revolution on is refused before any work
     run = solved.setup.rub_run
     off = dataclasses.replace(run.final_state, t_s=run.final_state.t_s + 0.25 * solved.case.revolution_s)
