@@ -305,10 +305,51 @@ def _homotopy(
                 stages.append(polished)
                 _log_stage(f"{label} {k + 1} polish", polished, z, nlp, opts)
                 break
+    return _solution(nlp, stages, (z, lam_g, lam_x), builds, solve_time)
+
+
+def solve_contact_fixed(
+    nlp: RecoveryNlp, z0: np.ndarray, opts: SolverOptions, multipliers: tuple[np.ndarray, np.ndarray]
+) -> OcpSolution:
+    """One IPOPT solve with each node's contact fixed as at ``z0``
+    (:mod:`relev.ocp.polish`), from ``z0`` and ``multipliers``: the
+    homotopy's closing solve on its own, such as a re-plan from a solution
+    of the same NLP (:mod:`relev.ocp.replan`). Its one stage has
+    ``active_set_fixed``; a converged solve is exactly complementary."""
+    builds: list[dict[str, Any]] = []
+
+    def solver_for(kind: str, warm: bool, monotone: bool, max_iter: int) -> ca.Function:
+        t = time.perf_counter()
+        solver, hit = make_solver(nlp, replace(opts, max_iter=max_iter), kind, warm, monotone)
+        builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
+        return solver
+
+    # the closing solve's barrier rule: that of the stage it follows
+    sigma = opts.polish_from_sigma if opts.polish_from_sigma is not None else opts.hold_sigma_start
+    start = (np.asarray(z0, dtype=float), *(np.asarray(m, dtype=float) for m in multipliers))
+    with interrupt_guard():
+        run = attempt(["ipopt"], start, fixed_contact_bounds(nlp, z0), sigma, solver_for, "ocp contact fixed", opts)  # type: ignore[arg-type]
+    point = run.point() if run.res is not None else start
+    stage = _stage(nlp, point[0], run, 0.0, False)
+    stage.active_set_fixed = True
+    _log_stage("ocp contact fixed", stage, point[0], nlp, opts)
+    return _solution(nlp, [stage], point, builds, run.time_s)  # type: ignore[arg-type]
+
+
+def _solution(
+    nlp: RecoveryNlp,
+    stages: list[Stage],
+    point: tuple[np.ndarray, np.ndarray | None, np.ndarray | None],
+    builds: list[dict[str, Any]],
+    solve_time: float,
+) -> OcpSolution:
+    z, lam_g, lam_x = point
     x, lam_n, u = nlp.unscale(z)
-    times = nlp.times_s
+    n_var, n_con = int(nlp.nlp["x"].numel()), int(nlp.nlp["g"].numel())
     build = sum(b["time_s"] for b in builds)
-    return OcpSolution(stages, z, x, lam_n, u, times, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds, lam_g, lam_x)
+    return OcpSolution(
+        stages, z, x, lam_n, u, nlp.times_s, build, solve_time, n_var, n_con, nlp.gaps(x, lam_n), builds, lam_g, lam_x
+    )
 
 
 def _stage(nlp: RecoveryNlp, z: np.ndarray, run: StageRun, sigma: float, held: bool) -> Stage:
@@ -368,4 +409,5 @@ __all__ = [
     "Stage",
     "options_for",
     "solve",
+    "solve_contact_fixed",
 ]
