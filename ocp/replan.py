@@ -11,18 +11,18 @@ plants). What keeps it short:
   or loaded once per process and kept
   (:attr:`relev.ocp.solver_options.SolverOptions.keep_solvers`); building its
   NLP's graph takes a fraction of a second.
-* **A warm start first.** The initial guess is the planner's simulation of
-  the nominal trajectory from the measured state, the multipliers are the
-  nominal solution's, and one IPOPT homotopy runs from
-  ``hold_sigma_start`` (1e-2), closed by the solve with the contact fixed
-  (:mod:`relev.ocp.polish`), within :attr:`Replanner.warm_max_iter`
-  iterations per stage.
+* **A warm start first.** One solve with the nominal contact sequence
+  fixed (:func:`relev.ocp.solver.solve_contact_fixed`), from the nominal
+  solution and multipliers in the same scaled variables: only the
+  initial-state rows are off, by the measured state's difference. From the
+  nominal rub state it converges in 11 iterations. It is capped at
+  :attr:`Replanner.warm_max_iter` iterations.
 * **Then the cold path.** Where the measured state is far from the nominal
-  one, the nominal trajectory is a poor guess (from the 22 g rub states of
-  the robustness draws, the warm homotopy's first stage had not converged
-  after 300 iterations); the re-plan then runs the case's full homotopy
-  from the tool's own initial guess (:func:`relev.ocp.start.plan_from`
-  without guess inputs), on the same NLP.
+  one, the nominal contact sequence does not fit (from the 22 g rub states
+  of the robustness draws, the warm solve did not converge in 60
+  iterations); the re-plan then runs the case's full homotopy from the
+  tool's own initial guess (:func:`relev.ocp.start.plan_from` without
+  guess inputs), on the same NLP. ``docs/solver.md`` gives what it costs.
 
 Examples
 --------
@@ -102,9 +102,9 @@ class Replanner:
         return self.nominal.case
 
     def plan(self, measured: SimResult, inputs: TimeTable) -> Recovery:
-        """The recovery from the final state of ``measured``: first warm, with
-        ``inputs`` (the nominal trajectory from that instant) as the initial
-        guess, then, if that does not converge, cold.
+        """The recovery from the final state of ``measured``: first warm, then,
+        if that does not converge, cold. ``inputs`` (the nominal trajectory
+        from that instant) is the warm guess with ``warm_from_solution`` off.
 
         Returns
         -------
