@@ -25,10 +25,10 @@ case's optimal trajectory (when the job has one) is played three ways:
     the closed-loop element: at the keyphasor instant the plant state is
     measured and the case's OCP is solved again from it, on the planner's
     nominal model (nominal unbalance and friction: the planner does not
-    know the perturbation), by :class:`relev.ocp.replan.Replanner`: the
-    nominal plan's NLP and multipliers, the nominal trajectory's
-    simulation from the measured state as the initial guess, then, if that
-    does not converge, the case's cold homotopy on the same NLP. Full-state
+    know the perturbation), by :class:`relev.ocp.replan.Replanner`: on
+    the nominal plan's NLP, one solve from the nominal solution and
+    multipliers with its contact sequence fixed, then, if that does not
+    converge, the case's cold homotopy on the same NLP. Full-state
     measurement is assumed, and the solve is taken as instantaneous (its
     time is recorded: this measures what re-planning could achieve). It
     runs on the first ``Job.replan_samples`` samples only; a solve that
