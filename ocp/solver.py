@@ -244,23 +244,13 @@ def _homotopy(
 ) -> OcpSolution:
     sigmas = opts.sigmas()
     label = "ocp held stage" if held else "ocp stage"
-    solvers: dict[tuple[str, bool, bool, int], ca.Function] = {}
-    builds: list[dict[str, Any]] = []
-
-    def solver_for(kind: str, warm: bool, monotone: bool, max_iter: int) -> ca.Function:
-        key = (kind, warm, monotone, max_iter)
-        if key not in solvers:
-            t = time.perf_counter()
-            solvers[key], hit = make_solver(nlp, replace(opts, max_iter=max_iter), kind, warm, monotone)
-            builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
-        return solvers[key]
-
+    solvers = _Solvers(nlp, opts)
     lam_g, lam_x = (None, None) if multipliers is None else (np.asarray(m, dtype=float).copy() for m in multipliers)
     warm = lam_g is not None
     with ticking("ocp: building the solver", enabled=opts.progress):
         first = solver_kind(opts, sigmas[0])
-        solver_for(first, warm, barrier_rule(opts, first, sigmas[0], warm) == "monotone", opts.max_iter)
-    build = builds[0]["time_s"]
+        solvers(first, warm, barrier_rule(opts, first, sigmas[0], warm) == "monotone", opts.max_iter)
+    build = solvers.builds[0]["time_s"]
     n_var = int(nlp.nlp["x"].numel())
     n_con = int(nlp.nlp["g"].numel())
     if opts.progress:
@@ -275,7 +265,7 @@ def _homotopy(
         if kinds[0] == "fatrop" and opts.solver == "hybrid":
             kinds.append("ipopt")
         bounds = (nlp.lbx, nlp.ubx, nlp.lbg, ubg)
-        run = attempt(kinds, (z, lam_g, lam_x), bounds, sigma, solver_for, f"{label} {k + 1}", opts)
+        run = attempt(kinds, (z, lam_g, lam_x), bounds, sigma, solvers, f"{label} {k + 1}", opts)
         solve_time += run.time_s
         if run.res is not None:
             z, lam_g, lam_x = run.point()
@@ -289,23 +279,20 @@ def _homotopy(
                 log(f"{label} {k + 1}: where it stopped: " + "; ".join(f"{g} {v:.3g} at {t * 1e3:.2f} ms" for g, v, t in worst))
             break
         if _polishes(opts, sigma, k, sigmas):
-            fixed = fixed_contact_bounds(nlp, z)
             polish_opts = replace(opts, max_iter=min(opts.polish_max_iter, opts.max_iter))
-            run = attempt(["ipopt"], (z, lam_g, lam_x), fixed, sigma, solver_for, f"{label} {k + 1} polish", polish_opts)
+            start = (z, lam_g, lam_x)
+            run, polished, point = _closing_solve(nlp, start, sigma, solvers, f"{label} {k + 1} polish", polish_opts, held)  # type: ignore[arg-type]
             solve_time += run.time_s
-            point = run.point() if run.res is not None else None
-            polished = _stage(nlp, point[0], run, 0.0, held) if point is not None else None
-            polished_ok = polished is not None and polished.success and _complementary(polished)
+            polished_ok = polished.success and _complementary(polished)
             if opts.progress:
                 words = "converged" if polished_ok else f"did not close the homotopy ({run.status})"
                 log(f"{label} {k + 1}: contact fixed at each node, {words} in {run.iterations} it, {run.time_s:.1f} s")
             if polished_ok:
-                polished.active_set_fixed = True
                 z, lam_g, lam_x = point
                 stages.append(polished)
                 _log_stage(f"{label} {k + 1} polish", polished, z, nlp, opts)
                 break
-    return _solution(nlp, stages, (z, lam_g, lam_x), builds, solve_time)
+    return _solution(nlp, stages, (z, lam_g, lam_x), solvers.builds, solve_time)
 
 
 def solve_contact_fixed(
@@ -316,24 +303,52 @@ def solve_contact_fixed(
     homotopy's closing solve on its own, such as a re-plan from a solution
     of the same NLP (:mod:`relev.ocp.replan`). Its one stage has
     ``active_set_fixed``; a converged solve is exactly complementary."""
-    builds: list[dict[str, Any]] = []
-
-    def solver_for(kind: str, warm: bool, monotone: bool, max_iter: int) -> ca.Function:
-        t = time.perf_counter()
-        solver, hit = make_solver(nlp, replace(opts, max_iter=max_iter), kind, warm, monotone)
-        builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
-        return solver
-
+    solvers = _Solvers(nlp, opts)
     # the closing solve's barrier rule: that of the stage it follows
     sigma = opts.polish_from_sigma if opts.polish_from_sigma is not None else opts.hold_sigma_start
     start = (np.asarray(z0, dtype=float), *(np.asarray(m, dtype=float) for m in multipliers))
     with interrupt_guard():
-        run = attempt(["ipopt"], start, fixed_contact_bounds(nlp, z0), sigma, solver_for, "ocp contact fixed", opts)  # type: ignore[arg-type]
-    point = run.point() if run.res is not None else start
-    stage = _stage(nlp, point[0], run, 0.0, False)
-    stage.active_set_fixed = True
+        run, stage, point = _closing_solve(nlp, start, sigma, solvers, "ocp contact fixed", opts, False)  # type: ignore[arg-type]
     _log_stage("ocp contact fixed", stage, point[0], nlp, opts)
-    return _solution(nlp, [stage], point, builds, run.time_s)  # type: ignore[arg-type]
+    return _solution(nlp, [stage], point, solvers.builds, run.time_s)
+
+
+class _Solvers:
+    """The solvers of one solve, each built (or loaded) once, with a record
+    of each build (:attr:`OcpSolution.solver_builds`); called as
+    :func:`relev.ocp.solver_calls.attempt` asks for a solver."""
+
+    def __init__(self, nlp: RecoveryNlp, opts: SolverOptions) -> None:
+        self.nlp, self.opts = nlp, opts
+        self.by_key: dict[tuple[str, bool, bool, int], ca.Function] = {}
+        self.builds: list[dict[str, Any]] = []
+
+    def __call__(self, kind: str, warm: bool, monotone: bool, max_iter: int) -> ca.Function:
+        key = (kind, warm, monotone, max_iter)
+        if key not in self.by_key:
+            t = time.perf_counter()
+            self.by_key[key], hit = make_solver(self.nlp, replace(self.opts, max_iter=max_iter), kind, warm, monotone)
+            self.builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
+        return self.by_key[key]
+
+
+def _closing_solve(
+    nlp: RecoveryNlp,
+    start: tuple[np.ndarray, np.ndarray, np.ndarray],
+    sigma: float,
+    solvers: _Solvers,
+    label: str,
+    opts: SolverOptions,
+    held: bool,
+) -> tuple[StageRun, Stage, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """One IPOPT solve from ``start`` with each node's contact fixed as at
+    ``start[0]``, with the barrier rule of a stage at ``sigma``: the run, its
+    stage (``active_set_fixed``) and its point (``start`` if it never returned)."""
+    run = attempt(["ipopt"], start, fixed_contact_bounds(nlp, start[0]), sigma, solvers, label, opts)
+    point = run.point() if run.res is not None else start
+    stage = _stage(nlp, point[0], run, 0.0, held)
+    stage.active_set_fixed = True
+    return run, stage, point
 
 
 def _solution(
