@@ -59,6 +59,25 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return (0.0 if successes == 0 else max(0.0, mid - half), 1.0 if successes == n else min(1.0, mid + half))
 
 
+def success_rates(rows: list[dict[str, Any]], strategies: list[str]) -> dict[str, dict[str, Any]]:
+    """Per strategy, over the ``rows`` that ran it: successes, samples, rate,
+    its 95 % Wilson interval and the median peak contact force (N)."""
+    out = {}
+    for s in strategies:
+        mine = [r for r in rows if f"{s}_success" in r]
+        k = sum(bool(r[f"{s}_success"]) for r in mine)
+        lo, hi = wilson_interval(k, len(mine))
+        peaks = [r[f"{s}_peak_N"] for r in mine if r[f"{s}_peak_N"] is not None]
+        out[s] = {
+            "successes": k,
+            "samples_in_rub": len(mine),
+            "success_rate": k / len(mine) if mine else math.nan,
+            "ci95": [lo, hi],
+            "median_peak_contact_force_N": float(np.median(peaks)) if peaks else math.nan,
+        }
+    return out
+
+
 @dataclass(frozen=True)
 class Perturbation:
     index: int

@@ -47,6 +47,11 @@ apart (``no-rub``) and left out of the rates. Success is no contact over the
 final :data:`~relev.model.simulation.result.RECOVERED_WINDOW_S` of the run
 (for an optimal trajectory: the 0.5 s after its inputs end).
 
+Each sample in rub also records the contact-free orbit its plant and
+unbalance would return to (:mod:`relev.ocp.free_orbit`), and the summary
+gives every strategy's success in bands of that orbit's closeness to the
+rings.
+
 Sample ``k`` is drawn from ``numpy.random.default_rng([seed, k])``, so a
 sample does not depend on how many are drawn or where they run.
 """
@@ -79,6 +84,7 @@ from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 from relev.ocp.case import Case, load_case
+from relev.ocp.free_orbit import rates_by_margin, sample_margin
 from relev.ocp.perturbation import (
     AMB_FORCE_RANGE,
     MASS_RANGE,
@@ -92,7 +98,7 @@ from relev.ocp.perturbation import (
     keyphasor_start_s,
     perturbed_rub,
     play,
-    wilson_interval,
+    success_rates,
 )
 from relev.ocp.recover import solve_setup, trajectory_of
 from relev.ocp.replan import Replanner
@@ -150,6 +156,7 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     if not into.in_rub:
         return row
     row["rub"] = True
+    row.update(sample_margin(sm, ub, case.speed_rad_s))
     first = into.loaded_tdb
     row["rub_tdb"] = first
     start = t0 + p.start_shift_s
@@ -293,20 +300,7 @@ class Robustness:
         """Success rates over the samples in rub (with ``only_replanned``:
         over those that also ran the re-planned arm, for a paired comparison)."""
         rub = [r for r in self.rows if r["rub"] and (not only_replanned or "optimal_replanned_success" in r)]
-        out = {}
-        for s in self.strategies:
-            mine = [r for r in rub if f"{s}_success" in r]
-            k = sum(bool(r[f"{s}_success"]) for r in mine)
-            lo, hi = wilson_interval(k, len(mine))
-            peaks = [r[f"{s}_peak_N"] for r in mine if r[f"{s}_peak_N"] is not None]
-            out[s] = {
-                "successes": k,
-                "samples_in_rub": len(mine),
-                "success_rate": k / len(mine) if mine else math.nan,
-                "ci95": [lo, hi],
-                "median_peak_contact_force_N": float(np.median(peaks)) if peaks else math.nan,
-            }
-        return out
+        return success_rates(rub, self.strategies)
 
     def replan_summary(self) -> dict[str, Any] | None:
         rows = [r for r in self.rows if r["rub"] and "replan_converged" in r]
@@ -342,6 +336,7 @@ class Robustness:
             "success_window_s": RECOVERED_WINDOW_S,
             "strategies": self.rates(),
             "replanned": self.replan_summary(),
+            "by_free_orbit_margin": rates_by_margin(self.rows, self.strategies),
         }
 
     def plot(self, path_stem: str | Path, pdf: bool = False) -> list[Path]:

@@ -107,6 +107,9 @@ class OrbitProblem(HarmonicBalance):
         Phase of each disk's mass (the masses are equal).
     gravity
         Include the weights.
+    unbalance
+        An unbalance of any distribution instead of equal masses at
+        ``phases_deg``: the orbits' mass parameter then scales it (1: as given).
     """
 
     def __init__(
@@ -116,11 +119,12 @@ class OrbitProblem(HarmonicBalance):
         samples: int | None = None,
         phases_deg: tuple[float, ...] = MAP_PHASES_DEG,
         gravity: bool = True,
+        unbalance: Unbalance | None = None,
     ) -> None:
         self.channels = Channels(sm.n_axes, sm.n_tdb)
         super().__init__(FourierBasis(harmonics, samples or max(32, 8 * harmonics)), self.channels.scale())
         self.sm = sm
-        self.unbalance = unit_unbalance(sm, phases_deg)
+        self.unbalance = unit_unbalance(sm, phases_deg) if unbalance is None else unbalance
         self.phases_deg = tuple(phases_deg)
         self.gravity = gravity
         self._systems: dict[float, tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]] = {}
