@@ -404,7 +404,8 @@ def build_nlp(
     keep = np.isfinite(lbp) | np.isfinite(ubp)
     sub_rows = rows("TDB clearance between the nodes")
     sub_nodes = keep[:, sub_rows].any(axis=1)
-    if not np.array_equal(keep[:, sub_rows].all(axis=1), sub_nodes):
+    # (without a contact window there are no such checks: all() of none is True)
+    if n_sub_rows and not np.array_equal(keep[:, sub_rows].all(axis=1), sub_nodes):
         raise AssertionError("the clearance checks between the nodes are bounded in part at a node")
     lay = Layout(n_s, n_y, k_n, peak, 4 * len(fractions), sub_nodes)
 

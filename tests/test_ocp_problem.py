@@ -66,6 +66,26 @@ def test_rows_without_a_bound_are_left_out(rub_setup):
     assert sum(st["ng"]) + sum(st["nx"][1:]) == nlp.nlp["g"].numel()
 
 
+def test_a_case_without_a_contact_window_builds(rub_setup, rig, rotor, sim_model):
+    """``contact_revolutions = 0`` (the documented default): every interval
+    on the coarse grid, no clearance checks between the nodes, and the
+    stage-wise structure adds up."""
+    import dataclasses
+
+    from relev.ocp.problem import build_nlp
+    from relev.ocp.start import prepare
+
+    case = dataclasses.replace(rub_setup.case, contact_revolutions=0)
+    su = prepare(case, rig, rotor, sim_model)
+    nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
+    assert nlp.structure["N"] == case.horizon_revolutions * case.intervals_per_revolution
+    assert "TDB clearance between the nodes" not in set(nlp.row_group)
+    assert not nlp.layout.sub_nodes.any() and nlp.layout.n_sub == 0
+    st = nlp.structure
+    assert sum(st["nx"]) + sum(st["nu"]) == nlp.nlp["x"].numel()
+    assert sum(st["ng"]) + sum(st["nx"][1:]) == nlp.nlp["g"].numel()
+
+
 def test_approach_speed_rows_are_the_radial_speed_towards_each_ring(rub_setup, rig):
     """With an approach-speed limit, each node after the first gets one row
     per TDB. At the initial guess (the simulated rub) a row is the rotor's
