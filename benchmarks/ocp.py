@@ -239,7 +239,10 @@ def run(
     for b in sol.solver_builds:
         how = "loaded from the cache" if b["cached"] else "built"
         print(f"  {b['solver']}{' (warm)' if b['warm'] else ''}: {how} in {b['time_s']:.1f} s")
-    print("stage  sigma    solver          status                       iterations  time (s)  s/iteration  linear solver")
+    print(
+        "stage  sigma    solver          status                       iterations  time (s)  s/iteration  linear solver"
+        "  regularised"
+    )
     for k, s in enumerate(sol.stages):
         per_it = s.time_s / max(s.iterations, 1)
         sigma = "fixed" if s.active_set_fixed else f"{s.sigma:.0e}"
@@ -247,6 +250,7 @@ def run(
         print(
             f"{k + 1:5d}  {sigma:<6} {' '.join(filter(None, (s.solver, s.barrier))):<15} {s.status:<28} "
             f"{s.iterations:10d}  {s.time_s:8.1f}  {per_it:11.3f}  {100 * (1 - s.evaluation_share):12.0f} %"
+            f"  {s.regularised_iterations:11d}"
         )
     print(f"homotopy total {total:.1f} s ({total / GOAL_S:.2f} x the {GOAL_S:.0f} s goal); converged: {sol.success}")
     print(

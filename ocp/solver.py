@@ -70,6 +70,10 @@ class Stage:
     active_set_fixed: bool = False
     """The homotopy's closing solve, with each node's contact fixed
     (:mod:`relev.ocp.polish`); its ``sigma`` is 0."""
+    regularised_iterations: int = 0
+    """Iterations whose KKT matrix the solver regularised (the ``lg(rg)``
+    column of its table; counted where the table is read, with progress on).
+    Each costs one or more factorisations more than an iteration without."""
 
     @property
     def evaluation_share(self) -> float:
@@ -384,6 +388,7 @@ def _stage(nlp: RecoveryNlp, z: np.ndarray, run: StageRun, sigma: float, held: b
         orbit_hold=held,
         integral_current=bool(nlp.integral_rows.size),
         evaluation_time_s=run.evaluation_time_s,
+        regularised_iterations=run.regularised_iterations,
     )
 
 

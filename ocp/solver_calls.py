@@ -157,6 +157,7 @@ class StageRun:
     iterations: int
     time_s: float
     evaluation_time_s: float
+    regularised_iterations: int = 0
 
     def point(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return tuple(np.asarray(self.res[key]).ravel() for key in ("x", "lam_g", "lam_x"))  # type: ignore[index]
@@ -175,7 +176,7 @@ def attempt(
     (``lbx, ubx, lbg, ubg``) with each of ``kinds`` in turn until one converges."""
     z, lam_g, lam_x = start
     lbx, ubx, lbg, ubg = bounds
-    total, iters, evals = 0.0, 0, 0.0
+    total, iters, evals, regularised = 0.0, 0, 0.0, 0
     for kind in kinds:
         args: dict[str, Any] = {"x0": z, "lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
         if lam_g is not None:
@@ -199,6 +200,7 @@ def attempt(
         # a solve stopped before it returned: its iterations are those the table showed
         n_it = int(st["iter_count"]) if res is not None else watch.iterations
         iters += n_it
+        regularised += watch.regularised
         evals += sum(float(v) for key, v in st.items() if key.startswith("t_wall_nlp_"))
         status = str(st["return_status"])
         ok = bool(st.get("success")) or status in ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -206,4 +208,4 @@ def attempt(
             break
         if opts.progress:
             log(f"{label}: {kind} {stopped_words(status, n_it, opts)} after {n_it} iterations, {dt:.1f} s; retrying with IPOPT")
-    return StageRun(res, status, ok, kind, barrier, iters, total, evals)
+    return StageRun(res, status, ok, kind, barrier, iters, total, evals, regularised)

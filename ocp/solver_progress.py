@@ -44,6 +44,18 @@ def parse_iteration(line: str) -> tuple[int, float, float, float] | None:
     return int(m.group(1)), float(m.group(2)), float(m.group(3)), float(m.group(4))
 
 
+def is_regularised(line: str) -> bool:
+    """Whether a table row's ``lg(rg)`` column (the seventh, in IPOPT's and FATROP's tables) holds a value.
+
+    >>> is_regularised("  5  1.9e+00 7.36e+00 9.62e+01  -1.0 5.15e+01    0.0  6.44e-01   1.54e-01h  1")
+    True
+    >>> is_regularised("  4  2.0e+00 8.71e+00 2.31e+01  -1.0 2.06e+01      -  3.00e-01   7.22e-01f  1")
+    False
+    """
+    fields = line.split()
+    return len(fields) > 6 and fields[6] != "-"
+
+
 def _flush_c_stdio() -> None:
     # the solvers print through the C library, whose buffer on a pipe holds dozens of rows
     with contextlib.suppress(OSError, AttributeError):  # no C library to flush (not POSIX)
@@ -62,6 +74,8 @@ class IterationWatch:
         """Write the progress lines (``False``: read the table only, for :meth:`idle_s`)."""
         self.last: tuple[int, float, float, float] | None = None
         self.iterations = 0
+        self.regularised = 0
+        """Table rows whose ``lg(rg)`` column shows a regularised KKT matrix (one or more extra factorisations)."""
         self._done = threading.Event()
         self._lock = threading.Lock()
         self._threads: list[threading.Thread] = []
@@ -109,6 +123,7 @@ class IterationWatch:
                     self._row_s = time.perf_counter()
                     self.last = row
                     self.iterations = row[0]
+                    self.regularised += is_regularised(line)
                     self._report(first=row[0] == 0)
 
     def _tick(self) -> None:

@@ -41,6 +41,19 @@ def test_the_iterations_reach_stderr_and_stdout_comes_back(kind, capfd):
     assert "stage 1: iteration 0, objective" in err and f"iteration {watch.iterations}," in err
     assert "objective" not in out and out.strip() == "after the solve"
     assert float(res["f"]) < 1.0
+    assert watch.regularised == 0  # a convex problem: no iteration regularises its KKT matrix
+
+
+def test_regularised_iterations_are_counted():
+    """From x = 0.1 the double well's Hessian is negative: IPOPT regularises its KKT matrix there."""
+    x = ca.SX.sym("x")
+    solver = ca.nlpsol(
+        "well", "ipopt", {"x": x, "f": x**4 - x**2}, {"ipopt.print_level": SOLVER_PRINT_LEVEL, "ipopt.sb": "yes", "print_time": 0}
+    )
+    with IterationWatch("well", every_s=1e9, report=False) as watch:
+        solver(x0=0.1)
+    assert solver.stats()["success"]
+    assert 1 <= watch.regularised <= watch.iterations
 
 
 def test_a_disabled_watch_leaves_the_output_alone(capfd):
