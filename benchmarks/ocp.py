@@ -54,8 +54,9 @@ from relev.model.simulation.result import RECOVERED_WINDOW_S
 from relev.model.simulation.runner import SimOptions
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import Case, load_case
+from relev.ocp.nlp import RecoveryNlp
 from relev.ocp.perturbation import Perturbation, keyed_state, keyphasor_start_s, perturbed_rub, play
-from relev.ocp.problem import RecoveryNlp, build_nlp
+from relev.ocp.problem import build_nlp
 from relev.ocp.recover import Recovery, check_origin, initial_guess, trajectory_of
 from relev.ocp.replan import Replanner
 from relev.ocp.robustness import replan_options

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relev.ocp.problem import RecoveryNlp
+from relev.ocp.nlp import RecoveryNlp
 from relev.ocp.solver_options import RESIDUAL_GOAL_M, RESIDUAL_GOAL_N
 
 

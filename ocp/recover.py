@@ -37,7 +37,8 @@ from relev.model.trajectory import InputTrajectory, TrajectoryError
 from relev.ocp.case import Case
 from relev.ocp.dynamics import OcpModel
 from relev.ocp.interrupts import interrupt_guard
-from relev.ocp.problem import RecoveryNlp, build_nlp
+from relev.ocp.nlp import RecoveryNlp
+from relev.ocp.problem import build_nlp
 from relev.ocp.solver import OcpSolution, SolverOptions, options_for, solve
 from relev.ocp.start import OcpSetup, prepare
 

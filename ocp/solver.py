@@ -32,8 +32,8 @@ import numpy as np
 
 from relev.model.progress import log, ticking
 from relev.ocp.interrupts import interrupt_guard
+from relev.ocp.nlp import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 from relev.ocp.polish import fixed_contact_bounds
-from relev.ocp.problem import DISP_SCALE_M, FORCE_SCALE_N, RecoveryNlp
 from relev.ocp.solver_calls import StageRun, attempt, barrier_rule, make_solver, solver_kind, stopped_words
 from relev.ocp.solver_options import RESIDUAL_GOAL_M, RESIDUAL_GOAL_N, SolverOptions, options_for
 
@@ -58,13 +58,13 @@ class Stage:
     orbit_hold: bool = False
     """A stage after the first homotopy, with the orbit hold in place."""
     integral_current: bool = False
-    """A stage with the integral-current rows in place (:attr:`relev.ocp.problem.RecoveryNlp.integral_rows`)."""
+    """A stage with the integral-current rows in place (:attr:`relev.ocp.nlp.RecoveryNlp.integral_rows`)."""
     evaluation_time_s: float = 0.0
     """Of ``time_s``, the time spent evaluating the NLP's functions and
     derivatives (the rest is mostly the solver's linear algebra)."""
     worst_violations: list[dict[str, Any]] = field(default_factory=list)
     """For a failed stage, the constraint groups violated where it ended,
-    worst first (:meth:`relev.ocp.problem.RecoveryNlp.violations`)."""
+    worst first (:meth:`relev.ocp.nlp.RecoveryNlp.violations`)."""
     barrier: str = ""
     """How IPOPT moved its barrier parameter in the stage: ``monotone`` or ``adaptive`` (FATROP: its own)."""
     active_set_fixed: bool = False
@@ -178,7 +178,7 @@ def solve(
     nlp
         The NLP (:func:`relev.ocp.problem.build_nlp`).
     z0
-        Scaled start point (:meth:`relev.ocp.problem.RecoveryNlp.scaled_guess`).
+        Scaled start point (:meth:`relev.ocp.nlp.RecoveryNlp.scaled_guess`).
     opts
         Solver and homotopy settings.
     warm_start

@@ -18,7 +18,7 @@ import numpy as np
 from relev.model.progress import log
 from relev.ocp import isolated
 from relev.ocp.interrupts import check as check_interrupt
-from relev.ocp.problem import RecoveryNlp
+from relev.ocp.nlp import RecoveryNlp
 from relev.ocp.solver_cache import cached_nlpsol
 from relev.ocp.solver_options import INERTIA_FREE_TOL, WARM_ADAPTIVE_MU_INIT, WARM_MU_INIT, SolverOptions
 from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch

@@ -14,7 +14,8 @@ def test_initial_guess_is_consistent_between_the_nodes(rub_setup):
     import casadi as ca
 
     from relev.ocp.dynamics import first_order_hold
-    from relev.ocp.problem import DISP_SCALE_M, build_nlp
+    from relev.ocp.nlp import DISP_SCALE_M
+    from relev.ocp.problem import build_nlp
     from relev.ocp.recover import initial_guess
 
     su = rub_setup

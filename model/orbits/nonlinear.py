@@ -29,7 +29,7 @@ import numpy as np
 from relev.model.amb import linearisation
 from relev.model.contact import HertzLaw, compliance_slope, invert
 from relev.model.simulation.assembly import SimModel
-from relev.model.simulation.kernel import amb_force
+from relev.model.simulation.nonlinear_forces import amb_force
 
 FRICTION_REGULARISATION_M_S = 1e-3
 """The simulator's default (:attr:`relev.model.simulation.options.SimOptions.friction_regularisation_m_s`)."""

@@ -12,8 +12,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from relev.model.contact import HertzLaw
-from relev.model.simulation import kernel as K
+from relev.model.simulation import kernel_layout as KL
 from relev.model.simulation.assembly import SimModel
+from relev.model.simulation.nonlinear_forces import hertz_energy
 
 if TYPE_CHECKING:
     from relev.model.simulation.runner import SimState
@@ -26,20 +27,20 @@ def stored_energy(sm: SimModel, st: SimState) -> float:
 
 def energy_audit(sm: SimModel, s0: SimState, s1: SimState, acc: np.ndarray, e0: float, law: HertzLaw) -> dict[str, float]:
     """Input work = dissipated + change of stored energy, term by term (J)."""
-    hertz1 = float(K.hertz_energy(s1.lam, law.a, law.b))
-    hertz0 = float(K.hertz_energy(s0.lam, law.a, law.b))
+    hertz1 = float(hertz_energy(s1.lam, law.a, law.b))
+    hertz0 = float(hertz_energy(s0.lam, law.a, law.b))
     e1 = stored_energy(sm, s1) + hertz1
     inputs = {
-        "unbalance_work_J": acc[K.E_UNB],
-        "disturbance_work_J": acc[K.E_DIST],
-        "gravity_work_J": acc[K.E_GRAV],
-        "amb_work_J": acc[K.E_AMB],
-        "tdb_actuator_work_J": acc[K.E_PISTON],
-        "friction_work_J": acc[K.E_FRIC],
-        "circulatory_work_J": acc[K.E_CIRC],
+        "unbalance_work_J": acc[KL.E_UNB],
+        "disturbance_work_J": acc[KL.E_DIST],
+        "gravity_work_J": acc[KL.E_GRAV],
+        "amb_work_J": acc[KL.E_AMB],
+        "tdb_actuator_work_J": acc[KL.E_PISTON],
+        "friction_work_J": acc[KL.E_FRIC],
+        "circulatory_work_J": acc[KL.E_CIRC],
     }
     total_in = float(sum(inputs.values()))
-    dissipated = float(acc[K.E_DISS])
+    dissipated = float(acc[KL.E_DISS])
     stored_change = e1 - e0
     residual = total_in - dissipated - stored_change
     gross = float(sum(abs(x) for x in inputs.values())) + abs(dissipated) + 1e-300
@@ -49,7 +50,7 @@ def energy_audit(sm: SimModel, s0: SimState, s1: SimState, acc: np.ndarray, e0: 
         "dissipated_J": dissipated,
         "stored_change_J": stored_change,
         "hertz_energy_change_J": hertz1 - hertz0,
-        "normal_contact_work_J": float(acc[K.E_NORMAL]),
+        "normal_contact_work_J": float(acc[KL.E_NORMAL]),
         "residual_J": residual,
         "relative_residual": abs(residual) / gross,
         "gross_throughput_J": gross,

@@ -23,85 +23,34 @@ import math
 import numba as nb
 import numpy as np
 
-from relev.model.contact import compliance_slope, energy, invert
-
-# layout of the parameter vector ``par``
-P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)
-P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY, P_GUARD = range(9, 18)
-N_PAR = 18
-
-# energy accumulator slots
-E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
-N_ENERGY = 9
-
-# per-TDB slots of ``stats``: time in contact, last and first contact time,
-# peak force, peak force of the first contact episode, that episode's state
-# (0 before it, 1 in it, 2 after it)
-N_TDB_STATS = 6
-
-# status codes
-OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED, NEAR_CONTACT = 0, 1, 2, 3, 4
-
-
-def block_factor(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Block LU of a block-tridiagonal matrix with 4x4 blocks (no pivoting).
-
-    Returns ``L`` (sub-diagonal factors), ``Uinv`` (inverse diagonal blocks)
-    and ``G = Uinv E`` (scaled super-diagonal blocks), each ``(N, 4, 4)``.
-    The FE rotor couples only neighbouring nodes, so its Newmark matrix has
-    this form; ``S`` is dominated by its SPD mass term, so no pivoting is
-    needed.
-    """
-    nb_ = s.shape[0] // 4
-
-    def blk(i: int, j: int) -> np.ndarray:
-        return s[4 * i : 4 * i + 4, 4 * j : 4 * j + 4]
-
-    lo = np.zeros((nb_, 4, 4))
-    ui = np.zeros((nb_, 4, 4))
-    g = np.zeros((nb_, 4, 4))
-    u = blk(0, 0).copy()
-    for i in range(nb_):
-        if i > 0:
-            lo[i] = blk(i, i - 1) @ ui[i - 1]
-            u = blk(i, i) - lo[i] @ blk(i - 1, i)
-        ui[i] = np.linalg.inv(u)
-        if i < nb_ - 1:
-            g[i] = ui[i] @ blk(i, i + 1)
-    return lo, ui, g
-
-
-@nb.njit(cache=True, fastmath=True)
-def block_solve(lo: np.ndarray, ui: np.ndarray, g: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
-    """Solve with the factors of :func:`block_factor`; 4x4 products unrolled."""
-    nb_ = lo.shape[0]
-    y0, y1, y2, y3 = b[0], b[1], b[2], b[3]
-    x[0], x[1], x[2], x[3] = y0, y1, y2, y3
-    for i in range(1, nb_):
-        o = 4 * i
-        li = lo[i]
-        z0 = b[o] - (li[0, 0] * y0 + li[0, 1] * y1 + li[0, 2] * y2 + li[0, 3] * y3)
-        z1 = b[o + 1] - (li[1, 0] * y0 + li[1, 1] * y1 + li[1, 2] * y2 + li[1, 3] * y3)
-        z2 = b[o + 2] - (li[2, 0] * y0 + li[2, 1] * y1 + li[2, 2] * y2 + li[2, 3] * y3)
-        z3 = b[o + 3] - (li[3, 0] * y0 + li[3, 1] * y1 + li[3, 2] * y2 + li[3, 3] * y3)
-        x[o], x[o + 1], x[o + 2], x[o + 3] = z0, z1, z2, z3
-        y0, y1, y2, y3 = z0, z1, z2, z3
-    w0 = w1 = w2 = w3 = 0.0
-    for i in range(nb_ - 1, -1, -1):
-        o = 4 * i
-        u = ui[i]
-        gi = g[i]
-        a0, a1, a2, a3 = x[o], x[o + 1], x[o + 2], x[o + 3]
-        n0 = u[0, 0] * a0 + u[0, 1] * a1 + u[0, 2] * a2 + u[0, 3] * a3
-        n0 -= gi[0, 0] * w0 + gi[0, 1] * w1 + gi[0, 2] * w2 + gi[0, 3] * w3
-        n1 = u[1, 0] * a0 + u[1, 1] * a1 + u[1, 2] * a2 + u[1, 3] * a3
-        n1 -= gi[1, 0] * w0 + gi[1, 1] * w1 + gi[1, 2] * w2 + gi[1, 3] * w3
-        n2 = u[2, 0] * a0 + u[2, 1] * a1 + u[2, 2] * a2 + u[2, 3] * a3
-        n2 -= gi[2, 0] * w0 + gi[2, 1] * w1 + gi[2, 2] * w2 + gi[2, 3] * w3
-        n3 = u[3, 0] * a0 + u[3, 1] * a1 + u[3, 2] * a2 + u[3, 3] * a3
-        n3 -= gi[3, 0] * w0 + gi[3, 1] * w1 + gi[3, 2] * w2 + gi[3, 3] * w3
-        x[o], x[o + 1], x[o + 2], x[o + 3] = n0, n1, n2, n3
-        w0, w1, w2, w3 = n0, n1, n2, n3
+from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2, dia_quad, small_solve
+from relev.model.simulation.kernel_layout import (
+    AMB_GAP_EXCEEDED,
+    E_AMB,
+    E_CIRC,
+    E_DISS,
+    E_DIST,
+    E_FRIC,
+    E_GRAV,
+    E_NORMAL,
+    E_PISTON,
+    E_UNB,
+    N_TDB_STATS,
+    NEAR_CONTACT,
+    NEWTON_FAILED,
+    NONFINITE,
+    OK,
+    P_AMB_LIMIT,
+    P_CT,
+    P_CTE,
+    P_ENERGY,
+    P_FBLOCK,
+    P_GUARD,
+    P_KTE,
+    P_STROKE,
+    P_WP,
+)
+from relev.model.simulation.nonlinear_forces import nonlinear_forces
 
 
 @nb.njit(cache=True)
@@ -125,208 +74,6 @@ def near_contact(y: np.ndarray, yd: np.ndarray, lam: np.ndarray, n_ax: int, clea
         if clearance - r < guard + 4.0 * h * max(vr, 0.0):
             return True
     return False
-
-
-@nb.njit(cache=True, fastmath=True)
-def dense_solve(sinv: np.ndarray, b: np.ndarray, x: np.ndarray) -> None:
-    """``x = S^-1 b`` with a stored inverse (small, dense reduced models)."""
-    n = b.shape[0]
-    for i in range(n):
-        row = sinv[i]
-        s = 0.0
-        for t in range(n):
-            s += row[t] * b[t]
-        x[i] = s
-
-
-@nb.njit(cache=True, fastmath=True)
-def dia_matvec2(d1: np.ndarray, x1: np.ndarray, d2: np.ndarray, x2: np.ndarray, bw: int, y: np.ndarray) -> None:
-    """``y = A1 x1 + A2 x2`` for banded matrices in diagonal storage.
-
-    ``d[k, i] = A[i, i + k - bw]``, zero outside the matrix.
-    """
-    n = y.shape[0]
-    for i in range(n):
-        y[i] = 0.0
-    for k in range(2 * bw + 1):
-        off = k - bw
-        lo = max(0, -off)
-        hi = min(n, n - off)
-        a1 = d1[k, lo:hi]
-        a2 = d2[k, lo:hi]
-        b1 = x1[lo + off : hi + off]
-        b2 = x2[lo + off : hi + off]
-        c = y[lo:hi]
-        for t in range(hi - lo):
-            c[t] += a1[t] * b1[t] + a2[t] * b2[t]
-
-
-@nb.njit(cache=True, fastmath=True)
-def dia_quad(d: np.ndarray, x: np.ndarray, z: np.ndarray, bw: int) -> float:
-    """``z' A x`` for a banded matrix in diagonal storage."""
-    n = x.shape[0]
-    s = 0.0
-    for k in range(2 * bw + 1):
-        off = k - bw
-        lo = max(0, -off)
-        hi = min(n, n - off)
-        a = d[k, lo:hi]
-        b = x[lo + off : hi + off]
-        c = z[lo:hi]
-        for t in range(hi - lo):
-            s += c[t] * a[t] * b[t]
-    return s
-
-
-@nb.njit(cache=True)
-def small_solve(a: np.ndarray, b: np.ndarray) -> bool:
-    """Solve ``a x = b`` in place (``b`` becomes ``x``) by partial pivoting."""
-    n = a.shape[0]
-    for k in range(n):
-        p = k
-        for i in range(k + 1, n):
-            if abs(a[i, k]) > abs(a[p, k]):
-                p = i
-        if a[p, k] == 0.0:
-            return False
-        if p != k:
-            for j in range(n):
-                a[k, j], a[p, j] = a[p, j], a[k, j]
-            b[k], b[p] = b[p], b[k]
-        for i in range(k + 1, n):
-            l = a[i, k] / a[k, k]
-            if l != 0.0:
-                for j in range(k, n):
-                    a[i, j] -= l * a[k, j]
-                b[i] -= l * b[k]
-    for i in range(n - 1, -1, -1):
-        s = b[i]
-        for j in range(i + 1, n):
-            s -= a[i, j] * b[j]
-        b[i] = s / a[i, i]
-    return True
-
-
-@nb.njit(cache=True)
-def amb_force(x: float, i: float, km: float, c: float, i0: float) -> tuple[float, float, float]:
-    """Force of one axis and its partial derivatives in x and i."""
-    ip = i0 + i
-    im = i0 - i
-    gm = c - x
-    gp = c + x
-    f = km * (ip * ip / (gm * gm) - im * im / (gp * gp))
-    dfdx = 2.0 * km * (ip * ip / (gm * gm * gm) + im * im / (gp * gp * gp))
-    dfdi = 2.0 * km * (ip / (gm * gm) + im / (gp * gp))
-    return f, dfdx, dfdi
-
-
-@nb.njit(cache=True)
-def _forces(
-    y: np.ndarray,
-    ydot: np.ndarray,
-    n_ax: int,
-    n_tdb: int,
-    u0: np.ndarray,
-    ug: np.ndarray,
-    ibase: np.ndarray,
-    act_b: float,
-    lam_guess: np.ndarray,
-    par: np.ndarray,
-    f_out: np.ndarray,
-    jac: np.ndarray,
-    lam_out: np.ndarray,
-    cur_out: np.ndarray,
-    usat_out: np.ndarray,
-    fn_out: np.ndarray,
-) -> None:
-    """Nonlinear forces at the end of the step and their Jacobian ``dF/dy``.
-
-    Only the non-zero entries of ``jac`` are written: ``(k, k)`` for an AMB
-    axis and the 2x4 block of each TDB contact.
-
-    ``y`` holds the AMB axis displacements, then rotor (x, y) at each TDB,
-    then TDB (x, y); ``f_out`` the AMB axis forces, then contact (Fx, Fy) on
-    the rotor at each TDB. ``fn_out`` receives the normal part of the contact
-    force (for the energy split).
-    """
-    km, cm, i0 = par[P_KM], par[P_CM], par[P_I0]
-    for k in range(n_ax):
-        x = y[k]
-        u = u0[k] + ug[k] * x
-        if u > i0:
-            us = i0
-            dus = 0.0
-        elif u < -i0:
-            us = -i0
-            dus = 0.0
-        else:
-            us = u
-            dus = ug[k]
-        i = ibase[k] + act_b * us
-        f, dfdx, dfdi = amb_force(x, i, km, cm, i0)
-        f_out[k] = f
-        jac[k, k] = dfdx + dfdi * act_b * dus
-        cur_out[k] = i
-        usat_out[k] = us
-    ct, mu, rj, vreg = par[P_CT], par[P_MU], par[P_RJ], par[P_VREG]
-    ha, hb, om = par[P_HA], par[P_HB], par[P_OMEGA]
-    for j in range(n_tdb):
-        ir = n_ax + 2 * j
-        it = n_ax + 2 * n_tdb + 2 * j
-        dx = y[ir] - y[it]
-        dy = y[ir + 1] - y[it + 1]
-        r = math.sqrt(dx * dx + dy * dy)
-        col = n_ax + 2 * j
-        s = r - ct
-        for rr in range(2):
-            jac[col + rr, ir] = 0.0
-            jac[col + rr, ir + 1] = 0.0
-            jac[col + rr, it] = 0.0
-            jac[col + rr, it + 1] = 0.0
-        if s <= 0.0 or r == 0.0:
-            f_out[col] = 0.0
-            f_out[col + 1] = 0.0
-            fn_out[2 * j] = 0.0
-            fn_out[2 * j + 1] = 0.0
-            lam_out[j] = 0.0
-            continue
-        lam = invert(s, ha, hb, lam_guess[j])
-        lam_out[j] = lam
-        nx = dx / r
-        ny = dy / r
-        tx = -ny
-        ty = nx
-        vt = (ydot[ir] - ydot[it]) * tx + (ydot[ir + 1] - ydot[it + 1]) * ty
-        sig = math.tanh((om * rj + vt) / vreg)
-        f_out[col] = -lam * (nx + mu * sig * tx)
-        f_out[col + 1] = -lam * (ny + mu * sig * ty)
-        fn_out[2 * j] = -lam * nx
-        fn_out[2 * j + 1] = -lam * ny
-        # dlam/ds = 1/h'(lam); d n/d delta = (I - n n^T)/r; t = rot90(n)
-        dls = 1.0 / compliance_slope(lam, ha, hb)
-        # derivative of F = -lam (n + mu sig t) w.r.t. delta (2x2)
-        p00 = (1.0 - nx * nx) / r
-        p01 = -nx * ny / r
-        p11 = (1.0 - ny * ny) / r
-        # dn/ddelta = P ; dt/ddelta = R P with R = [[0,-1],[1,0]]
-        dt00 = -p01
-        dt01 = -p11
-        dt10 = p00
-        dt11 = p01
-        gx = nx + mu * sig * tx
-        gy = ny + mu * sig * ty
-        d00 = -(dls * gx * nx + lam * (p00 + mu * sig * dt00))
-        d01 = -(dls * gx * ny + lam * (p01 + mu * sig * dt01))
-        d10 = -(dls * gy * nx + lam * (p01 + mu * sig * dt10))
-        d11 = -(dls * gy * ny + lam * (p11 + mu * sig * dt11))
-        jac[col, ir] = d00
-        jac[col, ir + 1] = d01
-        jac[col + 1, ir] = d10
-        jac[col + 1, ir + 1] = d11
-        jac[col, it] = -d00
-        jac[col, it + 1] = -d01
-        jac[col + 1, it] = -d10
-        jac[col + 1, it + 1] = -d11
 
 
 @nb.njit(cache=True)
@@ -557,7 +304,7 @@ def run_steps(
                     s += w[r, c] * fnew[c]
                 y[r] = s
                 yd[r] = a1 * (s - y_old[r]) - yd_old[r]
-            _forces(y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new)
+            nonlinear_forces(y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new)
             err = 0.0
             scale = 1.0
             for c in range(m):
@@ -729,11 +476,3 @@ def run_steps(
         if guard > 0.0 and near_contact(y, yd, lam, n_ax, par[P_CT], guard, h):
             return NEAR_CONTACT, k + 1, n_rec
     return OK, n_steps, n_rec
-
-
-@nb.njit(cache=True)
-def hertz_energy(lam: np.ndarray, a: float, b: float) -> float:
-    s = 0.0
-    for j in range(lam.shape[0]):
-        s += energy(lam[j], a, b)
-    return s

@@ -39,10 +39,13 @@ from relev.model.contact import HertzLaw
 from relev.model.linear_system import controlled_system
 from relev.model.progress import Progress
 from relev.model.simulation import kernel as K
+from relev.model.simulation import kernel_layout as KL
 from relev.model.simulation.assembly import SimModel, discrete_controller
+from relev.model.simulation.banded import block_factor
 from relev.model.simulation.energy import energy_audit, stored_energy
 from relev.model.simulation.feedback import FeedbackLoop, Layout
 from relev.model.simulation.inputs import SimSetup
+from relev.model.simulation.nonlinear_forces import hertz_energy
 from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
 
@@ -109,7 +112,7 @@ def _factor(sm: SimModel, speed: float, h: float) -> _Factor:
     zt = np.ascontiguousarray(np.linalg.solve(s, sm.bnl).T)
     dia = np.stack([to_dia(sm.mass, bw), to_dia(sm.damping(speed), bw), to_dia(speed * sm.circulatory, bw)])
     if bw <= 7 and s.shape[0] % 4 == 0:
-        blocks = K.block_factor(s)
+        blocks = block_factor(s)
         sinv = np.zeros((1, 1))
     else:
         blocks = (np.zeros((0, 4, 4)),) * 3
@@ -119,24 +122,24 @@ def _factor(sm: SimModel, speed: float, h: float) -> _Factor:
 
 def _par(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float) -> np.ndarray:
     rig = sm.rig
-    p = np.zeros(K.N_PAR)
-    p[K.P_KM] = rig.amb.force_coefficient_n_m2_a2
-    p[K.P_CM] = rig.amb.clearance_m
-    p[K.P_I0] = rig.amb.bias_current_a
-    p[K.P_CT] = rig.tdb.clearance_m
-    p[K.P_MU] = rig.tdb.friction_coefficient
-    p[K.P_RJ] = rig.tdb.radius_m - rig.tdb.clearance_m
-    p[K.P_VREG] = opt.friction_regularisation_m_s
-    p[K.P_HA] = law.a
-    p[K.P_HB] = law.b
-    p[K.P_KTE] = rig.tdb.support_stiffness_n_m
-    p[K.P_CTE] = rig.tdb.support_damping_n_s_m
-    p[K.P_STROKE] = rig.tdb.stroke_radial_m
-    p[K.P_FBLOCK] = rig.tdb.blocking_force_n
-    p[K.P_WP] = 2 * np.pi * rig.tdb.actuator_bandwidth_hz
-    p[K.P_OMEGA] = speed
-    p[K.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
-    p[K.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
+    p = np.zeros(KL.N_PAR)
+    p[KL.P_KM] = rig.amb.force_coefficient_n_m2_a2
+    p[KL.P_CM] = rig.amb.clearance_m
+    p[KL.P_I0] = rig.amb.bias_current_a
+    p[KL.P_CT] = rig.tdb.clearance_m
+    p[KL.P_MU] = rig.tdb.friction_coefficient
+    p[KL.P_RJ] = rig.tdb.radius_m - rig.tdb.clearance_m
+    p[KL.P_VREG] = opt.friction_regularisation_m_s
+    p[KL.P_HA] = law.a
+    p[KL.P_HB] = law.b
+    p[KL.P_KTE] = rig.tdb.support_stiffness_n_m
+    p[KL.P_CTE] = rig.tdb.support_damping_n_s_m
+    p[KL.P_STROKE] = rig.tdb.stroke_radial_m
+    p[KL.P_FBLOCK] = rig.tdb.blocking_force_n
+    p[KL.P_WP] = 2 * np.pi * rig.tdb.actuator_bandwidth_hz
+    p[KL.P_OMEGA] = speed
+    p[KL.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
+    p[KL.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
     return p
 
 
@@ -301,11 +304,11 @@ def simulate(
     ny, m = sm.ymat.shape[0], sm.bnl.shape[1]
     n_cols = 1 + ny + sm.n_tdb + m + 3 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
     rec = np.zeros((n_rec_max, n_cols))
-    acc = np.zeros(K.N_ENERGY)
-    stats = np.zeros(2 + K.N_TDB_STATS * sm.n_tdb)
-    stats[4 :: K.N_TDB_STATS] = -1.0
+    acc = np.zeros(KL.N_ENERGY)
+    stats = np.zeros(2 + KL.N_TDB_STATS * sm.n_tdb)
+    stats[4 :: KL.N_TDB_STATS] = -1.0
     grav = sm.f_grav if setup.gravity else np.zeros(sm.n)
-    law_e0 = float(K.hertz_energy(st.lam, law.a, law.b))
+    law_e0 = float(hertz_energy(st.lam, law.a, law.b))
     e_start = stored_energy(sm, st) + law_e0
     state0 = st.copy()
     facs: dict[int, _Factor] = {}
@@ -313,7 +316,7 @@ def simulate(
     y_idx, y_val = sparse_rows(sm.ymat)
     groups = _exo_groups(setup)
     e_pattern: tuple[np.ndarray, np.ndarray] | None = None
-    status, message = K.OK, ""
+    status, message = KL.OK, ""
     done = 0
     n_rec = 0
     kernel_steps = 0
@@ -354,13 +357,13 @@ def simulate(
             e_pattern = sparse_rows(dist.T)
         u_add, p_ext, follow = _input_tables(sm, setup, t, theta)
         par = _par(sm, law, opt, w_mid)
-        par[K.P_GUARD] = opt.guard_m if c > 1 else 0.0
-        touched = float(np.sum(stats[2 :: K.N_TDB_STATS]))
+        par[KL.P_GUARD] = opt.guard_m if c > 1 else 0.0
+        touched = float(np.sum(stats[2 :: KL.N_TDB_STATS]))
         steps = nr = 0
-        code = K.OK
+        code = KL.OK
         if loop is not None:
             loop.keyphasor.observe(t, theta)
-        while steps < n_steps and code == K.OK:
+        while steps < n_steps and code == KL.OK:
             # a strategy's update ends a stretch: its held command fills the rows that follow
             s1 = n_steps if loop is None else min(n_steps, steps + loop.steps_to_next(done + steps))
             if loop is not None:
@@ -410,25 +413,27 @@ def simulate(
             steps += k_steps
             nr += k_rec
         kernel_steps += steps
-        if code == K.NEAR_CONTACT:
-            code, free = K.OK, False
+        if code == KL.NEAR_CONTACT:
+            code, free = KL.OK, False
         elif ratio > 1 and c == 1 and n_steps == span:
-            quiet = float(np.sum(stats[2 :: K.N_TDB_STATS])) == touched
+            quiet = float(np.sum(stats[2 :: KL.N_TDB_STATS])) == touched
             free = free or (quiet and not _near_contact(sm, st, opt.guard_m, ratio * h))
         steps *= c
         done += steps
         n_rec += nr
         st.t_s = t_start + done * h
-        if snap_steps and done == snap_steps[0] and code == K.OK:
+        if snap_steps and done == snap_steps[0] and code == KL.OK:
             snapshots.append(st.copy())
             snap_steps.pop(0)
         prog.update(st.t_s - t_start, f"contact {'/'.join(f'{x:.0f}' for x in st.lam)} N")
-        if code != K.OK:
+        if code != KL.OK:
             status = code
             message = {
-                K.NEWTON_FAILED: "the Newton iteration on the bearing and contact forces did not converge",
-                K.NONFINITE: "the state became NaN or infinite",
-                K.AMB_GAP_EXCEEDED: f"an AMB axis displacement passed {opt.amb_gap_fraction:.0%} of the AMB clearance (diverged)",
+                KL.NEWTON_FAILED: "the Newton iteration on the bearing and contact forces did not converge",
+                KL.NONFINITE: "the state became NaN or infinite",
+                KL.AMB_GAP_EXCEEDED: (
+                    f"an AMB axis displacement passed {opt.amb_gap_fraction:.0%} of the AMB clearance (diverged)"
+                ),
             }[code] + f" at t = {st.t_s:.6f} s"
             break
     wall = time.perf_counter() - wall0
@@ -438,7 +443,7 @@ def simulate(
     return SimResult(
         channels=channels,
         units=units,
-        status="complete" if status == K.OK else "partial",
+        status="complete" if status == KL.OK else "partial",
         message=message,
         wall_time_s=wall,
         simulated_time_s=st.t_s - t_start,
@@ -456,7 +461,7 @@ def simulate(
 
 def _tdb_stats(stats: np.ndarray, j: int, simulated_s: float) -> dict[str, Any]:
     """The kernel's per-step contact statistics of TDB ``j``, named."""
-    b = 2 + K.N_TDB_STATS * j
+    b = 2 + KL.N_TDB_STATS * j
     touched = stats[b + 2] >= 0
     return {
         "contact_time_s": float(stats[b]),

@@ -1,0 +1,20 @@
+"""Layouts the simulator's compiled kernel shares with its callers: the
+parameter vector, the energy accumulator, the per-TDB statistics and the
+status codes (:mod:`relev.model.simulation.kernel`)."""
+
+# layout of the parameter vector ``par``
+P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)
+P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY, P_GUARD = range(9, 18)
+N_PAR = 18
+
+# energy accumulator slots
+E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
+N_ENERGY = 9
+
+# per-TDB slots of ``stats``: time in contact, last and first contact time,
+# peak force, peak force of the first contact episode, that episode's state
+# (0 before it, 1 in it, 2 after it)
+N_TDB_STATS = 6
+
+# status codes
+OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED, NEAR_CONTACT = 0, 1, 2, 3, 4
