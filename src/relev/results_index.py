@@ -341,6 +341,7 @@ def write_index(root: Path) -> Path:
             ],
         )
         replan_lines: list[str] = []
+        margin_lines: list[str] = []
         alone: list[str] = []
         for p in robs:
             r = json.loads(p.read_text())
@@ -369,6 +370,12 @@ def write_index(root: Path) -> Path:
                 f"{rate('optimal_keyphasor')} | {rate('optimal_replanned')} | {rate('tdb_together')} | "
                 f"{rate('tdb_staggered')} | {rate('tdb_staggered_amb_sync')} |"
             )
+            for band, rates in (r.get("by_free_orbit_margin") or {}).items():
+                rh, best = rates["release_and_hold"], rates["tdb_staggered_amb_sync"]
+                margin_lines.append(
+                    f"| {r['case']} | {band} | {rh['successes']} / {rh['samples_in_rub']} | "
+                    f"{best['successes']} / {best['samples_in_rub']} |"
+                )
             rp = r.get("replanned")
             if rp:
                 paired = ", ".join(f"{k} {v['successes']}/{v['samples_in_rub']}" for k, v in rp["paired_rates"].items())
@@ -377,6 +384,12 @@ def write_index(root: Path) -> Path:
                     f"(median {rp['median_solve_time_s']:.0f} s per solve). On those samples: {paired}."
                 )
         lines += ["", *replan_lines] if replan_lines else []
+        if margin_lines:
+            lines += ["", "By the sample's contact-free orbit (harmonic balance of its plant and unbalance without contact):"]
+            lines += ["its largest radius over the TDB clearance; 'none': no contact-free orbit, or an unstable one.", ""]
+            lines += ["| case | contact-free orbit radius / clearance | release-and-hold | staggered + sync |"]
+            lines += ["|---|---|---|---|"]
+            lines += margin_lines
         if alone:
             lines += ["", "Each perturbation taken alone (the others nominal):", ""]
             lines += ["| case | perturbed | samples in rub / drawn | release-and-hold | staggered + sync |"]

@@ -207,8 +207,12 @@ def cmd_robustness(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def robustness_text(s: dict[str, Any]) -> str:
-    return "\n".join(
+    lines = [
         f"{k}: {v['successes']}/{v['samples_in_rub']} ({100 * v['success_rate']:.0f} %, "
         f"95 % CI {100 * v['ci95'][0]:.0f}-{100 * v['ci95'][1]:.0f} %)"
         for k, v in s["strategies"].items()
-    )
+    ]
+    for band, rates in (s.get("by_free_orbit_margin") or {}).items():
+        counts = ", ".join(f"{k} {v['successes']}/{v['samples_in_rub']}" for k, v in rates.items())
+        lines.append(f"contact-free orbit radius / clearance {band}: {counts}")
+    return "\n".join(lines)
