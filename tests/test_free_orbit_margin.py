@@ -72,3 +72,32 @@ def test_rates_by_margin_count_every_sample_in_rub_once():
     bands = rates_by_margin(rows, ["a"])
     assert [v["a"]["samples_in_rub"] for v in bands.values()] == [2, 1, 2]
     assert [v["a"]["successes"] for v in bands.values()] == [2, 0, 0]
+
+
+def test_the_summary_and_the_results_index_give_the_bands(tmp_path):
+    """A study's summary carries the bands, and the results index shows them per case."""
+    import json
+
+    from relev.ocp.robustness import Robustness
+    from relev.results_index import write_index
+
+    arms = ("release_and_hold", "tdb_together", "tdb_staggered", "tdb_staggered_amb_sync")
+    rows = [
+        {
+            "index": k,
+            "rub": True,
+            "message": "",
+            "free_orbit_ratio": r,
+            **{f"{a}_success": ok for a in arms},
+            **{f"{a}_peak_N": 1e3 for a in arms},
+        }
+        for k, (r, ok) in enumerate([(0.7, True), (0.8, True), (0.93, False), (None, False)])
+    ]
+    summary = Robustness("m24g", 0, rows).summary()
+    bands = summary["by_free_orbit_margin"]
+    assert [v["release_and_hold"]["successes"] for v in bands.values()] == [2, 0, 0]
+    assert [v["release_and_hold"]["samples_in_rub"] for v in bands.values()] == [2, 1, 1]
+    (tmp_path / "robustness").mkdir()
+    (tmp_path / "robustness" / "robustness_m24g.json").write_text(json.dumps(summary))
+    text = write_index(tmp_path).read_text()
+    assert "| m24g | below 0.90 | 2 / 2 | 2 / 2 |" in text and "| m24g | 0.95 or more, or none | 0 / 1 | 0 / 1 |" in text
