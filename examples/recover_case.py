@@ -77,8 +77,7 @@ def main(case_name: str | None = None, quick: dict[str, Any] | None = None, seed
         print(f"  no TDB touches it at t = {setup.t0_s:g} s nor over the horizon after it: nothing to recover")
         return
 
-    rec = solve_setup(setup, warm_start=guess is not None)  # the NLP on the reduced model, along the homotopy
-    rec.guess_file = guess.source if guess else ""  # the summary names the warm start
+    rec = solve_setup(setup, guess=guess)  # the NLP on the reduced model, along the homotopy
     if rec.solution.success:
         rec.trajectory = trajectory_of(rec)  # refuses an unconverged solution
         rec.files += [str(p) for p in rec.trajectory.write(out / "optimal_inputs", rig)]

@@ -259,19 +259,16 @@ def solve_case(
             f"case {case.name}: after the disturbance the rotor is contact-free by itself "
             f"(no contact at t = {su.t0_s:g} s nor in the {case.horizon_s * 1e3:.0f} ms after): nothing to recover"
         )
-    rec = solve_setup(su, progress, warm_start=guess is not None)
-    if guess is not None:
-        rec.guess_file = guess.source or "a trajectory in memory"
-    return rec
+    return solve_setup(su, progress, guess=guess)
 
 
 def solve_setup(
-    su: OcpSetup, progress: bool = True, attempts: list[SolverOptions] | None = None, warm_start: bool = False
+    su: OcpSetup, progress: bool = True, attempts: list[SolverOptions] | None = None, guess: InputTrajectory | None = None
 ) -> Recovery:
     """Build the case's NLP from a prepared setup once and solve it: with the
     case's solver options, or with each of ``attempts`` in turn until one
-    converges (the recovery then holds the last solution); ``warm_start``
-    when the setup's guess is a solved trajectory's simulation.
+    converges (the recovery then holds the last solution); warm-started
+    when the setup's guess is the simulation of ``guess``, a solved trajectory.
 
     Parameters
     ----------
@@ -281,8 +278,10 @@ def solve_setup(
         A progress line per homotopy stage on stderr.
     attempts
         Solver options to try in turn (default: :func:`relev.ocp.solver.options_for` the case).
-    warm_start
-        Start the homotopy warm (:func:`relev.ocp.solver.solve`).
+    guess
+        The trajectory the setup's guess simulates (:func:`relev.ocp.start.prepare`
+        with its ``to_table()``): the homotopy starts warm
+        (:func:`relev.ocp.solver.solve`), and the summary names it.
 
     Returns
     -------
@@ -299,10 +298,13 @@ def solve_setup(
             nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit)
         z0 = initial_guess(nlp, su)
         for options in attempts or [options_for(case, progress)]:
-            solutions.append(solve(nlp, z0, options, warm_start))
+            solutions.append(solve(nlp, z0, options, guess is not None))
             if solutions[-1].success:
                 break
-    return Recovery(case, su, nlp, solutions[-1], attempts=solutions)
+    rec = Recovery(case, su, nlp, solutions[-1], attempts=solutions)
+    if guess is not None:
+        rec.guess_file = guess.source or "a trajectory in memory"
+    return rec
 
 
 def initial_guess(nlp: RecoveryNlp, su: OcpSetup) -> np.ndarray:

@@ -238,7 +238,7 @@ def replanner(job: Job, case: Case, models: tuple[Rig, RotorModel, SimModel], op
         tr = InputTrajectory.read(job.trajectory_path, rig, job.allow_other_rig)
         options = dataclasses.replace(replan_options(case), keep_solvers=True)
         su = prepare(case, rig, rotor, sm, opt, guess_inputs=tr.to_table())
-        rec = solve_setup(su, progress=False, attempts=[options], warm_start=True)
+        rec = solve_setup(su, progress=False, attempts=[options], guess=tr)
         if not rec.solution.success:
             raise RuntimeError(f"the nominal plan's warm solve did not converge ({rec.solution.status})")
         _REPLANNERS.clear()
