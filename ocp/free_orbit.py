@@ -53,7 +53,10 @@ def sample_margin(sm: SimModel, unbalance: Unbalance, speed_rad_s: float) -> dic
 
 def rates_by_margin(rows: list[dict[str, Any]], strategies: list[str]) -> dict[str, dict[str, dict[str, Any]]]:
     """Each strategy's success (:func:`relev.ocp.perturbation.success_rates`)
-    over the samples in rub of each band, for rows that carry the margin."""
+    over the samples in rub of each band, for rows that carry the margin
+    (none: a study whose rows predate it gives no bands)."""
     rub = [r for r in rows if r["rub"] and "free_orbit_ratio" in r]
+    if not rub:
+        return {}
     bands = [margin_band(x) for x in (0.0, MARGIN_EDGES[0], None)]
     return {b: success_rates([r for r in rub if margin_band(r["free_orbit_ratio"]) == b], strategies) for b in bands}

@@ -101,3 +101,7 @@ def test_the_summary_and_the_results_index_give_the_bands(tmp_path):
     (tmp_path / "robustness" / "robustness_m24g.json").write_text(json.dumps(summary))
     text = write_index(tmp_path).read_text()
     assert "| m24g | below 0.90 | 2 / 2 | 2 / 2 |" in text and "| m24g | 0.95 or more, or none | 0 / 1 | 0 / 1 |" in text
+
+
+def test_a_study_without_margins_gives_no_bands():
+    assert rates_by_margin([{"rub": True, "a_success": True, "a_peak_N": 1e3}], ["a"]) == {}

@@ -6,8 +6,10 @@ the synchronous orbit with the contact left out (harmonic balance,
 :class:`relev.model.orbits.balance.OrbitProblem`) and gives its largest
 rotor-to-ring distance at each TDB as a fraction of the clearance. Below 1
 the orbit runs free, and its Floquet multipliers say whether it is stable;
-at 1 or above, no contact-free orbit exists at this unbalance, and no
-recovery strategy that hands the rotor back to its own loop can succeed.
+at 1 or above the synchronous orbit this finds (Newton's method from the
+linear response) would pass a ring: there is no contact-free orbit to
+return to, and a recovery strategy that hands the rotor back to its own
+loop cannot succeed.
 
 Examples
 --------
