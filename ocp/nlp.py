@@ -20,9 +20,13 @@ from relev.ocp.case import Case
 from relev.ocp.dynamics import N_W, OcpModel
 
 FORCE_SCALE_N = 1e3
+"""The NLP's unit of contact force (N): forces are in kN."""
 DISP_SCALE_M = 1e-4
+"""The NLP's unit of piston demand and clearance (m): 0.1 mm."""
 N_U = 8
+"""Controls per node: four AMB additive currents, four piston demands."""
 N_L = 2
+"""Normal contact forces per node, one per TDB."""
 
 
 @dataclass
@@ -30,7 +34,7 @@ class Layout:
     """Sizes and offsets of the stage-structured variable vector.
 
     A node's state carries the clearance checks' part (``sub``) only where
-    its incoming interval has those checks (:func:`build_nlp`); elsewhere it
+    its incoming interval has those checks (:func:`relev.ocp.problem.build_nlp`); elsewhere it
     would be dead weight in every KKT factorisation.
     """
 
