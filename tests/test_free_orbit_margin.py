@@ -46,7 +46,7 @@ def test_a_given_unbalance_is_the_equal_mass_problem_where_the_masses_are_equal(
 def test_the_margin_of_a_perturbed_sample_is_its_simulated_orbit_before_the_blow(models):
     """24 g, seed 0, sample 0: mass, phase, friction, AMB coefficient and
     support stiffness all perturbed; its run is contact-free before the blow
-    (measured: 2e-5 relative)."""
+    (measured: within 2e-4 relative at both TDBs)."""
     case, sm, ub, simulated = _sample(models, "m24g", 0, 0)
     assert simulated.max() < 1.0
     m = free_orbit_margin(sm, ub, case.speed_rad_s)
