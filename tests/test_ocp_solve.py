@@ -228,12 +228,15 @@ def test_replay_applies_the_files_inputs(replayed, rig):
 
 def test_robustness_identity_sample_reproduces_the_replay(solved, rig, replayed):
     """A sample with no perturbation is the replay of the exported trajectory."""
-    from relev.ocp.robustness import Job, Perturbation, Robustness, run_sample, wilson_interval
+    from relev.ocp.perturbation import Perturbation, wilson_interval
+    from relev.ocp.robustness import Job, Robustness, run_sample
 
     path, _, nominal = replayed
     identity = Perturbation(0, (1.0,) * 3, (0.0,) * 3, 0.0, rig.tdb.friction_coefficient, 1.0, 1.0)
     row = run_sample(identity, Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5))
     assert row["rub"] and row["rub_tdb"] == solved.setup.first_tdb
+    # the nominal 22 g plant's contact-free orbit runs at 0.75 of the clearance (model/orbits/margin.py)
+    assert row["free_orbit"]["stable"] and 0.7 < row["free_orbit_ratio"] < 0.8
     assert row["optimal_success"] == nominal.contact_free_at_end
     assert row["optimal_peak_N"] == pytest.approx(nominal.peak_contact_force_N, rel=1e-6)
     # with no start shift the keyphasor trigger fires at once: the same run
