@@ -99,8 +99,11 @@ def test_the_summary_and_the_results_index_give_the_bands(tmp_path):
     assert [v["release_and_hold"]["samples_in_rub"] for v in bands.values()] == [2, 1, 1]
     (tmp_path / "robustness").mkdir()
     (tmp_path / "robustness" / "robustness_m24g.json").write_text(json.dumps(summary))
+    alone = Robustness("m24g", 0, rows, ("mass",)).summary()
+    (tmp_path / "robustness" / "robustness_m24g_mass.json").write_text(json.dumps(alone))
     text = write_index(tmp_path).read_text()
     assert "| m24g | below 0.90 | 2 / 2 | 2 / 2 |" in text and "| m24g | 0.95 or more, or none | 0 / 1 | 0 / 1 |" in text
+    assert "| m24g | mass | 4 / 4 | 50 % [15, 85] | 2 of 2 / 0 of 1 / 0 of 1 | 50 % [15, 85] |" in text
 
 
 def test_a_study_without_margins_gives_no_bands():

@@ -348,9 +348,14 @@ def write_index(root: Path) -> Path:
             st = r["strategies"]
             if not r.get("every_perturbation", True):
                 rh, best = st["release_and_hold"], st["tdb_staggered_amb_sync"]
+                bands = r.get("by_free_orbit_margin") or {}
+                by_band = " / ".join(
+                    f"{v['release_and_hold']['successes']} of {v['release_and_hold']['samples_in_rub']}" for v in bands.values()
+                )
                 alone.append(
                     f"| {r['case']} | {', '.join(r['perturbed'])} | {rh['samples_in_rub']} / {r['samples']} | "
                     f"{100 * rh['success_rate']:.0f} % [{100 * rh['ci95'][0]:.0f}, {100 * rh['ci95'][1]:.0f}] | "
+                    f"{by_band or 'not recorded'} | "
                     f"{100 * best['success_rate']:.0f} % [{100 * best['ci95'][0]:.0f}, {100 * best['ci95'][1]:.0f}] |"
                 )
                 continue
@@ -392,8 +397,11 @@ def write_index(root: Path) -> Path:
             lines += margin_lines
         if alone:
             lines += ["", "Each perturbation taken alone (the others nominal):", ""]
-            lines += ["| case | perturbed | samples in rub / drawn | release-and-hold | staggered + sync |"]
-            lines += ["|---|---|---|---|---|"]
+            lines += [
+                "| case | perturbed | samples in rub / drawn | release-and-hold | release-and-hold by contact-free orbit band "
+                "(below 0.90 / 0.90 to 0.95 / 0.95 or more, or none) | staggered + sync |"
+            ]
+            lines += ["|---|---|---|---|---|---|"]
             lines += alone
         lines.append("")
     return write_text(root / "README.md", "\n".join(lines) + "\n")
