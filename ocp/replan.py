@@ -85,11 +85,6 @@ class Replanner:
     sim_options: SimOptions
     warm_max_iter: int = WARM_MAX_ITER
     """The warm attempt's iteration cap per stage."""
-    warm_from_solution: bool = True
-    """The warm attempt is one solve with the nominal contact sequence fixed,
-    from the nominal solution and multipliers (the usual receding-horizon
-    warm start); ``False``: a homotopy from ``hold_sigma_start`` from the
-    planner's simulation of ``inputs`` from the measured state."""
 
     def __post_init__(self) -> None:
         sol = self.nominal.solution
@@ -104,7 +99,8 @@ class Replanner:
     def plan(self, measured: SimResult, inputs: TimeTable) -> Recovery:
         """The recovery from the final state of ``measured``: first warm, then,
         if that does not converge, cold. ``inputs`` (the nominal trajectory
-        from that instant) is the warm guess with ``warm_from_solution`` off.
+        from that instant) is simulated from the measured state for the warm
+        attempt's setup (its NLP needs only the measured state).
 
         Returns
         -------
@@ -134,12 +130,9 @@ class Replanner:
             nlp = build_nlp(case, su.model, su.x_init, su.x_guess, su.lam_guess_n, su.x_orbit, scales=nominal.nlp.scales)
             start = (nominal.solution.lam_g, nominal.solution.lam_x)
             warm = dataclasses.replace(self.options, max_iter=min(self.warm_max_iter, self.options.max_iter))
-            if self.warm_from_solution:
-                # the nominal solution itself, in the same scaled variables (only
-                # the initial-state rows are off), with the nominal contact sequence
-                attempts.append(solve_contact_fixed(nlp, nominal.solution.z, warm, start))  # type: ignore[arg-type]
-            else:
-                attempts.append(solve(nlp, initial_guess(nlp, su), warm, warm_start=True, multipliers=start))  # type: ignore[arg-type]
+            # the nominal solution itself, in the same scaled variables (only
+            # the initial-state rows are off), with the nominal contact sequence
+            attempts.append(solve_contact_fixed(nlp, nominal.solution.z, warm, start))  # type: ignore[arg-type]
             if not attempts[-1].success:
                 # the same NLP (its bounds hold the measured state) from the tool's own guess
                 su = self._setup(measured, None)

@@ -257,8 +257,8 @@ def _replanned(
     opt: SimOptions,
 ) -> dict[str, Any]:
     """The closed-loop arm: measure the plant at the keyphasor instant
-    ``keyed.offset_s``, re-solve from there (the nominal trajectory as the
-    initial guess), play the new solution."""
+    ``keyed.offset_s``, re-solve from there (:meth:`relev.ocp.replan.Replanner.plan`),
+    play the new solution."""
     speed = SpeedProfile.constant(case.speed_rad_s)
     measured = keyed_state(sm_plant, ub, speed, rub, keyed, opt)
     out: dict[str, Any] = {"optimal_replanned_success": False, "optimal_replanned_peak_N": None}

@@ -266,7 +266,7 @@ def test_plan_from_the_rub_run_is_the_prepared_setup(solved, rig, rotor, sim_mod
 
 def test_a_replan_from_the_nominal_state_is_the_nominal_plan_on_its_solver(solved, replayed, rig, rotor, sim_model):
     """The re-planner's NLP from the nominal rub state is the nominal NLP (the
-    same solver key), and warm from the nominal trajectory it converges at once
+    same solver key), and warm from the nominal solution it converges at once
     to the nominal plan: the same peak within 1 %, the same inputs within 1 %
     of their limits."""
     import dataclasses
