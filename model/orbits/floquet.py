@@ -126,8 +126,8 @@ def floquet(orbit: Orbit, samples: int | None = None, cutoff_rad_s: float = CUTO
     h = period / basis.samples
     gauss = np.array([0.5 - np.sqrt(3) / 6, 0.5 + np.sqrt(3) / 6])
     theta = 2 * np.pi * ((np.arange(basis.samples)[:, None] + gauss[None, :]) / basis.samples).ravel()
-    z = np.stack([basis.evaluate(orbit.coef, t) for t in theta], axis=1)
-    zdot = speed * np.stack([basis.evaluate(orbit.coef @ basis.angular.T, t) for t in theta], axis=1)
+    z = basis.evaluate(orbit.coef, theta)
+    zdot = speed * basis.evaluate(orbit.coef @ basis.angular.T, theta)
     _, jz, jv = pb.laws(speed).evaluate(z, zdot)
 
     def system(m: int) -> np.ndarray:

@@ -38,6 +38,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba as nb
 import numpy as np
 
 from relev.model.orbits.harmonics import FourierBasis
@@ -68,7 +69,7 @@ class PeriodicSolution:
     def samples(self, n: int = 256) -> np.ndarray:
         """Channel values at ``n`` angles of one period, ``(n_z, n)``."""
         theta = 2 * np.pi * np.arange(n) / n
-        return np.stack([self.problem.basis.evaluate(self.coef, t) for t in theta], axis=1)
+        return self.problem.basis.evaluate(self.coef, theta)
 
 
 class HarmonicBalance:
@@ -86,6 +87,12 @@ class HarmonicBalance:
         self.basis = basis
         self.n_z = len(channel_scale)
         self.scale = np.repeat(np.asarray(channel_scale, dtype=float), basis.n_coef)
+        self._scale_ratio = self.scale[None, :] / self.scale[:, None]
+        # the projections of a sampled gain onto coefficient pairs, for the input
+        # and for its rate (per rad/s): analysis[c, s] times synthesis[s, b]
+        ed = basis.synthesis @ basis.angular
+        self._pe = np.ascontiguousarray(basis.analysis[:, None, :] * basis.synthesis.T[None, :, :])
+        self._pd = np.ascontiguousarray(basis.analysis[:, None, :] * ed.T[None, :, :])
 
     # --- the system ---------------------------------------------------------
 
@@ -132,11 +139,8 @@ class HarmonicBalance:
         dr_dm = -(d_ext.ravel() / self.scale) * 1e-3
         if not jacobian:
             return r, None, dr_dm
-        dw = np.zeros((jz.shape[1], nc, nz, nc))
-        e, ed = b.synthesis, speed_rad_s * b.synthesis @ b.angular
-        iw, iz = np.nonzero(np.any(jz != 0.0, axis=0) | np.any(jv != 0.0, axis=0))
-        dw[iw, :, iz, :] = b.analysis @ (jz[:, iw, iz].T[:, :, None] * e + jv[:, iw, iz].T[:, :, None] * ed)
-        jac = np.eye(nz * nc) - (greal @ dw.reshape(-1, nz * nc)) * (self.scale[None, :] / self.scale[:, None])
+        jac = np.empty((nz * nc, nz * nc))
+        _jacobian(self._pe, self._pd, float(speed_rad_s), jz, jv, greal, self._scale_ratio, jac)
         return r, jac, dr_dm
 
     def guess(self, speed_rad_s: float, mass_kg: float) -> np.ndarray:
@@ -157,17 +161,21 @@ class HarmonicBalance:
                 return y, True, it - 1, norm
             step = np.linalg.solve(jac, r)
             alpha = 1.0
+            # the trials need the residual alone; the Jacobian is taken where the step lands
             while True:
                 yn = y - alpha * step
-                rn, jn, _ = self.residual(yn, speed_rad_s, mass_kg)
+                rn, _, _ = self.residual(yn, speed_rad_s, mass_kg, jacobian=False)
                 nn = float(np.max(np.abs(rn)))
                 if nn < norm or alpha < 1e-3:
                     break
                 alpha *= 0.5
             stalled = stalled + 1 if nn >= norm else 0
-            y, r, jac, norm = yn, rn, jn, nn
+            y, norm = yn, nn
+            if norm < NEWTON_TOL:
+                return y, True, it, norm
             if stalled >= STALL_STEPS or not np.isfinite(norm):
                 return y, False, it, norm
+            r, jac, _ = self.residual(y, speed_rad_s, mass_kg)
         return y, norm < NEWTON_TOL, max_iter, norm
 
     def scaled(self, coef: np.ndarray) -> np.ndarray:
@@ -189,3 +197,40 @@ class HarmonicBalance:
             y0 = np.asarray(start, dtype=float)
         y, ok, it, res = self.newton(y0, speed_rad_s, mass_kg)
         return self.orbit(y, speed_rad_s, mass_kg, ok, it, res)
+
+
+@nb.njit(cache=True)
+def _jacobian(pe, pd, speed, jz, jv, gain, ratio, out):
+    """``out = I - G dW/dZ`` (scaled), skipping the input-channel pairs whose sampled gains are all zero
+    and the zero entries of ``G`` (which is block-diagonal by harmonic)."""
+    ns, nw, nz = jz.shape
+    nc = pe.shape[0]
+    n = nz * nc
+    out[:, :] = 0.0
+    d = np.empty((nc, nc))
+    for lw in range(nw):
+        for j in range(nz):
+            used = False
+            for s in range(ns):
+                if jz[s, lw, j] != 0.0 or jv[s, lw, j] != 0.0:
+                    used = True
+                    break
+            if not used:
+                continue
+            for c in range(nc):
+                for b in range(nc):
+                    acc = 0.0
+                    for s in range(ns):
+                        acc += pe[c, b, s] * jz[s, lw, j] + speed * pd[c, b, s] * jv[s, lw, j]
+                    d[c, b] = acc
+            for row in range(n):
+                for c in range(nc):
+                    g = gain[row, lw * nc + c]
+                    if g == 0.0:
+                        continue
+                    for b in range(nc):
+                        out[row, j * nc + b] -= g * d[c, b]
+    for row in range(n):
+        for col in range(n):
+            out[row, col] *= ratio[row, col]
+        out[row, row] += 1.0

@@ -83,14 +83,16 @@ class FourierBasis:
         c[..., 2::2] = -z[..., 1:].imag
         return c
 
-    def evaluate(self, c: np.ndarray, theta_rad: float) -> np.ndarray:
-        """Values of coefficients ``c`` (last axis ``n_coef``) at one angle."""
-        k = np.arange(1, self.harmonics + 1)
-        row = np.empty(self.n_coef)
-        row[0] = 1.0
-        row[1::2] = np.cos(k * theta_rad)
-        row[2::2] = np.sin(k * theta_rad)
-        return np.asarray(c) @ row
+    def evaluate(self, c: np.ndarray, theta_rad: float | np.ndarray) -> np.ndarray:
+        """Values of coefficients ``c`` (last axis ``n_coef``) at one angle, or at each of an array of
+        angles (a last axis of that length)."""
+        t = np.asarray(theta_rad, dtype=float)
+        kt = np.arange(1, self.harmonics + 1) * t[..., None]
+        rows = np.empty((*t.shape, self.n_coef))
+        rows[..., 0] = 1.0
+        rows[..., 1::2] = np.cos(kt)
+        rows[..., 2::2] = np.sin(kt)
+        return np.asarray(c) @ rows.T
 
 
 def complex_block(g: np.ndarray) -> np.ndarray:
