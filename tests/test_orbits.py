@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 
@@ -12,9 +13,10 @@ from relev.analysis.coexistence import linear_tdb_orbit
 from relev.analysis.orbit_map import SEED_BLOW
 from relev.model.orbits.balance import OrbitProblem
 from relev.model.orbits.continuation import continue_orbits
+from relev.model.orbits.curves import fold_curve
 from relev.model.orbits.floquet import floquet
 from relev.model.orbits.seed import simulated_orbit
-from relev.model.orbits.turning import fold_by_penetration, grazing
+from relev.model.orbits.turning import CORNER_NOTE, Penetration, at_penetration, fold_by_penetration, grazing, rub_fold
 from relev.model.simulation.assembly import load_models
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
@@ -127,6 +129,30 @@ def test_direct_fold_matches_continuation(rub22):
     # below the fold Newton's method finds no rub near the fold orbit
     below = pb.solve(1170.0, tp.mass_kg - 0.2e-3, tp.orbit)
     assert not (below.converged and below.in_contact)
+
+
+def test_fold_carried_in_speed_and_a_corner_fold_is_the_branch_minimum(rub22):
+    pb = rub22.problem
+    speeds = [1170.0, 1120.0, 1070.0, 1020.0, 970.0, 920.0, 900.0, 887.5, 875.0, 862.5, 850.0]
+    folds, heavy = fold_curve(pb, rub22, speeds)
+    assert all(folds[w].converged for w in speeds)
+    # the minimum rub unbalance falls with speed down to 875 rad/s (it turns near 860)
+    masses = [folds[w].mass_kg for w in speeds[:-2]]
+    assert all(a > b for a, b in itertools.pairwise(masses))
+    # each fold carried in speed agrees with a search started from the rub at 22 g at that speed
+    for w in (1070.0, 970.0):
+        alone = rub_fold(pb, heavy[w])
+        assert alone.converged and abs(alone.mass_kg - folds[w].mass_kg) < 0.02e-3
+    corners = [w for w in speeds if folds[w].note == CORNER_NOTE]
+    assert corners, "the partial rub near 860 rad/s turns at a corner of the branch"
+    pen = Penetration(pb)
+    for w in corners:
+        tp = folds[w]
+        y0 = pb.scaled(tp.orbit.coef)
+        q0 = pen(y0)
+        for dq in (-1e-3, 1e-3):
+            _, g, _, ok = at_penetration(pb, pen, w, q0 * (1 + dq), y0, tp.mass_kg * 1e3)
+            assert ok and g * 1e-3 >= tp.mass_kg - 1e-9
 
 
 def test_grazing_separates_free_from_touching_orbits(sm):

@@ -1,7 +1,8 @@
 """Turning points carried along a speed grid, and orbits carried to another speed or mass.
 
 A fold or grazing point found at one speed (:mod:`relev.model.orbits.turning`)
-starts the search at the next; a step that fails is taken in halves. The rub
+starts the search at the next, extrapolated from the last two points found
+where there are two; a step that fails is taken in halves. The rub
 orbit at the seed's mass is carried along too, as a fallback start where a
 fold does not carry (a heavy rub is a full rub, smooth to follow).
 
@@ -48,28 +49,47 @@ def _outwards(speeds_rad_s: list[float] | np.ndarray, w0: float) -> tuple[list[f
 def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> TurningPoint:
     """The rub fold at ``speed_rad_s``, started from the fold ``last`` at another speed.
 
-    The start is ``last``'s orbit carried at its penetration (the branch has an
-    orbit at every ``q``, whichever way the fold moves), or else at 1.05 of
-    its mass.
+    The start is the orbit at the penetration extrapolated from ``last`` and
+    the fold before it, or else ``last``'s orbit carried at its own
+    penetration (the branch has an orbit at every ``q``, whichever way the
+    fold moves), or else at 1.05 of its mass. A corner of the branch within
+    ``CORNER_REACH`` of ``last``'s mass is taken as the fold.
     """
     assert last.orbit is not None
     pen = Penetration(problem)
     y0 = problem.scaled(last.orbit.coef)
-    y, g, _, ok = at_penetration(problem, pen, speed_rad_s, pen(y0), y0, last.mass_kg * 1e3)
+    q0, g0 = pen(y0), last.mass_kg * 1e3
+    ok = False
+    before = last.previous
+    if before is not None and before.orbit is not None and before.speed_rad_s != last.speed_rad_s:
+        # the fold moves smoothly with speed: extrapolate the last two in orbit, mass and penetration
+        f = (speed_rad_s - last.speed_rad_s) / (last.speed_rad_s - before.speed_rad_s)
+        y1 = problem.scaled(before.orbit.coef)
+        q = q0 + f * (q0 - pen(y1))
+        if q > 1.0:
+            y, g, _, ok = at_penetration(problem, pen, speed_rad_s, q, y0 + f * (y0 - y1), g0 + f * (g0 - before.mass_kg * 1e3))
+    if not ok:
+        y, g, _, ok = at_penetration(problem, pen, speed_rad_s, q0, y0, g0)
     start = problem.orbit(y, speed_rad_s, g * 1e-3, True, 0, 0.0)
     if not ok:
         start = problem.solve(speed_rad_s, 1.05 * last.mass_kg, last.orbit)
         if not (start.converged and start.in_contact):
             return failed("fold", speed_rad_s, "the previous fold did not carry", 2)
-    tp = rub_fold(problem, start)
+    tp = rub_fold(problem, start, near_kg=last.mass_kg)
     tp.solves += 1 if ok else 2
     return tp
 
 
 def grazing_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> TurningPoint:
-    """Grazing at ``speed_rad_s``, started from ``last``'s orbit at another speed."""
+    """Grazing at ``speed_rad_s``, started from ``last``'s orbit at another speed and at the mass
+    extrapolated from the last two grazing points (``last``'s own without an earlier one)."""
     assert last.orbit is not None
-    return grazing(problem, speed_rad_s, last.orbit)
+    mass = last.mass_kg
+    before = last.previous
+    if before is not None and before.speed_rad_s != last.speed_rad_s:
+        f = (speed_rad_s - last.speed_rad_s) / (last.speed_rad_s - before.speed_rad_s)
+        mass = max(last.mass_kg + f * (last.mass_kg - before.mass_kg), 0.5 * last.mass_kg)
+    return grazing(problem, speed_rad_s, last.orbit, mass)
 
 
 def track(
@@ -112,6 +132,8 @@ def _carry(
     half = last.speed_rad_s + (speed - last.speed_rad_s) / 2
     if abs(speed - last.speed_rad_s) <= max_step or depth >= 4:
         tp = near(problem, speed, last)
+        if tp.converged:
+            tp.previous = last
         if tp.converged or depth >= 4:
             return tp
     mid = _carry(near, problem, last, half, max_step, depth + 1)

@@ -10,7 +10,9 @@ unbalance is then the root of ``dm/dq``, found by stepping in ``q`` towards
 lighter masses until ``dm/dq`` changes sign and closing the bracket by a
 secant (Illinois) search, each point started from the last by its tangent.
 Where the contact starts and ends within the revolution the branch has
-kinks that stop this search; :func:`rub_fold` then falls back on
+kinks. At a kink ``dm/dq`` can jump sign: that corner is a local minimum of
+the mass, taken as the fold when it lies near the fold of a neighbouring
+speed. Kinks that stop the search make :func:`rub_fold` fall back on
 continuation in mass and, last, on a scan down in mass.
 
 Grazing, the largest mass with a contact-free orbit, is the root of
@@ -32,7 +34,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +47,11 @@ GRAZING_TOL = 1e-5
 FOLD_TOL = 1e-6
 """The fold's ``dm/dq`` (g per unit of ``q``) is driven below this."""
 MAX_SEARCH = 30
+CORNER_WIDTH = 1e-6
+"""A sign change of ``dm/dq`` over a bracket narrower than this fraction of ``q`` is a corner of the branch."""
+CORNER_REACH = 0.05
+"""A corner is the fold only within this fraction of the fold at a neighbouring speed."""
+CORNER_NOTE = "a corner of the branch: dm/dq changes sign at a contact arc's end"
 NO_START = "no rub orbit at the start"
 PENETRATION_NEWTON = 10
 SCAN_STEP_KG = 0.02e-3
@@ -63,6 +70,8 @@ class TurningPoint:
     converged: bool
     solves: int
     note: str = ""
+    previous: TurningPoint | None = field(default=None, repr=False)
+    """The turning point at the speed this one was carried from (a secant to predict the next from)."""
 
 
 def failed(kind: str, speed_rad_s: float, note: str, solves: int = 0) -> TurningPoint:
@@ -89,17 +98,21 @@ class Penetration:
 
 
 def _bordered(
-    problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float
-) -> tuple[np.ndarray, np.ndarray, float]:
-    """Residual of the orbit at mass ``g`` (g) with penetration ``q``, its bordered Jacobian, and its max norm."""
+    problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float, jacobian: bool = True
+) -> tuple[np.ndarray, np.ndarray | None, float]:
+    """Residual of the orbit at mass ``g`` (g) with penetration ``q``, its bordered Jacobian (None without
+    ``jacobian``), and its max norm."""
     n = len(y)
-    r, jac, dr_dg = problem.residual(y, speed, g * 1e-3)
+    r, jac, dr_dg = problem.residual(y, speed, g * 1e-3, jacobian)
+    f = np.append(r, pen(y) - q)
+    norm = float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
+    if jac is None:
+        return f, None, norm
     a = np.zeros((n + 1, n + 1))
     a[:n, :n] = jac
     a[:n, n] = dr_dg
     a[n, :n] = pen.gradient(y)
-    f = np.append(r, pen(y) - q)
-    return f, a, float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
+    return f, a, norm
 
 
 def at_penetration(
@@ -123,26 +136,27 @@ def at_penetration(
         alpha = 1.0
         while True:
             yn, gn = y - alpha * step[:n], g - alpha * step[n]
-            fn, an, nn = _bordered(problem, pen, speed, q, yn, gn)
+            _, _, nn = _bordered(problem, pen, speed, q, yn, gn, jacobian=False)
             if nn < 10.0 * norm or alpha < 1e-2:
                 break
             alpha *= 0.5
         if not np.isfinite(nn):
             break
-        y, g, f, a, norm = yn, gn, fn, an, nn
+        y, g, norm = yn, gn, nn
+        f, a, _ = _bordered(problem, pen, speed, q, y, g)
     return y, g, float("nan"), False
 
 
-def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> TurningPoint:
+def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_kg: float | None = None) -> TurningPoint:
     """The fold of the rub branch through ``start``: the smallest mass per disk with a rub orbit at its speed.
 
     Searches in the penetration (:func:`fold_by_penetration`); where that
     branch cannot be followed (a contact that comes and goes within the
     revolution puts kinks in it), follows the branch down in mass by
     pseudo-arclength continuation instead, and where that stalls at a kink,
-    scans on down in mass in ``SCAN_STEP_KG`` steps.
+    scans on down in mass in ``SCAN_STEP_KG`` steps. ``near_kg``: see :func:`fold_by_penetration`.
     """
-    tp = fold_by_penetration(problem, start, rel_step)
+    tp = fold_by_penetration(problem, start, rel_step, near_kg)
     if tp.converged or tp.note == NO_START:
         return tp
     branch = continue_orbits(
@@ -205,11 +219,17 @@ def tangent_predictor(problem: OrbitProblem, orbit: Orbit, speed_rad_s: float, m
         return y
 
 
-def fold_by_penetration(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04) -> TurningPoint:
+def fold_by_penetration(
+    problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_kg: float | None = None
+) -> TurningPoint:
     """The rub fold through ``start`` by the penetration search of the module docstring.
 
     Steps down in ``q`` from ``start`` (first by ``rel_step`` of ``q``, then
-    growing) until ``dm/dq`` changes sign, then closes the bracket.
+    growing) until ``dm/dq`` changes sign, then closes the bracket. A corner
+    of the branch (``dm/dq`` jumping sign) is a local minimum of the mass,
+    and a heavy rub's branch can have one far above its fold: a corner is
+    taken as the fold only within ``CORNER_REACH`` of ``near_kg`` (a fold
+    known at a neighbouring speed), and never without it.
     """
     speed = start.speed_rad_s
     pen = Penetration(problem)
@@ -245,7 +265,7 @@ def fold_by_penetration(problem: OrbitProblem, start: Orbit, rel_step: float = 0
         rel_step = min(1.5 * rel_step, 0.3)
     if lo is None:
         return failed("fold", speed, "no fold within the search", solves)
-    return _close_bracket(problem, pen, speed, hi, lo, solves)
+    return _close_bracket(problem, pen, speed, hi, lo, solves, near_kg)
 
 
 def _predict(
@@ -259,10 +279,13 @@ def _predict(
     return y + dq * t[:-1], g + dq * t[-1]
 
 
-def _close_bracket(problem: OrbitProblem, pen: Penetration, speed: float, a: tuple, b: tuple, solves: int) -> TurningPoint:
+def _close_bracket(
+    problem: OrbitProblem, pen: Penetration, speed: float, a: tuple, b: tuple, solves: int, near_kg: float | None
+) -> TurningPoint:
     """Illinois search for ``dm/dq = 0`` between ``a`` and ``b`` (each ``(q, y, g, s)``)."""
     side = 0
     best = a
+    corner = False
     while solves < MAX_SEARCH:
         qa, _, _, sa = a
         qb, _, _, sb = b
@@ -274,7 +297,14 @@ def _close_bracket(problem: OrbitProblem, pen: Penetration, speed: float, a: tup
         if not ok:
             return failed("fold", speed, "a point in the fold's bracket did not converge", solves)
         best = (q, y, g, s)
-        if abs(s) < FOLD_TOL or abs(qb - qa) < 1e-9 * q:
+        if abs(s) < FOLD_TOL:
+            break
+        if abs(qb - qa) < CORNER_WIDTH * q:
+            # ``dm/dq`` jumps sign inside a bracket this narrow: the smallest
+            # mass sits at a corner of the branch (a contact arc that opens or
+            # closes), and the lighter end of the bracket is that minimum
+            corner = True
+            best = min((a, b, best), key=lambda t: t[2])
             break
         if np.sign(s) == np.sign(sa):
             a = best
@@ -288,16 +318,21 @@ def _close_bracket(problem: OrbitProblem, pen: Penetration, speed: float, a: tup
             side = 1
     _, y, g, s = best
     orbit = problem.orbit(y, speed, g * 1e-3, True, solves, 0.0)
-    ok = abs(s) < 1e3 * FOLD_TOL and orbit.in_contact
-    return TurningPoint("fold", float(speed), float(g) * 1e-3, orbit, ok, solves, "" if ok else f"dm/dq {s:.2g} at the end")
+    corner = corner and near_kg is not None and abs(g * 1e-3 - near_kg) <= CORNER_REACH * near_kg
+    ok = (corner or abs(s) < 1e3 * FOLD_TOL) and orbit.in_contact
+    note = f"dm/dq {s:.2g} at the end" if not ok else CORNER_NOTE if corner else ""
+    return TurningPoint("fold", float(speed), float(g) * 1e-3, orbit, ok, solves, note)
 
 
 def _graze_excess(orbit: Orbit, clearance: float) -> float:
     return float(orbit.tdb_radius_m(256).max()) / clearance - 1.0
 
 
-def grazing(problem: OrbitProblem, speed_rad_s: float, start: Orbit | None = None, first_mass_kg: float = 2e-3) -> TurningPoint:
-    """The largest mass per disk with a contact-free orbit at ``speed_rad_s``, from ``start`` on the free branch.
+def grazing(
+    problem: OrbitProblem, speed_rad_s: float, start: Orbit | None = None, first_mass_kg: float | None = None
+) -> TurningPoint:
+    """The largest mass per disk with a contact-free orbit at ``speed_rad_s``, from ``start`` on the free branch
+    and at ``first_mass_kg`` (default: ``start``'s mass, or 2 g without a start).
 
     A secant search in the mass on the contact-free model, kept inside the
     bracket it has found; a mass whose orbit does not converge is taken as
@@ -314,9 +349,9 @@ def grazing(problem: OrbitProblem, speed_rad_s: float, start: Orbit | None = Non
         problem.contact_softening = softening
 
 
-def _grazing(problem: OrbitProblem, speed_rad_s: float, start: Orbit | None, first_mass_kg: float) -> TurningPoint:
+def _grazing(problem: OrbitProblem, speed_rad_s: float, start: Orbit | None, first_mass_kg: float | None) -> TurningPoint:
     c = problem.sm.rig.tdb.clearance_m
-    m = start.mass_kg if start is not None else first_mass_kg
+    m = first_mass_kg if first_mass_kg is not None else start.mass_kg if start is not None else 2e-3
     o = problem.solve(speed_rad_s, m, start)
     points: list[tuple[float, float, Orbit]] = []
     lo = hi = float("nan")
