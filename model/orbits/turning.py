@@ -117,9 +117,10 @@ def _bordered(
 
 def at_penetration(
     problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float
-) -> tuple[np.ndarray, float, float, bool]:
+) -> tuple[np.ndarray, float, np.ndarray | None, bool]:
     """Orbit and mass (g) with penetration ``q``, from ``(y, g)``, by Newton's method (a step is halved only where it
-    multiplies the residual tenfold); returns ``dm/dq`` (g) too."""
+    multiplies the residual tenfold); returns the branch's tangent ``d(y, g)/dq`` there too (None where it fails),
+    whose last entry is ``dm/dq`` (g)."""
     n = len(y)
     f, a, norm = _bordered(problem, pen, speed, q, y, g)
     # from a first-order predictor Newton's method converges in a few steps where
@@ -128,7 +129,7 @@ def at_penetration(
         if norm < NEWTON_TOL:
             rhs = np.zeros(n + 1)
             rhs[n] = 1.0
-            return y, g, float(np.linalg.solve(a, rhs)[n]), True
+            return y, g, np.linalg.solve(a, rhs), True
         try:
             step = np.linalg.solve(a, f)
         except np.linalg.LinAlgError:
@@ -144,7 +145,7 @@ def at_penetration(
             break
         y, g, norm = yn, gn, nn
         f, a, _ = _bordered(problem, pen, speed, q, y, g)
-    return y, g, float("nan"), False
+    return y, g, None, False
 
 
 def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_kg: float | None = None) -> TurningPoint:
@@ -235,14 +236,16 @@ def fold_by_penetration(
     pen = Penetration(problem)
     y = problem.scaled(start.coef)
     q0 = pen(y)
-    y, g, s, ok = at_penetration(problem, pen, speed, q0, y, start.mass_kg * 1e3)
+    y, g, t, _ = at_penetration(problem, pen, speed, q0, y, start.mass_kg * 1e3)
     solves = 1
-    if not ok:
+    if t is None:
         return failed("fold", speed, NO_START, solves)
+    s = float(t[-1])
     # ``s = dm/dq`` is positive on the stable rub above the fold: step down in q
     # while it is, and up while the start lies beyond the fold.
     direction = -1.0 if s > 0 else 1.0
-    hi = (q0, y, g, s)
+    # each point (q, y, g, dm/dq, tangent)
+    hi = (q0, y, g, s, t)
     lo = None
     q = q0
     while solves < MAX_SEARCH:
@@ -250,53 +253,51 @@ def fold_by_penetration(
         q_new = q + dq
         if q_new <= 1.0:
             return failed("fold", speed, "reached grazing without a fold", solves)
-        yp, gp = _predict(problem, pen, speed, hi[1], hi[2], dq)
-        y2, g2, s2, ok = at_penetration(problem, pen, speed, q_new, yp, gp)
+        yp, gp = _predict(hi, dq)
+        y2, g2, t2, _ = at_penetration(problem, pen, speed, q_new, yp, gp)
         solves += 1
-        if not ok:
+        if t2 is None:
             rel_step *= 0.5
             if rel_step < 1e-3:
                 return failed("fold", speed, "the rub branch could not be followed", solves)
             continue
+        s2 = float(t2[-1])
         if np.sign(s2) != np.sign(hi[3]):
-            lo = (q_new, y2, g2, s2)
+            lo = (q_new, y2, g2, s2, t2)
             break
-        q, hi = q_new, (q_new, y2, g2, s2)
+        q, hi = q_new, (q_new, y2, g2, s2, t2)
         rel_step = min(1.5 * rel_step, 0.3)
     if lo is None:
         return failed("fold", speed, "no fold within the search", solves)
     return _close_bracket(problem, pen, speed, hi, lo, solves, near_kg)
 
 
-def _predict(
-    problem: OrbitProblem, pen: Penetration, speed: float, y: np.ndarray, g: float, dq: float
-) -> tuple[np.ndarray, float]:
-    """First-order predictor of ``(y, g)`` a change ``dq`` away along the branch."""
-    _, a, _ = _bordered(problem, pen, speed, 0.0, y, g)
-    rhs = np.zeros(len(y) + 1)
-    rhs[-1] = 1.0
-    t = np.linalg.solve(a, rhs)
+def _predict(point: tuple, dq: float) -> tuple[np.ndarray, float]:
+    """First-order predictor of ``(y, g)`` a change ``dq`` away along the branch from ``point``
+    ``(q, y, g, dm/dq, tangent)``."""
+    _, y, g, _, t = point
     return y + dq * t[:-1], g + dq * t[-1]
 
 
 def _close_bracket(
     problem: OrbitProblem, pen: Penetration, speed: float, a: tuple, b: tuple, solves: int, near_kg: float | None
 ) -> TurningPoint:
-    """Illinois search for ``dm/dq = 0`` between ``a`` and ``b`` (each ``(q, y, g, s)``)."""
+    """Illinois search for ``dm/dq = 0`` between ``a`` and ``b`` (each ``(q, y, g, dm/dq, tangent)``)."""
     side = 0
     best = a
     corner = False
     while solves < MAX_SEARCH:
-        qa, _, _, sa = a
-        qb, _, _, sb = b
+        qa, sa = a[0], a[3]
+        qb, sb = b[0], b[3]
         q = (qa * sb - qb * sa) / (sb - sa)
         start = a if abs(q - qa) < abs(q - qb) else b
-        yp, gp = _predict(problem, pen, speed, start[1], start[2], q - start[0])
-        y, g, s, ok = at_penetration(problem, pen, speed, q, yp, gp)
+        yp, gp = _predict(start, q - start[0])
+        y, g, t, _ = at_penetration(problem, pen, speed, q, yp, gp)
         solves += 1
-        if not ok:
+        if t is None:
             return failed("fold", speed, "a point in the fold's bracket did not converge", solves)
-        best = (q, y, g, s)
+        s = float(t[-1])
+        best = (q, y, g, s, t)
         if abs(s) < FOLD_TOL:
             break
         if abs(qb - qa) < CORNER_WIDTH * q:
@@ -309,14 +310,14 @@ def _close_bracket(
         if np.sign(s) == np.sign(sa):
             a = best
             if side == -1:
-                b = (qb, b[1], b[2], sb * 0.5)
+                b = (qb, b[1], b[2], sb * 0.5, b[4])
             side = -1
         else:
             b = best
             if side == 1:
-                a = (qa, a[1], a[2], sa * 0.5)
+                a = (qa, a[1], a[2], sa * 0.5, a[4])
             side = 1
-    _, y, g, s = best
+    _, y, g, s, _ = best
     orbit = problem.orbit(y, speed, g * 1e-3, True, solves, 0.0)
     corner = corner and near_kg is not None and abs(g * 1e-3 - near_kg) <= CORNER_REACH * near_kg
     ok = (corner or abs(s) < 1e3 * FOLD_TOL) and orbit.in_contact
