@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from relev.model.progress import Progress
-from relev.model.simulation.runner import SimState
+from relev.model.simulation.state import SimState
 
 RUNS = 16
 RELATIVE_PERTURBATION = 1e-12

@@ -41,7 +41,8 @@ from relev.model.simulation.assembly import SimModel, build_sim_model
 from relev.model.simulation.inputs import SimSetup
 from relev.model.simulation.reduced import reduced_state
 from relev.model.simulation.result import SimResult
-from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,8 @@ from relev.model.rotor import Rotor
 from relev.model.simulation.assembly import build_sim_model, load_models
 from relev.model.simulation.inputs import InputSource
 from relev.model.simulation.result import SimResult
-from relev.model.simulation.runner import SimOptions, SimState, initial_state, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState, initial_state
 from relev.model.trajectory import InputTrajectory
 
 

@@ -32,7 +32,8 @@ from relev.model.rotor import Rotor
 from relev.model.simulation.assembly import SimModel
 from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, SynchronousCurrent
 from relev.model.simulation.result import SimResult
-from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState
 from relev.model.unbalance import Unbalance
 
 

@@ -44,7 +44,8 @@ from relev.model.rig import Rig
 from relev.model.simulation.assembly import SimModel, build_sim_model
 from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
 from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
-from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState
 from relev.model.trajectory import InputTrajectory
 from relev.model.unbalance import Unbalance
 

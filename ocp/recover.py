@@ -32,7 +32,8 @@ from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.reduced import reduced_state
 from relev.model.simulation.result import SimResult
 from relev.model.simulation.rub import Outcome
-from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState
 from relev.model.trajectory import InputTrajectory, TrajectoryError
 from relev.ocp.case import Case
 from relev.ocp.dynamics import OcpModel

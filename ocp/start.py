@@ -33,7 +33,8 @@ from relev.model.simulation.assembly import SimModel
 from relev.model.simulation.inputs import FollowSchedule, SimSetup, SpeedProfile, TimeTable
 from relev.model.simulation.result import SimResult
 from relev.model.simulation.rub import RubState, bring_into_rub
-from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState
 from relev.ocp.case import Case
 from relev.ocp.dynamics import OcpModel, build_ocp_model, state_from_simulation
 

@@ -17,7 +17,7 @@ from relev.model.simulation.assembly import SimModel
 from relev.model.simulation.nonlinear_forces import hertz_energy
 
 if TYPE_CHECKING:
-    from relev.model.simulation.runner import SimState
+    from relev.model.simulation.state import SimState
 
 
 def stored_energy(sm: SimModel, st: SimState) -> float:

@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from relev.model.reduction import ReducedRotor
-from relev.model.simulation.runner import SimState
+from relev.model.simulation.state import SimState
 
 
 def reduced_state(state: SimState, reduced: ReducedRotor) -> SimState:

@@ -28,7 +28,8 @@ from typing import Any
 from relev.model.simulation.assembly import SimModel
 from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
 from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
-from relev.model.simulation.runner import SimOptions, SimState, simulate
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState
 from relev.model.unbalance import Unbalance
 
 OUTCOMES = ("recovered", "not-recovered", "amb-contact", "error")

@@ -29,231 +29,32 @@ Examples
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 
-from relev.model.amb import axis_force
 from relev.model.contact import HertzLaw
-from relev.model.linear_system import controlled_system
 from relev.model.progress import Progress
 from relev.model.simulation import kernel as K
 from relev.model.simulation import kernel_layout as KL
 from relev.model.simulation.assembly import SimModel, discrete_controller
-from relev.model.simulation.banded import block_factor
 from relev.model.simulation.energy import energy_audit, stored_energy
 from relev.model.simulation.feedback import FeedbackLoop, Layout
 from relev.model.simulation.inputs import SimSetup
 from relev.model.simulation.nonlinear_forces import hertz_energy
 from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
-
-
-@dataclass
-class SimState:
-    """Complete state of the simulated system at one instant."""
-
-    t_s: float
-    q: np.ndarray
-    v: np.ndarray
-    a: np.ndarray
-    ctrl_z: np.ndarray
-    cur: np.ndarray
-    usat: np.ndarray
-    piston: np.ndarray
-    demand: np.ndarray
-    f_nl: np.ndarray
-    lam: np.ndarray
-
-    def copy(self) -> SimState:
-        return SimState(
-            self.t_s,
-            *(np.array(getattr(self, f)) for f in ("q", "v", "a", "ctrl_z", "cur", "usat", "piston", "demand", "f_nl", "lam")),
-        )
-
-
-@dataclass
-class _Factor:
-    speed: float
-    bw: int
-    blocks: tuple[np.ndarray, np.ndarray, np.ndarray]
-    sinv: np.ndarray
-    zt: np.ndarray
-    dia: np.ndarray
-
-
-def to_dia(a: np.ndarray, bw: int) -> np.ndarray:
-    """Diagonal storage ``d[k, i] = a[i, i + k - bw]`` of a banded matrix."""
-    n = a.shape[0]
-    d = np.zeros((2 * bw + 1, n))
-    for k in range(2 * bw + 1):
-        off = k - bw
-        i = np.arange(max(0, -off), min(n, n - off))
-        d[k, i] = a[i, i + off]
-    return d
-
-
-def sparse_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows of ``a`` as padded (index, value) arrays; index -1 pads."""
-    nnz = [np.nonzero(r)[0] for r in a]
-    width = max([len(x) for x in nnz] + [1])
-    idx = -np.ones((a.shape[0], width), dtype=np.int64)
-    val = np.zeros((a.shape[0], width))
-    for r, cols in enumerate(nnz):
-        idx[r, : len(cols)] = cols
-        val[r, : len(cols)] = a[r, cols]
-    return idx, val
-
-
-def _factor(sm: SimModel, speed: float, h: float) -> _Factor:
-    s = sm.newmark_matrix(speed, h)
-    bw = sm.bandwidth(speed, h)
-    zt = np.ascontiguousarray(np.linalg.solve(s, sm.bnl).T)
-    dia = np.stack([to_dia(sm.mass, bw), to_dia(sm.damping(speed), bw), to_dia(speed * sm.circulatory, bw)])
-    if bw <= 7 and s.shape[0] % 4 == 0:
-        blocks = block_factor(s)
-        sinv = np.zeros((1, 1))
-    else:
-        blocks = (np.zeros((0, 4, 4)),) * 3
-        sinv = np.ascontiguousarray(np.linalg.inv(s))
-    return _Factor(speed, bw, blocks, sinv, zt, dia)
-
-
-def _par(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float) -> np.ndarray:
-    rig = sm.rig
-    p = np.zeros(KL.N_PAR)
-    p[KL.P_KM] = rig.amb.force_coefficient_n_m2_a2
-    p[KL.P_CM] = rig.amb.clearance_m
-    p[KL.P_I0] = rig.amb.bias_current_a
-    p[KL.P_CT] = rig.tdb.clearance_m
-    p[KL.P_MU] = rig.tdb.friction_coefficient
-    p[KL.P_RJ] = rig.tdb.radius_m - rig.tdb.clearance_m
-    p[KL.P_VREG] = opt.friction_regularisation_m_s
-    p[KL.P_HA] = law.a
-    p[KL.P_HB] = law.b
-    p[KL.P_KTE] = rig.tdb.support_stiffness_n_m
-    p[KL.P_CTE] = rig.tdb.support_damping_n_s_m
-    p[KL.P_STROKE] = rig.tdb.stroke_radial_m
-    p[KL.P_FBLOCK] = rig.tdb.blocking_force_n
-    p[KL.P_WP] = 2 * np.pi * rig.tdb.actuator_bandwidth_hz
-    p[KL.P_OMEGA] = speed
-    p[KL.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
-    p[KL.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
-    return p
-
-
-def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) -> SimState:
-    """Steady contact-free orbit of the linearised loop at the start speed.
-
-    The synchronous response to the unbalance and the static deflection under
-    gravity are solved on the assembled linear closed loop (same controller
-    states as the kernel); the nonlinear forces are then evaluated at that
-    state and the accelerations made consistent with them, so the run starts
-    on (close to) its orbit with no artificial transient.
-    """
-    rig = sm.rig
-    t0 = setup.start_s
-    speed0 = float(setup.speed.speed(np.array([t0]))[0])
-    theta0 = float(setup.speed.angle(np.array([t0]))[0])
-    cl = controlled_system(sm.rotor, rig)
-    a = cl.A(speed0)
-    x = np.zeros(cl.n_states)
-    if speed0 > 0:
-        f = setup.unbalance.phasor(sm.rotor, speed0)
-        xc = np.linalg.solve(1j * speed0 * np.eye(cl.n_states) - a, cl.B_force @ f)
-        x += np.real(xc * np.exp(1j * theta0))
-    if setup.gravity:
-        x += np.linalg.solve(a, -cl.B_force @ sm.f_grav_rotor)
-    nr, na, nt = sm.n_rotor, sm.n_axes, sm.n_tdb
-    nc = sm.ctrl[0].shape[0]
-    q = np.zeros(sm.n)
-    v = np.zeros(sm.n)
-    q[:nr] = x[:nr]
-    v[:nr] = x[nr : 2 * nr]
-    if setup.gravity:
-        q[sm.tdb_dofs[1::2]] = sm.f_grav[sm.tdb_dofs[1::2]] / rig.tdb.support_stiffness_n_m
-    cur = x[2 * nr : 2 * nr + na].copy()
-    ctrl_z = x[2 * nr + na :].reshape(na, nc).copy()
-    y = sm.ymat @ q
-    cc, dc = sm.ctrl[2][0], sm.ctrl[3][0, 0]
-    i0 = rig.amb.bias_current_a
-    usat = np.clip(ctrl_z @ cc + dc * y[:na], -i0, i0)
-    f_nl = np.zeros(na + 2 * nt)
-    f_nl[:na] = axis_force(rig.amb, y[:na], cur)
-    lam = np.zeros(nt)
-    law = law or HertzLaw.for_rig(rig)
-    for j in range(nt):
-        d = y[na + 2 * j : na + 2 * j + 2] - y[na + 2 * nt + 2 * j : na + 2 * nt + 2 * j + 2]
-        r = float(np.hypot(*d))
-        if r > rig.tdb.clearance_m:
-            lam[j] = law.force(r - rig.tdb.clearance_m)
-            f_nl[na + 2 * j : na + 2 * j + 2] = -lam[j] * d / r
-    state = SimState(t0, q, v, np.zeros(sm.n), ctrl_z, cur, usat, np.zeros(2 * nt), np.zeros(2 * nt), f_nl, lam)
-    state.a = _consistent_acceleration(sm, setup, state, speed0, theta0)
-    return state
-
-
-def _consistent_acceleration(sm: SimModel, setup: SimSetup, st: SimState, speed: float, theta: float) -> np.ndarray:
-    exo, dist = _exo_tables(sm, setup, np.array([st.t_s]), np.array([theta]), np.array([speed]))
-    f = sm.f_grav * (1.0 if setup.gravity else 0.0) + dist @ exo[0] + sm.bnl @ st.f_nl
-    kte, cte = sm.rig.tdb.support_stiffness_n_m, sm.rig.tdb.support_damping_n_s_m
-    wp = 2 * np.pi * sm.rig.tdb.actuator_bandwidth_hz
-    f[sm.tdb_dofs] += kte * st.piston + cte * wp * (st.demand - st.piston)
-    rhs = f - sm.damping(speed) @ st.v - sm.stiffness_at(speed) @ st.q
-    return np.linalg.solve(sm.mass, rhs)
-
-
-def _exo_tables(
-    sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Unbalance and disturbance forces on the step grid, and their distribution."""
-    ub = setup.unbalance
-    bx, by = ub.distribution(sm.rotor)
-    acc = setup.speed.acceleration(t)
-    cols = []
-    dist_cols = []
-    me = np.array(ub.masses_kg) * ub.radius_m
-    for k in range(len(ub.disks)):
-        ang = theta + ub.phases_rad[k]
-        cols.append(me[k] * (speed**2 * np.cos(ang) + acc * np.sin(ang)))
-        cols.append(me[k] * (speed**2 * np.sin(ang) - acc * np.cos(ang)))
-        dist_cols.append(bx[:, k])
-        dist_cols.append(by[:, k])
-    for d in setup.disturbances:
-        fx, fy = d.force_xy(t, theta)
-        b = sm.rotor.translation_map(d.station)
-        cols += [fx, fy]
-        dist_cols += [b[0], b[1]]
-    n_exo = len(cols)
-    table = np.column_stack(cols) if cols else np.zeros((len(t), 0))
-    dist = np.zeros((sm.n, n_exo))
-    if n_exo:
-        dist[: sm.n_rotor] = np.column_stack(dist_cols)
-    return table, dist
-
-
-def _input_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, ...]:
-    u_add = np.zeros((len(t), sm.n_axes))
-    p_axis = np.zeros((len(t), 2 * sm.n_tdb))
-    for src in setup.inputs:
-        u = src.amb_current_a(t, theta)
-        if u is not None:
-            u_add += u
-        p = src.tdb_demand_m(t, theta)
-        if p is not None:
-            p_axis += p
-    # per-axis piston demands to (x, y): p = sum_k p_k e_k
-    p_ext = np.zeros_like(p_axis)
-    e = sm.axis_tdb
-    for j in range(sm.n_tdb):
-        for k in range(2):
-            p_ext[:, 2 * j : 2 * j + 2] += p_axis[:, 2 * j + k, None] * e[k][None, :]
-    follow = np.zeros((len(t), sm.n_tdb))
-    names = sm.tdb_names
-    for f in setup.follow:
-        follow[:, names.index(f.tdb)] += f.gain_at(t)
-    return u_add, p_ext, follow
+from relev.model.simulation.state import SimState, initial_state
+from relev.model.simulation.step_tables import (
+    Factor,
+    exo_groups,
+    exo_tables,
+    input_tables,
+    kernel_parameters,
+    linear_factor,
+    sparse_rows,
+)
 
 
 def simulate(
@@ -311,10 +112,10 @@ def simulate(
     law_e0 = float(hertz_energy(st.lam, law.a, law.b))
     e_start = stored_energy(sm, st) + law_e0
     state0 = st.copy()
-    facs: dict[int, _Factor] = {}
+    facs: dict[int, Factor] = {}
     ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio}}
     y_idx, y_val = sparse_rows(sm.ymat)
-    groups = _exo_groups(setup)
+    groups = exo_groups(setup)
     e_pattern: tuple[np.ndarray, np.ndarray] | None = None
     status, message = KL.OK, ""
     done = 0
@@ -351,12 +152,12 @@ def simulate(
         w_mid = float(speed[len(speed) // 2])
         fac = facs.get(c)
         if fac is None or abs(w_mid - fac.speed) > opt.speed_tolerance_rad_s:
-            fac = facs[c] = _factor(sm, w_mid, hc)
-        exo, dist = _exo_tables(sm, setup, t, theta, speed)
+            fac = facs[c] = linear_factor(sm, w_mid, hc)
+        exo, dist = exo_tables(sm, setup, t, theta, speed)
         if e_pattern is None:
             e_pattern = sparse_rows(dist.T)
-        u_add, p_ext, follow = _input_tables(sm, setup, t, theta)
-        par = _par(sm, law, opt, w_mid)
+        u_add, p_ext, follow = input_tables(sm, setup, t, theta)
+        par = kernel_parameters(sm, law, opt, w_mid)
         par[KL.P_GUARD] = opt.guard_m if c > 1 else 0.0
         touched = float(np.sum(stats[2 :: KL.N_TDB_STATS]))
         steps = nr = 0
@@ -497,7 +298,3 @@ def _feedback_loop(sm: SimModel, setup: SimSetup, opt: SimOptions) -> FeedbackLo
         opt.step_s,
     )
     return FeedbackLoop(setup.strategies, setup.sensors, layout, sm.ymat)
-
-
-def _exo_groups(setup: SimSetup) -> np.ndarray:
-    return np.array([0] * (2 * len(setup.unbalance.disks)) + [1] * (2 * len(setup.disturbances)), dtype=np.int64)
