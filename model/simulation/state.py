@@ -2,15 +2,12 @@
 
 Examples
 --------
->>> from relev.model.rig import load_rig
->>> from relev.model.rotor import build_rotor
->>> from relev.model.unbalance import Unbalance
->>> from relev.model.simulation.assembly import build_sim_model
+>>> from relev.model.simulation.assembly import load_models
 >>> from relev.model.simulation.inputs import SimSetup, SpeedProfile
->>> rig = load_rig()
->>> sm = build_sim_model(rig, build_rotor(rig))
->>> setup = SimSetup(0.002, SpeedProfile.constant(900.0), Unbalance.on_disks(rig, {"disk2": 1e-3}))
->>> st = initial_state(sm, setup)
+>>> from relev.model.unbalance import Unbalance
+>>> rig, _, sm = load_models()
+>>> unbalance = Unbalance.on_disks(rig, {"disk2": 1e-3})
+>>> st = initial_state(sm, SimSetup(0.002, SpeedProfile.constant(900.0), unbalance))
 >>> st.q.shape == (sm.n,), bool(st.lam.max() == 0.0)
 (True, True)
 """
