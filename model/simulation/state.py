@@ -2,12 +2,14 @@
 
 Examples
 --------
+The steady orbit under 1 g on Disk 2 at 900 rad/s is clear of the TDBs:
+
 >>> from relev.model.simulation.assembly import load_models
+>>> rig, _, sm = load_models()
 >>> from relev.model.simulation.inputs import SimSetup, SpeedProfile
 >>> from relev.model.unbalance import Unbalance
->>> rig, _, sm = load_models()
->>> unbalance = Unbalance.on_disks(rig, {"disk2": 1e-3})
->>> st = initial_state(sm, SimSetup(0.002, SpeedProfile.constant(900.0), unbalance))
+>>> setup = SimSetup(0.002, SpeedProfile.constant(900.0), Unbalance.on_disks(rig, {"disk2": 1e-3}))
+>>> st = initial_state(sm, setup)
 >>> st.q.shape == (sm.n,), bool(st.lam.max() == 0.0)
 (True, True)
 """
