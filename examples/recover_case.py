@@ -26,7 +26,8 @@ from relev.model.simulation.assembly import build_sim_model
 from relev.model.simulation.rub import Outcome
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import load_case
-from relev.ocp.recover import check_origin, paper_strategies, replay, replay_on_ocp_rotor, solve_setup, trajectory_of
+from relev.ocp.recover import check_origin, solve_setup, trajectory_of
+from relev.ocp.replay import paper_strategies, replay, replay_on_ocp_rotor
 from relev.ocp.start import prepare
 
 # --quick for the hour-scale cases: every step runs, and the capped solve ends

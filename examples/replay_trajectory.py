@@ -27,7 +27,8 @@ from relev.model.simulation.rub import Outcome
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import load_case
-from relev.ocp.recover import check_origin, replay_setup
+from relev.ocp.recover import check_origin
+from relev.ocp.replay import replay_setup
 from relev.ocp.start import case_rub
 
 ROOT = Path(__file__).resolve().parents[1]

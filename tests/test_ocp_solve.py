@@ -173,7 +173,7 @@ def test_unconverged_solve_is_never_exported(solved):
 def replayed(solved, rig, sim_model, tmp_path_factory):
     """The exported trajectory read back from its file and replayed."""
     from relev.model.trajectory import InputTrajectory
-    from relev.ocp.recover import replay
+    from relev.ocp.replay import replay
 
     path = trajectory_of(solved).write(tmp_path_factory.mktemp("traj") / "opt", rig, formats=("npz",))[0]
     tr = InputTrajectory.read(path, rig)
@@ -188,7 +188,7 @@ def test_replay_on_the_ocp_rotor_starts_from_the_projected_rub(solved, replayed)
     replay's (1,124 N against 952 N: the release's last touch, at 3.6 ms, is
     short, like an impact, which the 3,000 rad/s rotor over-predicts); the
     summary reports it with the rotor's size."""
-    from relev.ocp.recover import replay_on_ocp_rotor
+    from relev.ocp.replay import replay_on_ocp_rotor
 
     _, tr, full = replayed
     own = replay_on_ocp_rotor(solved, tr)

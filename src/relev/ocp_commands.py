@@ -21,7 +21,8 @@ from relev.model.rotor import build_rotor
 from relev.model.simulation.assembly import build_sim_model
 from relev.model.trajectory import InputTrajectory
 from relev.ocp.case import load_case
-from relev.ocp.recover import NothingToRecover, check_origin, recover, replay_setup
+from relev.ocp.recover import NothingToRecover, check_origin, recover
+from relev.ocp.replay import replay_setup
 from relev.ocp.start import case_rub
 
 
