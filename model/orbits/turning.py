@@ -51,7 +51,7 @@ CORNER_WIDTH = 1e-6
 """A sign change of ``dm/dq`` over a bracket narrower than this fraction of ``q`` is a corner of the branch."""
 CORNER_REACH = 0.05
 """A corner is the fold only within this fraction of the fold at a neighbouring speed."""
-CORNER_NOTE = "a corner of the branch: dm/dq changes sign at a contact arc's end"
+CORNER_NOTE = "a corner of the branch: dm/dq changes sign across a kink"
 NO_START = "no rub orbit at the start"
 PENETRATION_NEWTON = 10
 SCAN_STEP_KG = 0.02e-3
@@ -305,7 +305,7 @@ def _close_bracket(
             # mass sits at a corner of the branch (a contact arc that opens or
             # closes), and the lighter end of the bracket is that minimum
             corner = True
-            best = min((a, b, best), key=lambda t: t[2])
+            best = min((a, b, best), key=lambda point: point[2])
             break
         if np.sign(s) == np.sign(sa):
             a = best
