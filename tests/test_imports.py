@@ -120,7 +120,7 @@ def test_the_graph_reads_every_source_folder():
     assert {"relev", "relev.cli", "relev.command", "relev.results", "relev.model.rig", "relev.ocp.case"} <= set(MODULES)
     assert any(_under(m, "relev.analysis.sweep") for m in MODULES)
     assert "relev.command" in GRAPH["relev.sim_commands"]
-    assert "relev.analysis.strategies" in GRAPH["relev.ocp.recover"]
+    assert "relev.analysis.strategies" in GRAPH["relev.ocp.replay"]
 
 
 def test_model_imports_neither_ocp_nor_analysis_nor_the_cli():
