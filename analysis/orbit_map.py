@@ -81,13 +81,15 @@ class OrbitMap:
     """The rub orbit the rub branch started from."""
 
     def outcome(self, i_mass: int, j_speed: int) -> str:
-        """``free`` (contact-free orbit only), ``coexist`` (both), ``rub`` (rub orbit only) or ``unknown``;
-        ``~`` appended when the rub orbit there is unstable (the rub is not synchronous)."""
+        """``free`` (contact-free orbit only), ``coexist`` (both), ``rub`` (rub orbit only), ``touch``
+        (neither: above grazing and below the rub fold the orbit touches a TDB lightly over part of the
+        revolution) or ``unknown``; ``~`` appended when the rub orbit there is unstable (the rub is not
+        synchronous)."""
         line, m = self.speeds[j_speed], self.masses_kg[i_mass]
         if np.isnan(line.min_rub_mass_kg) or np.isnan(line.grazing_mass_kg):
             return "unknown"
         if m < line.min_rub_mass_kg:
-            return "free"
+            return "free" if m <= line.grazing_mass_kg else "touch"
         base = "coexist" if m <= line.grazing_mass_kg else "rub"
         o = line.rub_orbits.get(float(m))
         if o is not None and o.stability is not None and not o.stability["stable"]:
@@ -95,7 +97,7 @@ class OrbitMap:
         return base
 
     def text(self) -> str:
-        codes = {"free": ".", "coexist": "R", "rub": "C", "unknown": "?"}
+        codes = {"free": ".", "coexist": "R", "rub": "C", "touch": "t", "unknown": "?"}
         lines = ["mass_g \\ speed " + " ".join(f"{w:5.0f}" for w in self.speeds_rad_s)]
         for i, m in enumerate(self.masses_kg):
             row = []
@@ -103,7 +105,10 @@ class OrbitMap:
                 o = self.outcome(i, j)
                 row.append(codes[o.rstrip("~")] + ("~" if o.endswith("~") else ""))
             lines.append(f"{m * 1e3:6.1f}         " + " ".join(f"{c:>5}" for c in row))
-        lines.append(". contact-free orbit only, R both orbits co-exist, C rub orbit only, ~ synchronous rub unstable, ? unknown")
+        lines.append(
+            ". contact-free orbit only, R both orbits co-exist, C rub orbit only, t a light partial rub "
+            "(above grazing, below the rub fold), ~ synchronous rub unstable, ? unknown"
+        )
         return "\n".join(lines)
 
     def to_dict(self) -> dict[str, Any]:

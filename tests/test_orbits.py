@@ -155,6 +155,17 @@ def test_fold_carried_in_speed_and_a_corner_fold_is_the_branch_minimum(rub22):
             assert ok and g * 1e-3 >= tp.mass_kg - 1e-9
 
 
+def test_map_outcome_between_grazing_and_the_fold_is_a_touch():
+    from relev.analysis.orbit_map import OrbitMap, SpeedLine
+
+    line = SpeedLine(840.0, grazing_mass_kg=9.9e-3, min_rub_mass_kg=10.7e-3)
+    m = OrbitMap(np.array([840.0]), np.array([7.5e-3, 10e-3, 12.5e-3]), [line], 5, (0.0,), {})
+    assert [m.outcome(i, 0) for i in range(3)] == ["free", "touch", "rub"]
+    wide = SpeedLine(1000.0, grazing_mass_kg=17.2e-3, min_rub_mass_kg=13.8e-3)
+    m = OrbitMap(np.array([1000.0]), np.array([10e-3, 15e-3, 20e-3]), [wide], 5, (0.0,), {})
+    assert [m.outcome(i, 0) for i in range(3)] == ["free", "coexist", "rub"]
+
+
 def test_grazing_separates_free_from_touching_orbits(sm):
     pb = OrbitProblem(sm, harmonics=3)
     tp = grazing(pb, 1000.0)
