@@ -60,10 +60,10 @@ def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> 
     y0 = problem.scaled(last.orbit.coef)
     q0, g0 = pen(y0), last.mass_kg * 1e3
     ok = False
-    before = last.previous
-    if before is not None and before.orbit is not None and before.speed_rad_s != last.speed_rad_s:
+    f = _secant(last, speed_rad_s)
+    if f is not None:
         # the fold moves smoothly with speed: extrapolate the last two in orbit, mass and penetration
-        f = (speed_rad_s - last.speed_rad_s) / (last.speed_rad_s - before.speed_rad_s)
+        before = last.previous
         y1 = problem.scaled(before.orbit.coef)
         q = q0 + f * (q0 - pen(y1))
         if q > 1.0:
@@ -85,11 +85,19 @@ def grazing_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) 
     extrapolated from the last two grazing points (``last``'s own without an earlier one)."""
     assert last.orbit is not None
     mass = last.mass_kg
-    before = last.previous
-    if before is not None and before.speed_rad_s != last.speed_rad_s:
-        f = (speed_rad_s - last.speed_rad_s) / (last.speed_rad_s - before.speed_rad_s)
-        mass = max(last.mass_kg + f * (last.mass_kg - before.mass_kg), 0.5 * last.mass_kg)
+    f = _secant(last, speed_rad_s)
+    if f is not None:
+        mass = max(last.mass_kg + f * (last.mass_kg - last.previous.mass_kg), 0.5 * last.mass_kg)
     return grazing(problem, speed_rad_s, last.orbit, mass)
+
+
+def _secant(last: TurningPoint, speed_rad_s: float) -> float | None:
+    """How far ``speed_rad_s`` lies beyond ``last`` in steps from the point it was carried from
+    (None without such a point)."""
+    before = last.previous
+    if before is None or before.orbit is None or before.speed_rad_s == last.speed_rad_s:
+        return None
+    return (speed_rad_s - last.speed_rad_s) / (last.speed_rad_s - before.speed_rad_s)
 
 
 def track(
