@@ -33,7 +33,8 @@ import numpy as np
 
 from relev.model.amb import linearisation
 from relev.model.controller import actuator_rate_rad_s
-from relev.model.rig import ControllerGains, Rig
+from relev.model.rig import Rig
+from relev.model.rig_parts import ControllerGains
 
 
 def _fixed_chain(g: ControllerGains, wa: float) -> ct.TransferFunction:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relev.model.rig import AmbParams
+from relev.model.rig_parts import AmbParams
 
 
 def axis_vectors(amb: AmbParams) -> np.ndarray:

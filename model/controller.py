@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from relev.model.rig import AmbParams, ControllerGains
+from relev.model.rig_parts import AmbParams, ControllerGains
 
 INTEGRAL_STATE = 3
 """Index of the PID's integral (m s) among an axis's controller states."""
