@@ -151,8 +151,8 @@ def test_fold_carried_in_speed_and_a_corner_fold_is_the_branch_minimum(rub22):
         y0 = pb.scaled(tp.orbit.coef)
         q0 = pen(y0)
         for dq in (-1e-3, 1e-3):
-            _, g, _, ok = at_penetration(pb, pen, w, q0 * (1 + dq), y0, tp.mass_kg * 1e3)
-            assert ok and g * 1e-3 >= tp.mass_kg - 1e-9
+            _, g, t = at_penetration(pb, pen, w, q0 * (1 + dq), y0, tp.mass_kg * 1e3)
+            assert t is not None and g * 1e-3 >= tp.mass_kg - 1e-9
 
 
 def test_map_outcome_between_grazing_and_the_fold_is_a_touch():

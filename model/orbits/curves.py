@@ -59,7 +59,7 @@ def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> 
     pen = Penetration(problem)
     y0 = problem.scaled(last.orbit.coef)
     q0, g0 = pen(y0), last.mass_kg * 1e3
-    ok = False
+    t = None
     f = _secant(last, speed_rad_s)
     if f is not None:
         # the fold moves smoothly with speed: extrapolate the last two in orbit, mass and penetration
@@ -67,9 +67,10 @@ def fold_near(problem: OrbitProblem, speed_rad_s: float, last: TurningPoint) -> 
         y1 = problem.scaled(before.orbit.coef)
         q = q0 + f * (q0 - pen(y1))
         if q > 1.0:
-            y, g, _, ok = at_penetration(problem, pen, speed_rad_s, q, y0 + f * (y0 - y1), g0 + f * (g0 - before.mass_kg * 1e3))
-    if not ok:
-        y, g, _, ok = at_penetration(problem, pen, speed_rad_s, q0, y0, g0)
+            y, g, t = at_penetration(problem, pen, speed_rad_s, q, y0 + f * (y0 - y1), g0 + f * (g0 - before.mass_kg * 1e3))
+    if t is None:
+        y, g, t = at_penetration(problem, pen, speed_rad_s, q0, y0, g0)
+    ok = t is not None
     start = problem.orbit(y, speed_rad_s, g * 1e-3, True, 0, 0.0)
     if not ok:
         start = problem.solve(speed_rad_s, 1.05 * last.mass_kg, last.orbit)

@@ -117,10 +117,10 @@ def _bordered(
 
 def at_penetration(
     problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float
-) -> tuple[np.ndarray, float, np.ndarray | None, bool]:
+) -> tuple[np.ndarray, float, np.ndarray | None]:
     """Orbit and mass (g) with penetration ``q``, from ``(y, g)``, by Newton's method (a step is halved only where it
-    multiplies the residual tenfold); returns the branch's tangent ``d(y, g)/dq`` there too (None where it fails),
-    whose last entry is ``dm/dq`` (g)."""
+    multiplies the residual tenfold); returns the branch's tangent ``d(y, g)/dq`` there too, whose last entry is
+    ``dm/dq`` (g), or None where Newton's method fails."""
     n = len(y)
     f, a, norm = _bordered(problem, pen, speed, q, y, g)
     # from a first-order predictor Newton's method converges in a few steps where
@@ -129,7 +129,7 @@ def at_penetration(
         if norm < NEWTON_TOL:
             rhs = np.zeros(n + 1)
             rhs[n] = 1.0
-            return y, g, np.linalg.solve(a, rhs), True
+            return y, g, np.linalg.solve(a, rhs)
         try:
             step = np.linalg.solve(a, f)
         except np.linalg.LinAlgError:
@@ -145,7 +145,7 @@ def at_penetration(
             break
         y, g, norm = yn, gn, nn
         f, a, _ = _bordered(problem, pen, speed, q, y, g)
-    return y, g, None, False
+    return y, g, None
 
 
 def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_kg: float | None = None) -> TurningPoint:
@@ -236,7 +236,7 @@ def fold_by_penetration(
     pen = Penetration(problem)
     y = problem.scaled(start.coef)
     q0 = pen(y)
-    y, g, t, _ = at_penetration(problem, pen, speed, q0, y, start.mass_kg * 1e3)
+    y, g, t = at_penetration(problem, pen, speed, q0, y, start.mass_kg * 1e3)
     solves = 1
     if t is None:
         return failed("fold", speed, NO_START, solves)
@@ -254,7 +254,7 @@ def fold_by_penetration(
         if q_new <= 1.0:
             return failed("fold", speed, "reached grazing without a fold", solves)
         yp, gp = _predict(hi, dq)
-        y2, g2, t2, _ = at_penetration(problem, pen, speed, q_new, yp, gp)
+        y2, g2, t2 = at_penetration(problem, pen, speed, q_new, yp, gp)
         solves += 1
         if t2 is None:
             rel_step *= 0.5
@@ -292,7 +292,7 @@ def _close_bracket(
         q = (qa * sb - qb * sa) / (sb - sa)
         start = a if abs(q - qa) < abs(q - qb) else b
         yp, gp = _predict(start, q - start[0])
-        y, g, t, _ = at_penetration(problem, pen, speed, q, yp, gp)
+        y, g, t = at_penetration(problem, pen, speed, q, yp, gp)
         solves += 1
         if t is None:
             return failed("fold", speed, "a point in the fold's bracket did not converge", solves)
