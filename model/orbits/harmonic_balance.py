@@ -173,7 +173,7 @@ class HarmonicBalance:
             y, norm = yn, nn
             if norm < NEWTON_TOL:
                 return y, True, it, norm
-            if stalled >= STALL_STEPS or not np.isfinite(norm):
+            if stalled >= STALL_STEPS or not np.isfinite(norm) or it == max_iter:
                 return y, False, it, norm
             r, jac, _ = self.residual(y, speed_rad_s, mass_kg)
         return y, norm < NEWTON_TOL, max_iter, norm
