@@ -84,6 +84,7 @@ def continue_orbits(
     max_points: int = 400,
     direction: float | None = None,
     until: Callable[[PeriodicSolution], str] | None = None,
+    max_folds: int | None = None,
 ) -> Branch:
     """Follow the branch through ``start`` (or the linear orbit) from ``start_value`` towards ``stop``.
 
@@ -106,13 +107,15 @@ def continue_orbits(
         The sign of the parameter's first step (default: towards ``stop``).
     until
         Called on each new orbit; a non-empty string ends the branch with that reason.
+    max_folds
+        End the branch once it has passed this many folds (default: follow it on).
 
     Returns
     -------
     Branch
         ``stopped`` says why it ended: ``"reached"`` the stop value,
         ``"returned"`` below the start, a step that would not converge,
-        ``until``'s reason, or the point cap.
+        ``until``'s reason, ``"folds"`` (``max_folds`` passed), or the point cap.
     """
     unit = PARAMETER_UNITS[parameter]
     f = _residual_fn(problem, parameter, fixed_value)
@@ -154,6 +157,9 @@ def continue_orbits(
         if np.sign(new_tangent[-1]) != np.sign(tangent[-1]) and len(branch.orbits) >= 3:
             branch.folds.append(_fold(branch, arc, unit, parameter))
         y, p, tangent = yn, pn, new_tangent
+        if max_folds is not None and len(branch.folds) >= max_folds:
+            branch.stopped = "folds"
+            break
         if (p - p_stop) * sign >= 0:
             branch.stopped = "reached"
             break

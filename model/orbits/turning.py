@@ -171,6 +171,7 @@ def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_k
         max_step=1.0,
         max_points=80,
         until=lambda o: "" if o.in_contact else "left contact",
+        max_folds=1,
     )
     solves = tp.solves + len(branch.orbits)
     if branch.folds:
