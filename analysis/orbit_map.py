@@ -39,6 +39,8 @@ from relev.model.simulation.inputs import Disturbance
 SEED_BLOW = Disturbance("disk2", 600.0, 0.02, 0.1, 90.0)
 """The blow of the seed simulation: ``relev map``'s 600 N for 0.1 s on Disk 2."""
 SEED_REVOLUTIONS = 200
+SEED_CHECKPOINTS = (60, 80, 100, 120, 140, 160, 180)
+"""Revolutions after which the seed's fit is tried before the run goes on to ``SEED_REVOLUTIONS``."""
 FLOQUET_SAMPLES = 256
 """Magnus intervals per revolution: the multipliers change by under 0.01 from 256 to 512."""
 SEED_CANDIDATES = 8
@@ -234,7 +236,7 @@ def orbit_map(
         tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "the given orbit"})
     if rub0 is None or not (rub0.converged and rub0.in_contact):
         for w0, m0 in candidates:
-            rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS)
+            rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS, checkpoints=SEED_CHECKPOINTS)
             tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "simulation"})
             if rub0.converged and rub0.in_contact:
                 break

@@ -135,7 +135,10 @@ def _carry(
     speed: float,
     max_step: float,
     depth: int,
+    halve: bool = True,
 ) -> TurningPoint:
+    """``near`` at ``speed`` from ``last`` in steps of at most ``max_step``; a step that fails is
+    taken in halves (down to a sixteenth) only with ``halve``."""
     if speed == last.speed_rad_s:
         return last
     half = last.speed_rad_s + (speed - last.speed_rad_s) / 2
@@ -143,12 +146,12 @@ def _carry(
         tp = near(problem, speed, last)
         if tp.converged:
             tp.previous = last
-        if tp.converged or depth >= 4:
+        if tp.converged or depth >= 4 or not halve:
             return tp
-    mid = _carry(near, problem, last, half, max_step, depth + 1)
+    mid = _carry(near, problem, last, half, max_step, depth + 1, halve)
     if not mid.converged:
         return failed(last.kind, speed, mid.note, mid.solves)
-    return _carry(near, problem, mid, speed, max_step, depth + 1)
+    return _carry(near, problem, mid, speed, max_step, depth + 1, halve)
 
 
 def carry(
@@ -189,10 +192,15 @@ def fold_curve(
             rub_w = carry(problem, rub, w)
             if rub_w.converged and rub_w.in_contact:
                 rub = heavy[w] = rub_w
-            tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0) if last is not None else None
+            # where the fold does not carry in one step the branch has kinks (a partial rub), and
+            # halving the speed step meets them again: the heavy rub brought down in mass goes first
+            tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0, halve=False) if last is not None else None
             if (tp is None or not tp.converged) and w in heavy:
                 near = carry(problem, heavy[w], mass_kg=1.03 * last.mass_kg) if last is not None else heavy[w]
-                tp = rub_fold(problem, near if near.converged and near.in_contact else heavy[w])
+                # the penetration search has just failed here from the neighbour's fold
+                tp = rub_fold(problem, near if near.converged and near.in_contact else heavy[w], penetration=last is None)
+            if last is not None and not tp.converged:
+                tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0)
             folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
             if folds[w].converged:
                 last = folds[w]

@@ -18,6 +18,8 @@ Examples
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from relev.model.orbits.balance import Orbit, OrbitProblem
@@ -62,9 +64,17 @@ def simulated_orbit(
     disturbance: Disturbance | None = None,
     revolutions: int = 60,
     options: SimOptions = SEED_OPTIONS,
+    checkpoints: tuple[int, ...] = (),
 ) -> Orbit:
     """Simulate ``revolutions`` at constant speed from the linear orbit (after an
-    optional blow at its start), fit the last one, and refine it by Newton's method."""
+    optional blow at its start), fit the last one, and refine it by Newton's method.
+
+    With ``checkpoints`` (revolution counts below ``revolutions``) the fit is
+    tried at each of them first, and the run goes on only while Newton's
+    method does not converge: a settled rub is often reached long before
+    the last revolution, and a quasi-periodic one gives a start that works
+    at some phases of its modulation and not at others.
+    """
     sm = problem.sm
     period = 2 * np.pi / speed_rad_s
     setup = SimSetup(
@@ -73,10 +83,17 @@ def simulated_orbit(
         unbalance=problem.unbalance.scaled(mass_kg),
         disturbances=[disturbance] if disturbance else [],
     )
-    run = simulate(sm, setup, options)
-    if run.partial:
-        # the run diverged or stopped: there is no revolution to fit
-        y = problem.guess(speed_rad_s, mass_kg)
-        return problem.orbit(y, speed_rad_s, mass_kg, False, 0, float("inf"))
-    coef = fit_last_revolution(problem, run, speed_rad_s)
-    return problem.solve(speed_rad_s, mass_kg, problem.scaled(coef))
+    stops = sorted({c for c in checkpoints if 0 < c < revolutions} | {revolutions})
+    state = None
+    done = 0
+    for stop in stops:
+        run = simulate(sm, replace(setup, duration_s=(stop - done) * period), options, state=state)
+        if run.partial:
+            # the run diverged or stopped: there is no revolution to fit
+            y = problem.guess(speed_rad_s, mass_kg)
+            return problem.orbit(y, speed_rad_s, mass_kg, False, 0, float("inf"))
+        orbit = problem.solve(speed_rad_s, mass_kg, problem.scaled(fit_last_revolution(problem, run, speed_rad_s)))
+        if orbit.converged:
+            break
+        state, done = run.final_state, stop
+    return orbit

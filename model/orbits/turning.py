@@ -148,16 +148,19 @@ def at_penetration(
     return y, g, None
 
 
-def rub_fold(problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_kg: float | None = None) -> TurningPoint:
+def rub_fold(
+    problem: OrbitProblem, start: Orbit, rel_step: float = 0.04, near_kg: float | None = None, penetration: bool = True
+) -> TurningPoint:
     """The fold of the rub branch through ``start``: the smallest mass per disk with a rub orbit at its speed.
 
-    Searches in the penetration (:func:`fold_by_penetration`); where that
+    Searches in the penetration (:func:`fold_by_penetration`; skipped without
+    ``penetration``); where that
     branch cannot be followed (a contact that comes and goes within the
     revolution puts kinks in it), follows the branch down in mass by
     pseudo-arclength continuation instead, and where that stalls at a kink,
     scans on down in mass in ``SCAN_STEP_KG`` steps. ``near_kg``: see :func:`fold_by_penetration`.
     """
-    tp = fold_by_penetration(problem, start, rel_step, near_kg)
+    tp = fold_by_penetration(problem, start, rel_step, near_kg) if penetration else failed("fold", start.speed_rad_s, "")
     if tp.converged or tp.note == NO_START:
         return tp
     branch = continue_orbits(
