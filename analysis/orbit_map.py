@@ -251,7 +251,7 @@ def orbit_map(
         searched.append(w)
         prog.update(len(searched), f"fold at {w:g} rad/s")
 
-    folds, heavy = fold_curve(problem, rub0, speeds, fold_done) if seed_info["in_contact"] else ({}, {})
+    folds, heavy = fold_curve(problem, rub0, speeds, fold_done, every_speed=grid_orbits) if seed_info["in_contact"] else ({}, {})
     lines: list[SpeedLine] = []
     for j, w in enumerate(map(float, speeds)):
         graze = grazes.get(w)

@@ -173,6 +173,7 @@ def fold_curve(
     seed: Orbit,
     speeds_rad_s: list[float] | np.ndarray,
     on_speed: Callable[[float], None] | None = None,
+    every_speed: bool = True,
 ) -> tuple[dict[float, TurningPoint], dict[float, Orbit]]:
     """The rub fold at each speed, from the rub orbit ``seed``, and the rub at ``seed``'s mass at each speed.
 
@@ -181,20 +182,30 @@ def fold_curve(
     there from speed to speed: a heavy rub is a full rub, smooth to follow),
     brought down to just above the neighbouring fold's mass. A speed still
     without a fold is tried once more from its neighbours. ``on_speed`` is
-    called with each speed once its first search has ended.
+    called with each speed once its first search has ended. Without
+    ``every_speed`` the rub at the seed's mass is carried only to the speeds
+    that need it, from the last one it was carried to.
     """
     folds: dict[float, TurningPoint] = {}
     heavy: dict[float, Orbit] = {}
     w0 = seed.speed_rad_s
     for side in _outwards(speeds_rad_s, w0):
         rub, last = seed, None
-        for w in side:
+
+        def carry_heavy(w: float) -> None:
+            nonlocal rub
             rub_w = carry(problem, rub, w)
             if rub_w.converged and rub_w.in_contact:
                 rub = heavy[w] = rub_w
+
+        for w in side:
+            if every_speed or last is None:
+                carry_heavy(w)
             # where the fold does not carry in one step the branch has kinks (a partial rub), and
             # halving the speed step meets them again: the heavy rub brought down in mass goes first
             tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0, halve=False) if last is not None else None
+            if (tp is None or not tp.converged) and w not in heavy:
+                carry_heavy(w)
             if (tp is None or not tp.converged) and w in heavy:
                 near = carry(problem, heavy[w], mass_kg=1.03 * last.mass_kg) if last is not None else heavy[w]
                 # the penetration search has just failed here from the neighbour's fold
