@@ -50,7 +50,8 @@ def test_small_orbit_is_the_linear_loop_response(sm):
 def test_jacobian_matches_finite_differences(rub22):
     pb = rub22.problem
     y = pb.scaled(rub22.coef)
-    _r, jac, _ = pb.residual(y, 1170.0, 22e-3)
+    _r, low_rank, _ = pb.residual(y, 1170.0, 22e-3)
+    jac = low_rank.dense()
     rng = np.random.default_rng(1)
     for k in rng.choice(len(y), 6, replace=False):
         e = np.zeros_like(y)

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from relev.model.orbits.harmonic_balance import MAX_NEWTON, NEWTON_TOL, HarmonicBalance, PeriodicSolution
+from relev.model.orbits.jacobian import LowRankJacobian
 
 MAX_TURN_DEG = 30.0
 """The most the tangent may turn in one step."""
@@ -51,11 +52,11 @@ class Branch:
 
 def _residual_fn(
     problem: HarmonicBalance, parameter: str, fixed: float
-) -> Callable[[np.ndarray, float], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+) -> Callable[[np.ndarray, float], tuple[np.ndarray, LowRankJacobian, np.ndarray]]:
     unit = PARAMETER_UNITS[parameter]
     if parameter == "mass":
 
-        def f(y: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        def f(y: np.ndarray, p: float) -> tuple[np.ndarray, LowRankJacobian, np.ndarray]:
             r, jac, dr_dg = problem.residual(y, fixed, p * unit)
             return r, jac, dr_dg
 
@@ -63,7 +64,7 @@ def _residual_fn(
     if parameter != "speed":
         raise ValueError(f"parameter must be 'mass' or 'speed', not {parameter!r}")
 
-    def g(y: np.ndarray, p: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def g(y: np.ndarray, p: float) -> tuple[np.ndarray, LowRankJacobian, np.ndarray]:
         r, jac, _ = problem.residual(y, p * unit, fixed)
         dp = 1e-6 * max(abs(p), 1.0)
         r2, _, _ = problem.residual(y, (p + dp) * unit, fixed, jacobian=False)
@@ -179,35 +180,26 @@ def continue_orbits(
 def _tangent(f: Callable, y: np.ndarray, p: float, previous: np.ndarray | None, sign: float | None) -> np.ndarray:
     _r, jac, dr_dp = f(y, p)
     n = len(y)
-    a = np.zeros((n + 1, n + 1))
-    a[:n, :n] = jac
-    a[:n, n] = dr_dp
     if previous is None:
         t = np.zeros(n + 1)
-        t[:n] = np.linalg.solve(jac, -dr_dp)
+        t[:n] = jac.solve(-dr_dp)
         t[n] = 1.0
         t *= sign / np.linalg.norm(t)
         return t
-    a[n] = previous
     rhs = np.zeros(n + 1)
     rhs[n] = 1.0
-    t = np.linalg.solve(a, rhs)
+    t = jac.solve_bordered(dr_dp, previous[:-1], previous[-1], rhs)
     return t / np.linalg.norm(t)
 
 
 def _correct(f: Callable, y: np.ndarray, p: float, tangent: np.ndarray) -> tuple[np.ndarray, float, bool, int]:
     y0, p0 = y.copy(), p
-    n = len(y)
     for it in range(1, MAX_NEWTON // 4 + 1):
         r, jac, dr_dp = f(y, p)
         arc = float(tangent[:-1] @ (y - y0) + tangent[-1] * (p - p0))
         if max(float(np.max(np.abs(r))), abs(arc)) < NEWTON_TOL:
             return y, p, True, it - 1
-        a = np.zeros((n + 1, n + 1))
-        a[:n, :n] = jac
-        a[:n, n] = dr_dp
-        a[n] = tangent
-        step = np.linalg.solve(a, np.concatenate([r, [arc]]))
+        step = jac.solve_bordered(dr_dp, tangent[:-1], tangent[-1], np.concatenate([r, [arc]]))
         if not np.all(np.isfinite(step)):
             return y, p, False, it
         y = y - step[:-1]

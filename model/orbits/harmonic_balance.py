@@ -38,10 +38,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numba as nb
 import numpy as np
 
 from relev.model.orbits.harmonics import FourierBasis
+from relev.model.orbits.jacobian import LowRankJacobian, active_inputs, harmonic_blocks, input_rows, row_gain_product
 
 NEWTON_TOL = 1e-9
 """Converged when the scaled residual is below this."""
@@ -87,7 +87,7 @@ class HarmonicBalance:
         self.basis = basis
         self.n_z = len(channel_scale)
         self.scale = np.repeat(np.asarray(channel_scale, dtype=float), basis.n_coef)
-        self._scale_ratio = self.scale[None, :] / self.scale[:, None]
+        self._gains: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray]] = {}
         # the projections of a sampled gain onto coefficient pairs, for the input
         # and for its rate (per rad/s): analysis[c, s] times synthesis[s, b]
         ed = basis.synthesis @ basis.angular
@@ -122,9 +122,9 @@ class HarmonicBalance:
 
     def residual(
         self, y: np.ndarray, speed_rad_s: float, mass_kg: float, jacobian: bool = True
-    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-        """Scaled residual at scaled coefficients ``y``, its Jacobian in ``y`` and its derivative in the parameter
-        (per 1e-3 of its unit: per g of mass)."""
+    ) -> tuple[np.ndarray, LowRankJacobian | None, np.ndarray]:
+        """Scaled residual at scaled coefficients ``y``, its Jacobian in ``y`` (None without ``jacobian``)
+        and its derivative in the parameter (per 1e-3 of its unit: per g of mass)."""
         b = self.basis
         nz, nc = self.n_z, b.n_coef
         c = (y * self.scale).reshape(nz, nc)
@@ -139,9 +139,31 @@ class HarmonicBalance:
         dr_dm = -(d_ext.ravel() / self.scale) * 1e-3
         if not jacobian:
             return r, None, dr_dm
-        jac = np.empty((nz * nc, nz * nc))
-        _jacobian(self._pe, self._pd, float(speed_rad_s), jz, jv, greal, self._scale_ratio, jac)
-        return r, jac, dr_dm
+        act = active_inputs(jz, jv)
+        k = len(act) * nc
+        rows = np.empty((k, nz * nc))
+        used = np.empty((len(act), nz), dtype=bool)
+        input_rows(self._pe, self._pd, float(speed_rad_s), jz, jv, act, rows, used)
+        # J = I - S^-1 G D S in the scaled unknowns (S the scales): u = S^-1 G_A, v = D_A S, v u = D_A G_A
+        u, by_harmonic = self._scaled_gain(greal, act)
+        vu = None
+        if by_harmonic:
+            vu = np.empty((k, k))
+            row_gain_product(rows, used, greal, act, vu)
+        return r, LowRankJacobian(u, rows * self.scale[None, :], vu), dr_dm
+
+    def _scaled_gain(self, greal: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``S^-1 G_A`` (the columns of the active inputs, divided by the scales), and whether ``G``
+        couples only the coefficients of one harmonic; kept per gain and input set."""
+        key = (id(greal), active.tobytes())
+        out = self._gains.get(key)
+        if out is None or out[0] is not greal:
+            if len(self._gains) > 256:
+                self._gains.clear()
+            nc = self.basis.n_coef
+            cols = (active[:, None] * nc + np.arange(nc)[None, :]).ravel()
+            out = self._gains[key] = (greal, greal[:, cols] / self.scale[:, None], harmonic_blocks(greal, nc))
+        return out[1], out[2]
 
     def guess(self, speed_rad_s: float, mass_kg: float) -> np.ndarray:
         """The external response alone (the nonlinear inputs at zero), scaled."""
@@ -159,7 +181,7 @@ class HarmonicBalance:
         for it in range(1, max_iter + 1):
             if norm < NEWTON_TOL:
                 return y, True, it - 1, norm
-            step = np.linalg.solve(jac, r)
+            step = jac.solve(r)
             alpha = 1.0
             # the trials need the residual alone; the Jacobian is taken where the step lands
             while True:
@@ -197,40 +219,3 @@ class HarmonicBalance:
             y0 = np.asarray(start, dtype=float)
         y, ok, it, res = self.newton(y0, speed_rad_s, mass_kg)
         return self.orbit(y, speed_rad_s, mass_kg, ok, it, res)
-
-
-@nb.njit(cache=True)
-def _jacobian(pe, pd, speed, jz, jv, gain, ratio, out):
-    """``out = I - G dW/dZ`` (scaled), skipping the input-channel pairs whose sampled gains are all zero
-    and the zero entries of ``G`` (which is block-diagonal by harmonic)."""
-    ns, nw, nz = jz.shape
-    nc = pe.shape[0]
-    n = nz * nc
-    out[:, :] = 0.0
-    d = np.empty((nc, nc))
-    for lw in range(nw):
-        for j in range(nz):
-            used = False
-            for s in range(ns):
-                if jz[s, lw, j] != 0.0 or jv[s, lw, j] != 0.0:
-                    used = True
-                    break
-            if not used:
-                continue
-            for c in range(nc):
-                for b in range(nc):
-                    acc = 0.0
-                    for s in range(ns):
-                        acc += pe[c, b, s] * jz[s, lw, j] + speed * pd[c, b, s] * jv[s, lw, j]
-                    d[c, b] = acc
-            for row in range(n):
-                for c in range(nc):
-                    g = gain[row, lw * nc + c]
-                    if g == 0.0:
-                        continue
-                    for b in range(nc):
-                        out[row, j * nc + b] -= g * d[c, b]
-    for row in range(n):
-        for col in range(n):
-            out[row, col] *= ratio[row, col]
-        out[row, row] += 1.0

@@ -34,6 +34,7 @@ Examples
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,20 +100,16 @@ class Penetration:
 
 def _bordered(
     problem: OrbitProblem, pen: Penetration, speed: float, q: float, y: np.ndarray, g: float, jacobian: bool = True
-) -> tuple[np.ndarray, np.ndarray | None, float]:
-    """Residual of the orbit at mass ``g`` (g) with penetration ``q``, its bordered Jacobian (None without
-    ``jacobian``), and its max norm."""
-    n = len(y)
+) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray] | None, float]:
+    """Residual of the orbit at mass ``g`` (g) with penetration ``q``, a solve with its bordered Jacobian
+    (None without ``jacobian``), and its max norm."""
     r, jac, dr_dg = problem.residual(y, speed, g * 1e-3, jacobian)
     f = np.append(r, pen(y) - q)
     norm = float(np.max(np.abs(f))) if np.all(np.isfinite(f)) else np.inf
     if jac is None:
         return f, None, norm
-    a = np.zeros((n + 1, n + 1))
-    a[:n, :n] = jac
-    a[:n, n] = dr_dg
-    a[n, :n] = pen.gradient(y)
-    return f, a, norm
+    gradient = pen.gradient(y)
+    return f, lambda rhs: jac.solve_bordered(dr_dg, gradient, 0.0, rhs), norm
 
 
 def at_penetration(
@@ -122,16 +119,16 @@ def at_penetration(
     multiplies the residual tenfold); returns the branch's tangent ``d(y, g)/dq`` there too, whose last entry is
     ``dm/dq`` (g), or None where Newton's method fails."""
     n = len(y)
-    f, a, norm = _bordered(problem, pen, speed, q, y, g)
+    f, solve, norm = _bordered(problem, pen, speed, q, y, g)
     # from a first-order predictor Newton's method converges in a few steps where
     # it converges at all: a point that needs more is dropped for a shorter step
     for _ in range(PENETRATION_NEWTON):
         if norm < NEWTON_TOL:
             rhs = np.zeros(n + 1)
             rhs[n] = 1.0
-            return y, g, np.linalg.solve(a, rhs)
+            return y, g, solve(rhs)
         try:
-            step = np.linalg.solve(a, f)
+            step = solve(f)
         except np.linalg.LinAlgError:
             break
         alpha = 1.0
@@ -144,7 +141,7 @@ def at_penetration(
         if not np.isfinite(nn):
             break
         y, g, norm = yn, gn, nn
-        f, a, _ = _bordered(problem, pen, speed, q, y, g)
+        f, solve, _ = _bordered(problem, pen, speed, q, y, g)
     return y, g, None
 
 
@@ -219,7 +216,7 @@ def tangent_predictor(problem: OrbitProblem, orbit: Orbit, speed_rad_s: float, m
         r2, _, _ = problem.residual(y, w0 + dw, m0, jacobian=False)
         rhs = rhs + (r2 - r) / dw * (speed_rad_s - w0)
     try:
-        return y - np.linalg.solve(jac, rhs)
+        return y - jac.solve(rhs)
     except np.linalg.LinAlgError:
         return y
 
