@@ -151,6 +151,11 @@ def _orbits(p: argparse.ArgumentParser) -> None:
         help="speed (rad/s) and mass per disk (g) of the simulated rub the rub branch starts from (default: the grid's highest)",
     )
     p.add_argument("--no-stability", action="store_true", help="skip the Floquet multipliers of the rub orbits")
+    p.add_argument(
+        "--region-only",
+        action="store_true",
+        help="only the folds and grazing (the co-existence region), not the rub orbits at the grid's masses",
+    )
     p.add_argument("--validate", action="store_true", help="also compare six orbits with the high-fidelity simulator")
 
 

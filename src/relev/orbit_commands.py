@@ -46,15 +46,17 @@ def run_orbits(
     seed: tuple[float, float] | None = None,
     validate: bool = False,
     pdf: bool = False,
+    region_only: bool = False,
 ) -> dict[str, Any]:
     """The orbit map over the speed grid (FROM, TO, STEP rad/s) and masses (g per disk), with the
-    figure, and with ``validate`` the validation table (``out/orbits.json``)."""
+    figure, and with ``validate`` the validation table (``out/orbits.json``); with ``region_only``
+    the folds and grazing alone, without the rub orbits at the grid's masses."""
     grid = speed_grid(speeds)
     strictly_increasing("--masses-g", masses_g)
     _, _, sm = load_models(rig)
     o = out_dir(out)
     t0 = time.perf_counter()
-    m = orbit_map(sm, grid, np.array(masses_g) * 1e-3, harmonics, stability=stability, seed=seed)
+    m = orbit_map(sm, grid, np.array(masses_g) * 1e-3, harmonics, stability=stability, seed=seed, grid_orbits=not region_only)
     d = m.to_dict()
     d["time_s"] = time.perf_counter() - t0
     marks = [
@@ -92,6 +94,7 @@ def cmd_orbits(args: argparse.Namespace) -> dict[str, Any]:
         seed=seed,
         validate=args.validate,
         pdf=args.pdf,
+        region_only=args.region_only,
     )
     emit(args.json, d, lambda: orbits_text(d))
     return d
