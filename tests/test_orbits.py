@@ -60,6 +60,30 @@ def test_jacobian_matches_finite_differences(rub22):
         assert np.max(np.abs(fd - jac[:, k])) < 1e-4 * max(1.0, np.max(np.abs(jac[:, k])))
 
 
+def test_low_rank_solves_match_the_dense_jacobian(rub22):
+    # Woodbury on the active inputs, plain and bordered (the fold search's system), against dense solves
+    pb = rub22.problem
+    y = pb.scaled(rub22.coef)
+    r, jac, dr_dg = pb.residual(y, 1170.0, 22e-3)
+    dense = jac.dense()
+    assert 0 < jac.rank < len(y)
+    x = jac.solve(r)
+    assert np.allclose(x, np.linalg.solve(dense, r), rtol=1e-8, atol=1e-10 * np.max(np.abs(x)))
+    grad = Penetration(pb).gradient(y)
+    a = np.block([[dense, dr_dg[:, None]], [grad[None, :], np.zeros((1, 1))]])
+    rhs = np.append(r, 1.0)
+    xb = jac.solve_bordered(dr_dg, grad, 0.0, rhs)
+    assert np.allclose(xb, np.linalg.solve(a, rhs), rtol=1e-8, atol=1e-10 * np.max(np.abs(xb)))
+
+
+def test_seed_tried_at_checkpoints_reaches_the_same_rub(rub22):
+    from relev.analysis.orbit_map import SEED_CHECKPOINTS
+
+    early = simulated_orbit(rub22.problem, 1170.0, 22e-3, SEED_BLOW, 200, checkpoints=SEED_CHECKPOINTS)
+    assert early.converged and early.in_contact
+    assert np.max(np.abs(early.coef - rub22.coef)) < 1e-6 * np.max(np.abs(rub22.coef))
+
+
 def test_rub_orbit_against_the_simulator(sm, rub22):
     # the synchronous rub at 22 g / 1170 rad/s is unstable (a torus): the simulator rubs quasi-periodically
     # about it, and its mean force and radius over ten revolutions are the orbit's within 5 % and 1 %
@@ -127,6 +151,9 @@ def test_direct_fold_matches_continuation(rub22):
     tp = fold_by_penetration(pb, rub22)
     assert tp.converged and tp.orbit.in_contact
     assert abs(tp.mass_kg - br.folds[0]["mass_kg"]) < 0.02e-3
+    # a branch asked for its first fold ends there, with the same fold
+    first = continue_orbits(pb, "mass", 1170.0, 22e-3, 5e-3, start=rub22, direction=-1.0, max_folds=1)
+    assert first.stopped == "folds" and first.folds == br.folds[:1] and len(first.orbits) <= len(br.orbits)
     # below the fold Newton's method finds no rub near the fold orbit
     below = pb.solve(1170.0, tp.mass_kg - 0.2e-3, tp.orbit)
     assert not (below.converged and below.in_contact)
@@ -228,6 +255,18 @@ def test_cli_orbits_json(tmp_path):
     d = json.loads(out.stdout)
     assert 16e-3 < d["min_rub_mass_kg"][0] < 18.5e-3 and d["grazing_mass_kg"][0] > 23e-3
     assert (tmp_path / "orbits.json").exists() and (tmp_path / "orbits.png").exists()
+    assert [o["mass_kg"] for o in d["speeds"][0]["rub_orbits"]] == [23e-3, 20e-3]
+    # the co-existence region alone: the same fold and grazing, no orbits at the grid's masses
+    grid = ["--speeds", "1150", "1150", "25", "--masses-g", "20", "23"]
+    region = subprocess.run(
+        [sys.executable, "-m", "relev.cli", "orbits", *grid, "--region-only", "--out", str(tmp_path / "region"), "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    r = json.loads(region.stdout)
+    assert r["speeds"][0]["rub_orbits"] == []
+    assert r["min_rub_mass_kg"] == d["min_rub_mass_kg"] and r["grazing_mass_kg"] == d["grazing_mass_kg"]
 
 
 def test_cli_sensitivity_bad_parameter(tmp_path):
