@@ -20,7 +20,8 @@ from pathlib import Path
 
 from recover_case import SMOKE_QUICK, main
 
-from relev.analysis.tdb_schedules import run_schedules, schedule_family
+from relev.analysis.tdb_schedule import schedule_family
+from relev.analysis.tdb_schedules import run_schedules
 from relev.model.rig import Rig
 from relev.model.simulation.assembly import SimModel
 from relev.model.trajectory import InputTrajectory

@@ -59,7 +59,7 @@ def test_reduced_rotor_converges_to_the_full_one_through_impacts(rig, rotor, sim
     lasts 40-60 us): at 1e5 rad/s within 0.5 %. At the OCP's 3000 rad/s they
     are off by more than 5 %, so the check can tell the models apart."""
     from relev.analysis.reduction_replay import replay_on_reductions
-    from relev.analysis.tdb_schedules import ScheduleStart, TdbSchedule, rub_phases
+    from relev.analysis.tdb_schedule import ScheduleStart, TdbSchedule, rub_phases
     from relev.model.simulation.inputs import SimSetup, SpeedProfile
     from relev.ocp.case import CASE_DIR, load_case
     from relev.ocp.start import case_rub

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from relev.analysis.tdb_schedules import ScheduleStart, TdbSchedule, run_schedules, schedule_family, stroke_scan
+from relev.analysis.tdb_schedule import ScheduleStart, TdbSchedule, schedule_family
+from relev.analysis.tdb_schedules import run_schedules, stroke_scan
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.unbalance import Unbalance

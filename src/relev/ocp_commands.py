@@ -222,8 +222,9 @@ def run_schedules(
     """TDB-only schedules (:mod:`relev.analysis.tdb_schedules`) from the state where
     the case's OCP starts, and the follow schedules at other TDB strokes, into ``out/<case>/``;
     the fastest recovering stroke schedule as an input trajectory in each of ``formats``."""
+    from relev.analysis.tdb_schedule import schedule_family
     from relev.analysis.tdb_schedules import run_schedules as run_family
-    from relev.analysis.tdb_schedules import schedule_family, stroke_scan
+    from relev.analysis.tdb_schedules import stroke_scan
 
     r = load_rig(rig)
     c = load_case(case, r)
