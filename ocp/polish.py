@@ -32,7 +32,7 @@ from relev.ocp.solver_options import RESIDUAL_GOAL_M, RESIDUAL_GOAL_N
 def contact_at_nodes(nlp: RecoveryNlp, z: np.ndarray) -> np.ndarray:
     """``(2, nodes)``: where the rotor touches each TDB at the scaled point ``z``:
     where its force in units of 1 N exceeds its gap in units of 10 nm (the
-    goals of :func:`relev.ocp.solver.complementarity_residuals`)."""
+    goals of :func:`relev.ocp.solution.complementarity_residuals`)."""
     x, lam_n, _ = nlp.unscale(z)
     gap = nlp.gaps(x, lam_n)
     return np.maximum(lam_n, 0.0) / RESIDUAL_GOAL_N > np.maximum(gap, 0.0) / RESIDUAL_GOAL_M
