@@ -22,7 +22,7 @@ the ratio of the two, measured in one run.
 (the robustness study's draws, :data:`REPLAN_SEED`, measured at the
 keyphasor instant) with :class:`relev.ocp.replan.Replanner` on the nominal
 solve's NLP and multipliers, under the robustness study's caps
-(:func:`relev.ocp.robustness.replan_options`); it prints each re-plan's time and iterations,
+(:func:`relev.ocp.robustness_replan.replan_options`); it prints each re-plan's time and iterations,
 their median against the :data:`REPLAN_GOAL_S` goal, and whether each plan,
 played on its perturbed plant, ends contact-free.
 
@@ -59,7 +59,7 @@ from relev.ocp.perturbation import Perturbation, keyed_state, keyphasor_start_s,
 from relev.ocp.problem import build_nlp
 from relev.ocp.recover import Recovery, check_origin, initial_guess, trajectory_of
 from relev.ocp.replan import Replanner
-from relev.ocp.robustness import replan_options
+from relev.ocp.robustness_replan import replan_options
 from relev.ocp.solver import SolverOptions, options_for, solve
 from relev.ocp.start import prepare
 

@@ -62,7 +62,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -78,7 +77,7 @@ from relev.model.rig import Rig, load_rig
 from relev.model.rotor import RotorModel
 from relev.model.simulation.assembly import SimModel, load_models
 from relev.model.simulation.feedback import Sensors
-from relev.model.simulation.inputs import SimSetup, SpeedProfile, TimeTable
+from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.result import RECOVERED_WINDOW_S, SimResult
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.trajectory import InputTrajectory
@@ -94,23 +93,17 @@ from relev.ocp.perturbation import (
     SENSOR_NOISE_M,
     TDB_STIFFNESS_RANGE,
     Perturbation,
-    keyed_state,
     keyphasor_start_s,
     perturbed_rub,
     play,
     success_rates,
 )
-from relev.ocp.recover import solve_setup, trajectory_of
-from relev.ocp.replan import Replanner
-from relev.ocp.solver import SolverOptions, options_for
-from relev.ocp.start import prepare
+from relev.ocp.robustness_replan import replanned
 
 STRATEGY_MAX_S = 1.5
 """A sampled strategy that has not stopped this long after its request has failed."""
 ORBIT_WINDOW_S = 0.15
 """How long before the blow the release-and-hold strategy records the orbit."""
-REPLAN_STAGE_WALL_S = 100.0
-REPLAN_MAX_ITER = 300
 PAPER_RUN_S = 1.0
 
 Mapper = Callable[[Callable[..., Any], Iterable[Any], Any], Iterator[tuple[int, Any]]]
@@ -171,7 +164,7 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
         keyed = dataclasses.replace(table, offset_s=t_key)
         _record(row, "optimal_keyphasor", play(sm, speed, ub, keyed, t_key + span + RECOVERED_WINDOW_S, opt, rub.final_state))
         if p.index < job.replan_samples:
-            row.update(_replanned(job, case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
+            row.update(replanned(job, case, (rig, rotor, sm_nominal), sm, ub, rub, keyed, opt))
     noise_m = SENSOR_NOISE_M if "noise" in job.perturbations else 0.0
     row.update(_release_and_hold(case, rig, rotor, sm, ub, into.run, start, p.index, noise_m, opt))
     paper = run_paper_strategies(sm, rotor, ub, case.speed_rad_s, rub.final_state, start, PAPER_RUN_S, first, opt)
@@ -211,77 +204,6 @@ def _release_and_hold(
         "release_and_hold_peak_N": res.peak_contact_force_N,
         "release_and_hold_stopped_after_s": None if stop is None else stop - start_s,
     }
-
-
-def replan_options(case: Case) -> SolverOptions:
-    """Solver settings of a re-plan (:class:`relev.ocp.replan.Replanner`):
-    the case's, with each stage held to :data:`REPLAN_MAX_ITER` iterations
-    and :data:`REPLAN_STAGE_WALL_S`, so a sample's solve is bounded."""
-    return dataclasses.replace(options_for(case, False), max_iter=REPLAN_MAX_ITER, max_wall_time_s=REPLAN_STAGE_WALL_S)
-
-
-_REPLANNERS: dict[tuple[Any, ...], Replanner] = {}
-
-
-def replanner(job: Job, case: Case, models: tuple[Rig, RotorModel, SimModel], opt: SimOptions) -> Replanner:
-    """The job's re-planner, made once per process: the nominal plan solved
-    again from the job's trajectory (a warm start), for its NLP and multipliers.
-
-    Raises
-    ------
-    RuntimeError
-        If the nominal warm solve does not converge.
-    """
-    key = (job.case_path, job.rig_path, job.trajectory_path, job.step_s)
-    if key not in _REPLANNERS:
-        rig, rotor, sm = models
-        tr = InputTrajectory.read(job.trajectory_path, rig, job.allow_other_rig)
-        options = dataclasses.replace(replan_options(case), keep_solvers=True)
-        su = prepare(case, rig, rotor, sm, opt, guess_inputs=tr.to_table())
-        rec = solve_setup(su, progress=False, attempts=[options], guess=tr)
-        if not rec.solution.success:
-            raise RuntimeError(f"the nominal plan's warm solve did not converge ({rec.solution.status})")
-        _REPLANNERS.clear()
-        _REPLANNERS[key] = Replanner(rec, rig, rotor, sm, options, opt)
-    return _REPLANNERS[key]
-
-
-def _replanned(
-    job: Job,
-    case: Case,
-    models: tuple[Rig, RotorModel, SimModel],
-    sm_plant: SimModel,
-    ub: Unbalance,
-    rub: SimResult,
-    keyed: TimeTable,
-    opt: SimOptions,
-) -> dict[str, Any]:
-    """The closed-loop arm: measure the plant at the keyphasor instant
-    ``keyed.offset_s``, re-solve from there (:meth:`relev.ocp.replan.Replanner.plan`),
-    play the new solution."""
-    speed = SpeedProfile.constant(case.speed_rad_s)
-    measured = keyed_state(sm_plant, ub, speed, rub, keyed, opt)
-    out: dict[str, Any] = {"optimal_replanned_success": False, "optimal_replanned_peak_N": None}
-    try:
-        planner = replanner(job, case, models, opt)
-        wall = time.perf_counter()
-        rec = planner.plan(measured, keyed)
-    except RuntimeError as e:
-        return {**out, "replan_converged": False, "replan_message": str(e)}
-    sol = rec.solution
-    out.update(
-        replan_converged=sol.success,
-        replan_status=sol.status,
-        replan_iterations=[[st.iterations for st in a.stages] for a in rec.attempts],
-        replan_solve_s=time.perf_counter() - wall,
-        replan_predicted_peak_N=sol.predicted_peak_contact_force_N,
-    )
-    if not sol.success:
-        return out
-    table = trajectory_of(rec).to_table()
-    run = play(sm_plant, speed, ub, table, keyed.offset_s + case.horizon_s + RECOVERED_WINDOW_S, opt, measured.final_state)
-    peak = max(run.peak_contact_force_N, measured.peak_contact_force_N if measured is not rub else 0.0)
-    return {**out, "optimal_replanned_success": run.contact_free_at_end, "optimal_replanned_peak_N": peak}
 
 
 @dataclass

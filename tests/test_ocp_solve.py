@@ -273,7 +273,7 @@ def test_a_replan_from_the_nominal_state_is_the_nominal_plan_on_its_solver(solve
 
     from relev.model.simulation.runner import SimOptions
     from relev.ocp.replan import Replanner
-    from relev.ocp.robustness import replan_options
+    from relev.ocp.robustness_replan import replan_options
     from relev.ocp.solver_cache import solver_key
 
     _, tr, _ = replayed
@@ -298,13 +298,14 @@ def test_an_unconverged_replan_counts_as_a_failure_and_is_not_played(solved, rep
     import dataclasses
 
     import relev.ocp.robustness as rb
+    import relev.ocp.robustness_replan as arm
     from relev.ocp.replan import Replanner
 
     path, _, _ = replayed
     # IPOPT on MX functions alone: a solver built in seconds
-    capped = dataclasses.replace(rb.replan_options(solved.case), solver="ipopt", max_iter=1, ipopt_expand=False, cache_dir=None)
+    capped = dataclasses.replace(arm.replan_options(solved.case), solver="ipopt", max_iter=1, ipopt_expand=False, cache_dir=None)
     planner = Replanner(solved, rig, rotor, sim_model, capped, rb.SimOptions(progress=False))
-    monkeypatch.setattr(rb, "replanner", lambda *args: planner)
+    monkeypatch.setattr(arm, "replanner", lambda *args: planner)
     shifted = rb.Perturbation(0, (1.0,) * 3, (0.0,) * 3, 1e-3, rig.tdb.friction_coefficient, 1.0, 1.0)
     row = rb.run_sample(shifted, rb.Job(str(CASE_DIR / "m22g.toml"), None, str(path), 1e-5, replan_samples=1))
     # the warm attempt, then the cold one, each stopped at its first stage
