@@ -87,7 +87,7 @@ class HarmonicBalance:
         self.basis = basis
         self.n_z = len(channel_scale)
         self.scale = np.repeat(np.asarray(channel_scale, dtype=float), basis.n_coef)
-        self._gains: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray]] = {}
+        self._gains: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, bool]] = {}
         # the projections of a sampled gain onto coefficient pairs, for the input
         # and for its rate (per rad/s): analysis[c, s] times synthesis[s, b]
         ed = basis.synthesis @ basis.angular
@@ -158,7 +158,7 @@ class HarmonicBalance:
         key = (id(greal), active.tobytes())
         out = self._gains.get(key)
         if out is None or out[0] is not greal:
-            if len(self._gains) > 256:
+            if len(self._gains) > 64:
                 self._gains.clear()
             nc = self.basis.n_coef
             cols = (active[:, None] * nc + np.arange(nc)[None, :]).ravel()
