@@ -50,30 +50,8 @@ from relev.model.simulation.kernel_layout import (
     P_STROKE,
     P_WP,
 )
+from relev.model.simulation.kernel_parts import near_contact, piston_step, record_row
 from relev.model.simulation.nonlinear_forces import nonlinear_forces
-
-
-@nb.njit(cache=True)
-def near_contact(y: np.ndarray, yd: np.ndarray, lam: np.ndarray, n_ax: int, clearance: float, guard: float, h: float) -> bool:
-    """Whether a TDB is in contact, or its gap is below ``guard`` plus four
-    steps ``h`` of the rotor's approach speed towards the ring.
-
-    ``y`` and ``yd`` are the output map's values and rates: the axis
-    displacements, then the rotor and the ring positions at each TDB.
-    """
-    n_tdb = lam.shape[0]
-    for j in range(n_tdb):
-        if lam[j] > 0.0:
-            return True
-        ir = n_ax + 2 * j
-        it = n_ax + 2 * n_tdb + 2 * j
-        dx = y[ir] - y[it]
-        dy = y[ir + 1] - y[it + 1]
-        r = math.sqrt(dx * dx + dy * dy)
-        vr = ((yd[ir] - yd[it]) * dx + (yd[ir + 1] - yd[it + 1]) * dy) / max(r, 1e-300)
-        if clearance - r < guard + 4.0 * h * max(vr, 0.0):
-            return True
-    return False
 
 
 @nb.njit(cache=True)
@@ -196,6 +174,8 @@ def run_steps(
     kte, cte, stroke, fblock, wp = par[P_KTE], par[P_CTE], par[P_STROKE], par[P_FBLOCK], par[P_WP]
     pa = (1.0 - 0.5 * h * wp) / (1.0 + 0.5 * h * wp)
     pb = 0.5 * h * wp / (1.0 + 0.5 * h * wp)
+    coefficients = (stroke, pa, pb, kte, cte, wp, fblock)
+    command = np.empty(n_ax)
     # actuator force at the start of the chunk, for the work average
     for j in range(n_tdb):
         for d in range(2):
@@ -217,36 +197,7 @@ def run_steps(
     for k in range(n_steps):
         t1 = t0 + (k + 1) * h
         # --- TDB pistons: follow law on the rotor position at the step start
-        for j in range(n_tdb):
-            ir = n_ax + 2 * j
-            gx = follow[k + 1, j] * y_old[ir] + p_ext[k + 1, 2 * j]
-            gy = follow[k + 1, j] * y_old[ir + 1] + p_ext[k + 1, 2 * j + 1]
-            rr = math.sqrt(gx * gx + gy * gy)
-            if rr > stroke:
-                gx *= stroke / rr
-                gy *= stroke / rr
-            dem_new[2 * j] = gx
-            dem_new[2 * j + 1] = gy
-            for d in range(2):
-                idx = 2 * j + d
-                pist_new[idx] = pa * piston[idx] + pb * (demand[idx] + dem_new[idx])
-            # force per piston axis, limited to the blocking force
-            fxa = 0.0
-            fya = 0.0
-            for ax in range(2):
-                ex = axis_tdb[ax, 0]
-                ey = axis_tdb[ax, 1]
-                pp = pist_new[2 * j] * ex + pist_new[2 * j + 1] * ey
-                pd = dem_new[2 * j] * ex + dem_new[2 * j + 1] * ey
-                fa = kte * pp + cte * wp * (pd - pp)
-                if fa > fblock:
-                    fa = fblock
-                elif fa < -fblock:
-                    fa = -fblock
-                fxa += fa * ex
-                fya += fa * ey
-            fat_new[2 * j] = fxa
-            fat_new[2 * j + 1] = fya
+        piston_step(follow[k + 1], p_ext[k + 1], y_old, n_ax, piston, demand, axis_tdb, coefficients, dem_new, pist_new, fat_new)
         # --- linear predictor
         for i in range(n):
             tmp[i] = a0 * q[i] + a2 * v[i] + a[i]
@@ -439,39 +390,9 @@ def run_steps(
             if abs(y[kx]) >= amb_limit:
                 return AMB_GAP_EXCEEDED, k + 1, n_rec
         if (rec_start + k + 1) % rec_every == 0 and n_rec < rec.shape[0]:
-            row = rec[n_rec]
-            row[0] = t1
-            col = 1
-            for r in range(ny):
-                row[col] = y[r]
-                col += 1
-            for j in range(n_tdb):
-                row[col] = lam[j]
-                col += 1
-            for c in range(m):
-                row[col] = f_nl[c]
-                col += 1
             for kx in range(n_ax):
-                row[col] = cur[kx]
-                col += 1
-                row[col] = u0[kx] + ug[kx] * y[kx]
-                col += 1
-                row[col] = u_add[k + 1, kx]
-                col += 1
-            for i in range(2 * n_tdb):
-                row[col] = piston[i]
-                col += 1
-                row[col] = demand[i]
-                col += 1
-                row[col] = fat_old[i]
-                col += 1
-            for r in range(out_rows.shape[0]):
-                s = 0.0
-                for i in range(n):
-                    s += out_rows[r, i] * q[i]
-                row[col] = s
-                col += 1
-            row[col] = it_count
+                command[kx] = u0[kx] + ug[kx] * y[kx]
+            record_row(rec[n_rec], t1, y, lam, f_nl, cur, command, u_add[k + 1], piston, demand, fat_old, out_rows, q, it_count)
             n_rec += 1
         if guard > 0.0 and near_contact(y, yd, lam, n_ax, par[P_CT], guard, h):
             return NEAR_CONTACT, k + 1, n_rec

@@ -42,6 +42,7 @@ from relev.model.simulation.assembly import SimModel, discrete_controller
 from relev.model.simulation.energy import energy_audit, stored_energy
 from relev.model.simulation.feedback import FeedbackLoop, Layout
 from relev.model.simulation.inputs import SimSetup
+from relev.model.simulation.kernel_parts import near_contact
 from relev.model.simulation.nonlinear_forces import hertz_energy
 from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
@@ -277,8 +278,8 @@ def _tdb_stats(stats: np.ndarray, j: int, simulated_s: float) -> dict[str, Any]:
 
 
 def _near_contact(sm: SimModel, st: SimState, guard_m: float, step_s: float) -> bool:
-    """:func:`relev.model.simulation.kernel.near_contact` of a state."""
-    return bool(K.near_contact(sm.ymat @ st.q, sm.ymat @ st.v, st.lam, sm.n_axes, sm.rig.tdb.clearance_m, guard_m, step_s))
+    """:func:`relev.model.simulation.kernel_parts.near_contact` of a state."""
+    return bool(near_contact(sm.ymat @ st.q, sm.ymat @ st.v, st.lam, sm.n_axes, sm.rig.tdb.clearance_m, guard_m, step_s))
 
 
 def _feedback_loop(sm: SimModel, setup: SimSetup, opt: SimOptions) -> FeedbackLoop | None:

@@ -1,0 +1,146 @@
+"""Parts of the simulator's time step, compiled into it: the contact guard, the TDB pistons, the recorded row.
+
+:func:`relev.model.simulation.kernel.run_steps` inlines the last two
+(``inline="always"``), so the step's arithmetic is what it would be written
+out in place.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True)
+def near_contact(y: np.ndarray, yd: np.ndarray, lam: np.ndarray, n_ax: int, clearance: float, guard: float, h: float) -> bool:
+    """Whether a TDB is in contact, or its gap is below ``guard`` plus four
+    steps ``h`` of the rotor's approach speed towards the ring.
+
+    ``y`` and ``yd`` are the output map's values and rates: the axis
+    displacements, then the rotor and the ring positions at each TDB.
+    """
+    n_tdb = lam.shape[0]
+    for j in range(n_tdb):
+        if lam[j] > 0.0:
+            return True
+        ir = n_ax + 2 * j
+        it = n_ax + 2 * n_tdb + 2 * j
+        dx = y[ir] - y[it]
+        dy = y[ir + 1] - y[it + 1]
+        r = math.sqrt(dx * dx + dy * dy)
+        vr = ((yd[ir] - yd[it]) * dx + (yd[ir + 1] - yd[it + 1]) * dy) / max(r, 1e-300)
+        if clearance - r < guard + 4.0 * h * max(vr, 0.0):
+            return True
+    return False
+
+
+@nb.njit(cache=True, inline="always")
+def piston_step(
+    follow_row: np.ndarray,
+    p_ext_row: np.ndarray,
+    y_old: np.ndarray,
+    n_ax: int,
+    piston: np.ndarray,
+    demand: np.ndarray,
+    axis_tdb: np.ndarray,
+    coefficients: tuple[float, float, float, float, float, float, float],
+    dem_new: np.ndarray,
+    pist_new: np.ndarray,
+    fat_new: np.ndarray,
+) -> None:
+    """The TDB pistons over one step: the demand from the follow law on the rotor position at the
+    step start (within the stroke), the piston positions at its end (first-order lag, trapezoidal),
+    and the actuator force on each ring (per piston axis, within the blocking force).
+
+    ``coefficients``: stroke (m), lag factors ``pa``, ``pb``, stiffness ``kte`` (N/m), damping
+    ``cte`` (N s/m), lag bandwidth ``wp`` (rad/s), blocking force (N).
+    """
+    stroke, pa, pb, kte, cte, wp, fblock = coefficients
+    n_tdb = follow_row.shape[0]
+    for j in range(n_tdb):
+        ir = n_ax + 2 * j
+        gx = follow_row[j] * y_old[ir] + p_ext_row[2 * j]
+        gy = follow_row[j] * y_old[ir + 1] + p_ext_row[2 * j + 1]
+        rr = math.sqrt(gx * gx + gy * gy)
+        if rr > stroke:
+            gx *= stroke / rr
+            gy *= stroke / rr
+        dem_new[2 * j] = gx
+        dem_new[2 * j + 1] = gy
+        for d in range(2):
+            idx = 2 * j + d
+            pist_new[idx] = pa * piston[idx] + pb * (demand[idx] + dem_new[idx])
+        # force per piston axis, limited to the blocking force
+        fxa = 0.0
+        fya = 0.0
+        for ax in range(2):
+            ex = axis_tdb[ax, 0]
+            ey = axis_tdb[ax, 1]
+            pp = pist_new[2 * j] * ex + pist_new[2 * j + 1] * ey
+            pd = dem_new[2 * j] * ex + dem_new[2 * j + 1] * ey
+            fa = kte * pp + cte * wp * (pd - pp)
+            if fa > fblock:
+                fa = fblock
+            elif fa < -fblock:
+                fa = -fblock
+            fxa += fa * ex
+            fya += fa * ey
+        fat_new[2 * j] = fxa
+        fat_new[2 * j + 1] = fya
+
+
+@nb.njit(cache=True, inline="always")
+def record_row(
+    row: np.ndarray,
+    t1: float,
+    y: np.ndarray,
+    lam: np.ndarray,
+    f_nl: np.ndarray,
+    cur: np.ndarray,
+    command: np.ndarray,
+    u_add_row: np.ndarray,
+    piston: np.ndarray,
+    demand: np.ndarray,
+    fat: np.ndarray,
+    out_rows: np.ndarray,
+    q: np.ndarray,
+    it_count: int,
+) -> None:
+    """One recorded sample: time, outputs, contact forces, nonlinear forces, per axis the current,
+    command and added current, per piston axis its position, demand and force, the output rows
+    of ``q``, and the step's Newton iterations (the layout of
+    :func:`relev.model.simulation.result.build_channels`)."""
+    row[0] = t1
+    col = 1
+    for r in range(y.shape[0]):
+        row[col] = y[r]
+        col += 1
+    for j in range(lam.shape[0]):
+        row[col] = lam[j]
+        col += 1
+    for c in range(f_nl.shape[0]):
+        row[col] = f_nl[c]
+        col += 1
+    for kx in range(cur.shape[0]):
+        row[col] = cur[kx]
+        col += 1
+        row[col] = command[kx]
+        col += 1
+        row[col] = u_add_row[kx]
+        col += 1
+    for i in range(piston.shape[0]):
+        row[col] = piston[i]
+        col += 1
+        row[col] = demand[i]
+        col += 1
+        row[col] = fat[i]
+        col += 1
+    for r in range(out_rows.shape[0]):
+        s = 0.0
+        for i in range(q.shape[0]):
+            s += out_rows[r, i] * q[i]
+        row[col] = s
+        col += 1
+    row[col] = it_count
