@@ -34,17 +34,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from relev.model.controller import actuator_rate_rad_s
 from relev.ocp.case import Case
 from relev.ocp.dynamics import N_W, OcpModel
 from relev.ocp.nlp import DISP_SCALE_M, FORCE_SCALE_N, N_L, N_U, Layout, RecoveryNlp
+from relev.ocp.nlp_bounds import APPROACH_SCALE_M_S, ORBIT_OUTPUTS, row_bounds, stage_rows, variable_bounds
 
-APPROACH_SCALE_M_S = 0.1
-STROKE_FILL = 1.0 - 1e-3
 W_FLOORS = np.array([0.1] * 4 + [1e-5] * 4 + [10.0] * 4 + [1.0] * 4 + [1.0])
 Y_FLOORS = np.array([1e-5] * 4 + [0.1] * 8 + [1e-5] * 4 + [1e-7] * 4)
-ORBIT_OUTPUTS = np.r_[12:16, 0:4]
-"""The outputs an orbit target constrains: the rotor at each TDB and the AMB axis displacements."""
 
 
 def build_nlp(
@@ -93,7 +89,6 @@ def build_nlp(
     # per node: the interval that ends there (the first node: the first interval) and the one that starts there
     h_in = np.r_[steps[0], steps]
     h_out = np.r_[steps, steps[-1]]
-    n_fine = case.fine_intervals
     window = case.contact_revolutions > 0 and not simulate_only
     fractions = np.arange(1, case.inter_samples + 1) / (case.inter_samples + 1) if window else np.zeros(0)
     c_out = om.output_map
@@ -105,83 +100,10 @@ def build_nlp(
     g1_node = [mats[h][3] for h in h_in]
     n_s = vinv.shape[0]
     rig = om.rig
-    # --- bounds of the stage constraints, per node (rows in stage_path's order)
-    n_eq = n_y + N_W
     approach = case.max_approach_speed_m_s is not None and not simulate_only
-    lb_p = np.r_[np.zeros(n_eq), np.zeros(N_L), -np.inf * np.ones(N_L)]
-    ub_p = np.r_[np.zeros(n_eq), np.inf * np.ones(N_L), case.sigma_start * np.ones(N_L)]
-    rev = case.intervals_per_revolution
-    n_sub_rows = 2 * len(fractions)
-    # what each row of a stage's path block constrains, in stage_path's order
-    path_groups = ["outputs"] * n_y + ["nonlinear inputs"] * N_W + ["contact gap"] * N_L + ["complementarity"] * N_L
-    if not simulate_only:
-        path_groups += ["AMB capacity"] * 4 + ["AMB displacement"] * 4 + ["piston stroke"] * 2 + ["piston rate"] * 4
-        path_groups += ["TDB clearance at the nodes"] * 2 + ["peak force"] * (N_L if peak else 0)
-        path_groups += ["approach speed"] * (N_L if approach else 0)
-    path_groups += ["TDB clearance between the nodes"] * n_sub_rows
-
-    def rows(name: str) -> slice:
-        i = path_groups.index(name) if name in path_groups else 0
-        return slice(i, i + path_groups.count(name))
-
-    compl = rows("complementarity")
-    if not simulate_only:
-        lim = case.amb_displacement_limit_fraction
-        # a hair inside the stroke: IPOPT meets inequalities only to its
-        # tolerance, and the exported trajectory must not exceed the actuator
-        stroke = (STROKE_FILL * case.max_demand_m / DISP_SCALE_M) ** 2
-        lb_p = np.r_[lb_p, -np.ones(4), -lim * np.ones(4), -np.inf * np.ones(2), np.zeros(4), -np.inf * np.ones(2)]
-        ub_p = np.r_[ub_p, np.ones(4), lim * np.ones(4), stroke * np.ones(2), np.zeros(4), np.inf * np.ones(2)]
-        if peak:
-            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
-            ub_p = np.r_[ub_p, np.zeros(N_L)]
-        if approach:
-            lb_p = np.r_[lb_p, -np.inf * np.ones(N_L)]
-            ub_p = np.r_[ub_p, case.max_approach_speed_m_s / APPROACH_SCALE_M_S * np.ones(N_L)]
-    lb_p = np.r_[lb_p, -np.inf * np.ones(n_sub_rows)]
-    ub_p = np.r_[ub_p, np.inf * np.ones(n_sub_rows)]
-    lbp = np.tile(lb_p, (k_n, 1))
-    ubp = np.tile(ub_p, (k_n, 1))
-    if not simulate_only:
-        # the demand rate the piston bandwidth allows over the interval that ends at the node
-        rate_rows = rows("piston rate")
-        rate = 2 * np.pi * case.demand_bandwidth_hz * case.max_demand_m * h_in / DISP_SCALE_M
-        lbp[:, rate_rows] = -rate[:, None]
-        ubp[:, rate_rows] = rate[:, None]
-        margin = (rig.tdb.clearance_m - case.terminal_clearance_margin_m) / DISP_SCALE_M
-        rad = rows("TDB clearance at the nodes")
-        ubp[k_n - rev :, rad] = margin
-        # the first node is the given rub state: its AMB may sit beyond the limits
-        cap = rows("AMB capacity")
-        for amb in (cap, rows("AMB displacement")):
-            lbp[0, amb] = -np.inf
-            ubp[0, amb] = np.inf
-        if approach:
-            ubp[0, rows("approach speed")] = np.inf
-        # and the AMB load it starts with may exceed the capacity (22 g: 1.11 x).
-        # The coil current follows its command only through the amplifier lag,
-        # so no input can unload the AMB at once: for three lag time constants
-        # the bound is the start's load where that is the larger
-        start_load = np.abs(np.asarray(om.amb_force(c_out @ x_init))) / rig.amb.capacity_per_axis_n
-        held = case.node_times_s < 3.0 / actuator_rate_rad_s(rig.amb)
-        held[0] = False  # the given state keeps the unbounded rows set above
-        lbp[held, cap] = -np.maximum(1.0, start_load)
-        ubp[held, cap] = np.maximum(1.0, start_load)
-        if window:
-            free = (rig.tdb.clearance_m - case.free_clearance_margin_m) / DISP_SCALE_M
-            ubp[n_fine:, rad] = np.minimum(ubp[n_fine:, rad], free)
-            ubp[n_fine + 1 :, rows("TDB clearance between the nodes")] = free**2
-    # a row with neither bound constrains nothing: each node keeps only the
-    # others, and carries the clearance checks' part (sub) only where its
-    # checks are bounded (after the contact window): the factorisation's
-    # cost grows fast with a stage's size.
-    keep = np.isfinite(lbp) | np.isfinite(ubp)
-    sub_rows = rows("TDB clearance between the nodes")
-    sub_nodes = keep[:, sub_rows].any(axis=1)
-    # (without a contact window there are no such checks: all() of none is True)
-    if n_sub_rows and not np.array_equal(keep[:, sub_rows].all(axis=1), sub_nodes):
-        raise AssertionError("the clearance checks between the nodes are bounded in part at a node")
-    lay = Layout(n_s, n_y, k_n, peak, 4 * len(fractions), sub_nodes)
+    st = stage_rows(case, om, x_init, h_in, fractions, window, peak, approach, simulate_only)
+    path_groups, keep = st.groups, st.keep
+    lay = Layout(n_s, n_y, k_n, peak, 4 * len(fractions), st.sub_nodes)
 
     ys = ca.SX.sym("y", n_y)
     ls = ca.SX.sym("lam", N_L)
@@ -297,10 +219,6 @@ def build_nlp(
     y_orb = c_out @ x_orbit[:, -1]
     pick = ORBIT_OUTPUTS
 
-    def orbit_band(y_target: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled bounds of the picked outputs: the orbit target plus or minus ``tol``."""
-        return (y_target[pick] - tol) / s_y[pick], (y_target[pick] + tol) / s_y[pick]
-
     last_g = [ca.vertcat(*path_last)[list(kept_rows[-1])]]
     last_cost = cost
     integral = not simulate_only and case.terminal_integral_current_tolerance_a is not None
@@ -354,68 +272,10 @@ def build_nlp(
     g = ca.vertcat(*g_parts, g_last)
     obj = sum(ca.sum2(c) for c in costs) + cost_last
 
-    lbg, ubg, comp_rows, groups, row_nodes = [], [], [], [], []
-    row = 0
-    for k in range(k_n):
-        if k < n:
-            ns = lay.ns(k + 1)
-            lbg.append(np.zeros(ns))
-            ubg.append(np.zeros(ns))
-            groups += ["shooting defects"] * ns
-            row_nodes += [k + 1] * ns  # the defect shows at the interval's end
-            row += ns
-        kept = list(kept_rows[k])
-        lbg.append(lbp[k, kept])
-        ubg.append(ubp[k, kept])
-        groups += [path_groups[i] for i in kept]
-        row_nodes += [k] * len(kept)
-        comp_rows += [row + j for j, i in enumerate(kept) if compl.start <= i < compl.stop]
-        row += len(kept)
-    if not simulate_only:
-        lo, hi = orbit_band(y_orb, case.terminal_orbit_tolerance_m)
-        lbg.append(lo)
-        ubg.append(hi)
-        groups += ["terminal orbit"] * len(pick)
-        row_nodes += [n] * len(pick)
-    n_int = ic.shape[0] if integral else 0
-    if integral:
-        i_orb = ic @ x_orbit[:, -1]
-        tol_i = case.terminal_integral_current_tolerance_a
-        lbg.append(i_orb - tol_i)
-        ubg.append(i_orb + tol_i)
-        groups += ["terminal integral current"] * n_int
-        row_nodes += [n] * n_int
+    rb = row_bounds(case, lay, st, kept_rows, y_orb, s_y, ic if integral else None, x_orbit[:, -1], simulate_only)
+    lbg, ubg, groups, row_nodes, comp_rows, n_int = rb.lower, rb.upper, rb.groups, rb.nodes, rb.complementarity, rb.n_integral
 
-    # --- variable bounds; the initial state is fixed through zeta_0 = xi_0 - G1 W_0,
-    # which leaves W_0 free: the first stage's Y constraint then pins xi_0 = V^-1 x_init
-    lbx = -np.inf * np.ones(lay.n_vars)
-    ubx = np.inf * np.ones(lay.n_vars)
-    cur_max = 0.0 if (simulate_only or case.inputs == "tdb") else case.max_current_a
-    dem_max = 0.0 if (simulate_only or case.inputs == "amb") else case.max_demand_m / DISP_SCALE_M
-    for k in range(k_n):
-        lbx[lay.control(k, "lam")] = 0.0
-        if window and k >= n_fine:
-            ubx[lay.control(k, "lam")] = 0.0
-        iu = lay.control(k, "u")
-        quiet = k == 0 or k >= k_n - rev
-        cm, dmx = (0.0, 0.0) if quiet else (cur_max, dem_max)
-        lbx[iu[:4]], ubx[iu[:4]] = -cm, cm
-        lbx[iu[4:]], ubx[iu[4:]] = -dmx, dmx
-        if simulate_only and fixed_u is not None:
-            lbx[iu] = ubx[iu] = np.r_[fixed_u[:4, k], fixed_u[4:, k] / DISP_SCALE_M]
-    hold_vars = []
-    if not simulate_only:
-        # the hold as bounds on the held nodes' outputs: no rows added (the
-        # last node's terminal rows stay, looser or not)
-        held_nodes = case.orbit_nodes if case.orbit_hold_revolutions else []
-        for k, y_k in zip(held_nodes, (c_out @ x_orbit).T):
-            iy = lay.control(k, "y")[pick]
-            lbx[iy], ubx[iy] = orbit_band(y_k, case.orbit_hold_tolerance_m)
-            hold_vars.append(iy)
-    lbx[lay.state(0, "up")] = ubx[lay.state(0, "up")] = 0.0
-    lbx[lay.state(0, "sub")] = ubx[lay.state(0, "sub")] = 0.0
-    if peak:
-        lbx[lay.state(0, "peak")] = 0.0
+    lbx, ubx, hold_vars = variable_bounds(case, lay, window, simulate_only, fixed_u, c_out @ x_orbit, s_y, peak)
     # xi_0 = V^-1 x_init is imposed as an extra equality of the first stage on zeta_0 + G1 W_0
     structure = {
         "N": n,
