@@ -114,29 +114,15 @@ def record_row(
     :func:`relev.model.simulation.result.build_channels`)."""
     row[0] = t1
     col = 1
-    for r in range(y.shape[0]):
-        row[col] = y[r]
-        col += 1
-    for j in range(lam.shape[0]):
-        row[col] = lam[j]
-        col += 1
-    for c in range(f_nl.shape[0]):
-        row[col] = f_nl[c]
-        col += 1
-    for kx in range(cur.shape[0]):
-        row[col] = cur[kx]
-        col += 1
-        row[col] = command[kx]
-        col += 1
-        row[col] = u_add_row[kx]
-        col += 1
-    for i in range(piston.shape[0]):
-        row[col] = piston[i]
-        col += 1
-        row[col] = demand[i]
-        col += 1
-        row[col] = fat[i]
-        col += 1
+    for block in (y, lam, f_nl):
+        row[col : col + block.shape[0]] = block
+        col += block.shape[0]
+    # per axis: current, command, added current; per piston axis: position, demand, force
+    for triple in ((cur, command, u_add_row), (piston, demand, fat)):
+        n = triple[0].shape[0]
+        for k in range(3):
+            row[col + k : col + 3 * n : 3] = triple[k]
+        col += 3 * n
     for r in range(out_rows.shape[0]):
         s = 0.0
         for i in range(q.shape[0]):
