@@ -141,14 +141,26 @@ def _carry(
     taken in halves (down to a sixteenth) only with ``halve``."""
     if speed == last.speed_rad_s:
         return last
-    half = last.speed_rad_s + (speed - last.speed_rad_s) / 2
     if abs(speed - last.speed_rad_s) <= max_step or depth >= 4:
         tp = near(problem, speed, last)
         if tp.converged:
             tp.previous = last
         if tp.converged or depth >= 4 or not halve:
             return tp
-    mid = _carry(near, problem, last, half, max_step, depth + 1, halve)
+    return _halves(near, problem, last, speed, max_step, depth, halve)
+
+
+def _halves(
+    near: Callable[[OrbitProblem, float, TurningPoint], TurningPoint],
+    problem: OrbitProblem,
+    last: TurningPoint,
+    speed: float,
+    max_step: float,
+    depth: int,
+    halve: bool = True,
+) -> TurningPoint:
+    """:func:`_carry` to ``speed`` through the speed halfway from ``last``."""
+    mid = _carry(near, problem, last, last.speed_rad_s + (speed - last.speed_rad_s) / 2, max_step, depth + 1, halve)
     if not mid.converged:
         return failed(last.kind, speed, mid.note, mid.solves)
     return _carry(near, problem, mid, speed, max_step, depth + 1, halve)
@@ -202,16 +214,17 @@ def fold_curve(
             if every_speed or last is None:
                 carry_heavy(w)
             # where the fold does not carry in one step the branch has kinks (a partial rub), and
-            # halving the speed step meets them again: the heavy rub brought down in mass goes first
+            # halving the speed step meets them again: the heavy rub brought down in mass goes first,
+            # by continuation (the penetration search stalls at those kinks)
             tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0, halve=False) if last is not None else None
             if (tp is None or not tp.converged) and w not in heavy:
                 carry_heavy(w)
             if (tp is None or not tp.converged) and w in heavy:
                 near = carry(problem, heavy[w], mass_kg=1.03 * last.mass_kg) if last is not None else heavy[w]
-                # the penetration search has just failed here from the neighbour's fold
                 tp = rub_fold(problem, near if near.converged and near.in_contact else heavy[w], penetration=last is None)
             if last is not None and not tp.converged:
-                tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0)
+                # the whole step has failed above: only its halves are left to try
+                tp = _halves(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0)
             folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
             if folds[w].converged:
                 last = folds[w]

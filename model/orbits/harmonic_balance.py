@@ -87,7 +87,7 @@ class HarmonicBalance:
         self.basis = basis
         self.n_z = len(channel_scale)
         self.scale = np.repeat(np.asarray(channel_scale, dtype=float), basis.n_coef)
-        self._gains: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, bool]] = {}
+        self._gains: dict[tuple[float, bytes], tuple[np.ndarray, bool]] = {}
         # the projections of a sampled gain onto coefficient pairs, for the input
         # and for its rate (per rad/s): analysis[c, s] times synthesis[s, b]
         ed = basis.synthesis @ basis.angular
@@ -97,7 +97,8 @@ class HarmonicBalance:
     # --- the system ---------------------------------------------------------
 
     def gain(self, speed_rad_s: float) -> np.ndarray:
-        """``(n_z n_coef, n_w n_coef)``: the linear part on real coefficients, channel-major."""
+        """``(n_z n_coef, n_w n_coef)``: the linear part on real coefficients, channel-major; a function
+        of the speed alone (what the solves derive from it is kept per speed)."""
         raise NotImplementedError
 
     def external(self, speed_rad_s: float, mass_kg: float) -> tuple[np.ndarray, np.ndarray]:
@@ -145,25 +146,25 @@ class HarmonicBalance:
         used = np.empty((len(act), nz), dtype=bool)
         input_rows(self._pe, self._pd, float(speed_rad_s), jz, jv, act, rows, used)
         # J = I - S^-1 G D S in the scaled unknowns (S the scales): u = S^-1 G_A, v = D_A S, v u = D_A G_A
-        u, by_harmonic = self._scaled_gain(greal, act)
+        u, by_harmonic = self._scaled_gain(float(speed_rad_s), greal, act)
         vu = None
         if by_harmonic:
             vu = np.empty((k, k))
             row_gain_product(rows, used, greal, act, vu)
         return r, LowRankJacobian(u, rows * self.scale[None, :], vu), dr_dm
 
-    def _scaled_gain(self, greal: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, bool]:
-        """``S^-1 G_A`` (the columns of the active inputs, divided by the scales), and whether ``G``
-        couples only the coefficients of one harmonic; kept per gain and input set."""
-        key = (id(greal), active.tobytes())
-        out = self._gains.get(key)
-        if out is None or out[0] is not greal:
+    def _scaled_gain(self, speed_rad_s: float, greal: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``S^-1 G_A`` (the columns of the active inputs of the gain ``greal`` at ``speed_rad_s``, divided
+        by the scales), and whether ``G`` couples only the coefficients of one harmonic; kept per speed
+        and input set."""
+        key = (speed_rad_s, active.tobytes())
+        if key not in self._gains:
             if len(self._gains) > 64:
                 self._gains.clear()
             nc = self.basis.n_coef
             cols = (active[:, None] * nc + np.arange(nc)[None, :]).ravel()
-            out = self._gains[key] = (greal, greal[:, cols] / self.scale[:, None], harmonic_blocks(greal, nc))
-        return out[1], out[2]
+            self._gains[key] = (greal[:, cols] / self.scale[:, None], harmonic_blocks(greal, nc))
+        return self._gains[key]
 
     def guess(self, speed_rad_s: float, mass_kg: float) -> np.ndarray:
         """The external response alone (the nonlinear inputs at zero), scaled."""

@@ -199,7 +199,7 @@ def rub_fold(
         last = o
     solves += steps
     if last is start or steps == MAX_SCAN:
-        return failed("fold", start.speed_rad_s, f"{tp.note}; continuation: {branch.stopped}", solves)
+        return failed("fold", start.speed_rad_s, "; ".join(filter(None, (tp.note, f"continuation: {branch.stopped}"))), solves)
     note = f"an upper bound: the lightest rub a scan down in mass reaches in {SCAN_STEP_KG * 1e3:g} g steps"
     return TurningPoint("fold", start.speed_rad_s, float(last.mass_kg), last, True, solves, note)
 
