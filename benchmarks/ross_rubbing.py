@@ -23,15 +23,21 @@ once at the full duration before the timed repeats (relev's kernel comes
 from numba's on-disk cache when it is there). The figures are:
 
 * relev: ``run_scenario(fig7 cut to --duration, SimOptions(progress=False))``,
-  the CLI's defaults (full FE model, Newmark 1e-5 s, energy audit on, every
-  10th step recorded), timed around the call (model assembly, initial orbit,
+  ROSS's fixed 1e-5 s step (full FE model, energy audit on, every 10th step
+  recorded), timed around the call (model assembly, initial orbit,
   stepping, channels) and, as ``benchmarks/simulator.py`` reports it, the
   stepping loop alone (``SimResult.wall_time_s``);
 * ROSS: ``Rotor.run_rubbing(..., model_reduction={"num_modes": 12})``
   timed around the call (force table, pseudo-modal basis, Newmark loop,
   expansion of every step back to the physical coordinates, results object).
 
-The ratio ROSS/relev is taken on the whole-call figures. The peak and the
+The ratio ROSS/relev is taken on the whole-call figures. Then the whole of
+fig7 (its blow, rub and strategies) runs with ``relev simulate``'s defaults
+(``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a sustained rub,
+4e-5 s clear of contact), with the fixed 1e-5 s step, and with the adaptive
+scheme's free step replaced by ``--free-step``; ROSS's cost per simulated
+second does not depend on contact, so its opening figure stands for the
+whole run, and the first of these rows is the CLI's ratio to ROSS. The peak and the
 mean over the last 20 % of the run of each tool's contact force, and the peak
 rotor radius at both TDB stations (peak and over the last 20 %), are printed
 as a sanity check that both solved the same kind of problem, not as an
@@ -318,7 +324,7 @@ def run_ross(case: RossCase, duration_s: float) -> tuple[float, dict[str, Any]]:
 def run_relev(
     sc: Scenario, rig: Rig, rotor: RotorModel, options: SimOptions | None = None
 ) -> tuple[float, float, dict[str, Any]]:
-    """One fig7 run (the CLI's defaults unless ``options``): whole-call wall, stepping-loop wall, contact figures."""
+    """One fig7 run (a fixed 1e-5 s step unless ``options``): whole-call wall, stepping-loop wall, contact figures."""
     t0 = time.perf_counter()
     run = run_scenario(sc, rig, rotor, options or SimOptions(progress=False))
     wall = time.perf_counter() - t0
@@ -359,8 +365,8 @@ def main() -> None:
     ap.add_argument(
         "--free-step",
         type=float,
-        default=4e-5,
-        help="relev's free step (SimOptions.free_step_s) for the whole-fig7 lever row, s (default 4e-5)",
+        default=8e-5,
+        help="relev's free step in the adaptive scheme for the whole-fig7 lever row, s (default 8e-5)",
     )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -389,12 +395,10 @@ def main() -> None:
     relev_loop: list[float] = []
     ross_out: dict[str, Any] = {}
     relev_out: dict[str, Any] = {}
-    # the whole of fig7 (its blow, rub and strategy) at the defaults and with
-    # the free step: ROSS's cost per simulated second does not depend on
-    # contact, so its opening figure stands for the whole run
     levers = {
-        "whole fig7, defaults": SimOptions(progress=False),
-        f"whole fig7, free step {args.free_step:g} s": SimOptions(progress=False).with_free_step(args.free_step),
+        "whole fig7, CLI defaults": SimOptions.adaptive(progress=False),
+        "whole fig7, fixed 1e-5 s": SimOptions(progress=False),
+        f"whole fig7, adaptive, free step {args.free_step:g} s": SimOptions.adaptive(free_step_s=args.free_step, progress=False),
     }
     lever_w: dict[str, list[float]] = {k: [] for k in levers}
     lever_out: dict[str, dict[str, Any]] = {}
@@ -444,7 +448,7 @@ def main() -> None:
         },
         "relev": {
             "scenario": sc.name,
-            "options": "SimOptions(progress=False): the CLI's defaults",
+            "options": "SimOptions(progress=False): a fixed 1e-5 s step, ROSS's",
             "model": f"full FE, {rotor.n_dof} rotor coordinates + {2 * len(rig.tdb.stations)} TDB",
             "wall_per_simulated_s": spread(relev_w),
             "loop_wall_per_simulated_s": spread(relev_loop),

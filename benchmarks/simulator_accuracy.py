@@ -1,10 +1,12 @@
 """Simulator accuracy against step size: the paper's scenarios and co-existence edge points.
 
-Run: ``python benchmarks/simulator_accuracy.py [--steps S[/F] ...] [--reference S] [--json]``.
+Run: ``python benchmarks/simulator_accuracy.py [--steps S[/F[/R]] ...] [--reference S] [--json]``.
 
 Each case runs at the reference step (default 2.5e-6 s) and at each
 candidate: ``S`` a fixed step, ``S/F`` the step ``S`` in and near contact
-and the free step ``F`` elsewhere (``SimOptions.free_step_s``); the energy
+and the free step ``F`` elsewhere (``SimOptions.free_step_s``), ``S/F/R``
+also the rub step ``R`` in a sustained contact (``SimOptions.rub_step_s``;
+``-`` for either leaves it at ``S``); the energy
 audit on (as ``relev simulate`` runs), samples recorded every 0.1 ms (every
 0.12 ms where 0.1 ms is not a whole number of free steps). Cases:
 
@@ -72,11 +74,11 @@ def _steady(res: SimResult) -> tuple[str, float, float]:
 
 
 def options(spec: str) -> SimOptions:
-    """``"S"`` or ``"S/F"`` as simulator options (steps in s)."""
-    step, _, free = spec.partition("/")
+    """``"S"``, ``"S/F"`` or ``"S/F/R"`` as simulator options (steps in s; ``F`` or ``R`` may be ``-``)."""
+    step, free, rub = [*spec.split("/"), "-", "-"][:3]
     h = float(step)
     opts = SimOptions(step_s=h, record_every=max(1, round(RECORD_S / h)), progress=False)
-    return opts.with_free_step(float(free) if free else None)
+    return opts.with_free_step(None if free == "-" else float(free), None if rub == "-" else float(rub))
 
 
 def _run(case: str, spec: str, rig: Any, rotor: Any, sm: Any) -> dict[str, Any]:

@@ -183,8 +183,47 @@ def test_the_free_step_keeps_the_orbit_and_the_energy_balance(free_step_runs):
     assert free.energy["relative_residual"] < 0.01
 
 
+@pytest.fixture(scope="module")
+def rub_step_runs(rig, sim_model):
+    """The 22 g blow into a full rub at TDB-B at 5e-6 s with a 4e-5 s free step, without and
+    with a 1e-5 s rub step, and 0.2 s more of that rub from the same state, without and with."""
+    phases = {"disk1": 10.0, "disk2": 0.0, "disk3": -10.0}
+    ub = Unbalance.on_disks(rig, {d: RUB_MASS for d in phases}, phases)
+    speed = SpeedProfile.constant(RUB_SPEED)
+    fine = SimOptions(step_s=5e-6, record_every=20, **QUIET).with_free_step(4e-5)
+    rub = SimOptions.adaptive(**QUIET)
+    blow = SimSetup(0.6, speed, ub, True, [Disturbance("disk2", 600.0, 0.2, 0.1, 90.0)])
+    runs = {"blow fine": simulate(sim_model, blow, fine), "blow rub": simulate(sim_model, blow, rub)}
+    state = runs["blow fine"].final_state
+    for name, opts in (("fine", fine), ("rub", rub)):
+        runs[name] = simulate(sim_model, SimSetup(0.2, speed, ub, True), opts, state=state)
+    return runs
+
+
+def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
+    fine, rub = rub_step_runs["fine"], rub_step_runs["rub"]
+    assert fine.contact_stats["B"]["contact_fraction"] == pytest.approx(1.0) and fine.contact_stats["A"]["last_contact_s"] is None
+    # the held rub at twice the step, after the first 2 ms at 5e-6 s
+    assert rub.steps < 0.55 * fine.steps
+    # the step's error in the rub: force and radius
+    for ch, rel in (("tdb_B_contact_force_N", 5e-3), ("tdb_B_rotor_radius_m", 5e-4)):
+        assert rub.channels[ch].mean() == pytest.approx(fine.channels[ch].mean(), rel=rel)
+    assert rub.energy["relative_residual"] < 0.01
+    assert np.ptp(np.diff(rub.time_s)) < 1e-12 and rub.time_s[1] - rub.time_s[0] == pytest.approx(1.2e-4)
+    # the onset and the first impact are stepped at 5e-6 s with or without the rub step
+    blow_fine, blow_rub = rub_step_runs["blow fine"], rub_step_runs["blow rub"]
+    assert blow_rub.steps < blow_fine.steps
+    for tdb, s in blow_fine.contact_stats.items():
+        assert blow_rub.contact_stats[tdb]["first_contact_s"] == pytest.approx(s["first_contact_s"], abs=1e-12)
+        assert blow_rub.contact_stats[tdb]["first_contact_peak_force_N"] == pytest.approx(
+            s["first_contact_peak_force_N"], rel=1e-9
+        )
+
+
 def test_a_free_step_off_the_grid_is_refused():
     with pytest.raises(ValueError, match="whole multiple"):
         SimOptions(step_s=1e-5, free_step_s=2.5e-5).free_ratio()
     with pytest.raises(ValueError, match="record_every"):
         SimOptions(step_s=1e-5, free_step_s=4e-5, record_every=10).free_ratio()
+    with pytest.raises(ValueError, match="rub_step_s"):
+        SimOptions(step_s=1e-5, rub_step_s=1.5e-5).rub_ratio()

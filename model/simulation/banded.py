@@ -127,6 +127,24 @@ def dia_quad(d: np.ndarray, x: np.ndarray, z: np.ndarray, bw: int) -> float:
     return s
 
 
+@nb.njit(cache=True, fastmath=True)
+def dia_quad_sym(d: np.ndarray, x: np.ndarray, bw: int) -> float:
+    """``x' A x`` for a symmetric banded matrix in diagonal storage, from its diagonal and upper bands."""
+    n = x.shape[0]
+    s = 0.0
+    for i in range(n):
+        s += d[bw, i] * x[i] * x[i]
+    for off in range(1, bw + 1):
+        a = d[bw + off, : n - off]
+        b = x[off:]
+        c = x[: n - off]
+        p = 0.0
+        for t in range(n - off):
+            p += c[t] * a[t] * b[t]
+        s += 2.0 * p
+    return s
+
+
 @nb.njit(cache=True)
 def small_solve(a: np.ndarray, b: np.ndarray) -> bool:
     """Solve ``a x = b`` in place (``b`` becomes ``x``) by partial pivoting."""

@@ -23,9 +23,10 @@ import math
 import numba as nb
 import numpy as np
 
-from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2, dia_quad, small_solve
+from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2, dia_quad, dia_quad_sym
 from relev.model.simulation.kernel_layout import (
     AMB_GAP_EXCEEDED,
+    CONTACT_CHANGED,
     E_AMB,
     E_CIRC,
     E_DISS,
@@ -47,14 +48,20 @@ from relev.model.simulation.kernel_layout import (
     P_FBLOCK,
     P_GUARD,
     P_KTE,
+    P_STRETCH,
     P_STROKE,
     P_WP,
+    STRETCH_FREE,
+    STRETCH_RUB,
 )
-from relev.model.simulation.kernel_parts import near_contact, piston_step, record_row
+from relev.model.simulation.kernel_parts import contact_changed, near_contact, newton_update, piston_step, record_row
 from relev.model.simulation.nonlinear_forces import nonlinear_forces
 
+# fastmath without "nnan"/"ninf": the finiteness check of each step must stay
+FAST = {"reassoc", "contract", "nsz"}
 
-@nb.njit(cache=True)
+
+@nb.njit(cache=True, fastmath=FAST)
 def run_steps(
     n_steps: int,
     h: float,
@@ -109,11 +116,15 @@ def run_steps(
     state and are updated in place. ``stats`` accumulates Newton iterations
     (total, max) and, per TDB (:data:`N_TDB_STATS` slots),
     time in contact, last and first contact time, peak contact force and the
-    peak of the first contact episode, resolved at every step. With
-    ``par[P_GUARD] > 0`` the run stops with ``NEAR_CONTACT`` after the first
-    step that ends :func:`near_contact`. ``exo``, ``u_add``, ``p_ext`` and
+    peak of the first contact episode, resolved at every step. A free
+    stretch (``par[P_STRETCH]``) stops with ``NEAR_CONTACT`` after the first
+    step that ends :func:`near_contact`, a rub stretch with
+    ``CONTACT_CHANGED`` after the first step that ends
+    :func:`contact_changed` on the TDBs in contact at the start, both with
+    the guard ``par[P_GUARD]``. ``exo``, ``u_add``, ``p_ext`` and
     ``follow`` are tabulated at ``n_steps + 1`` instants (start included).
-    ``dia`` holds mass, damping and circulatory matrices in diagonal storage;
+    ``dia`` holds mass, damping (with the gyroscopic part), circulatory and
+    damping (without it) matrices in diagonal storage;
     ``blk_*`` are the block factors of ``S`` (empty to use ``sinv`` instead);
     ``zt`` is ``(S^-1 B)'``; ``y_idx, y_val`` and ``e_idx, e_val`` are the
     sparse rows of the output map and the columns of the exogenous force
@@ -129,6 +140,7 @@ def run_steps(
     mass = dia[0]
     damp = dia[1]
     circ = dia[2]
+    damp0 = dia[3]
     do_energy = par[P_ENERGY] != 0.0
     a0 = 4.0 / (h * h)
     a1 = 2.0 / h
@@ -155,9 +167,12 @@ def run_steps(
     y = np.empty(ny)
     yd = np.empty(ny)
     fnew = f_nl.copy()
+    f_prev = f_nl.copy()
     fres = np.empty(m)
     jac_y = np.zeros((m, ny))
     jac = np.empty((m, m))
+    pos = np.empty(m, dtype=np.int64)
+    rhs_a = np.empty(m)
     lam_new = lam.copy()
     cur_new = cur.copy()
     usat_new = usat.copy()
@@ -194,6 +209,8 @@ def run_steps(
     n_rec = 0
     amb_limit = par[P_AMB_LIMIT]
     guard = par[P_GUARD]
+    stretch = par[P_STRETCH]
+    held = lam > 0.0
     for k in range(n_steps):
         t1 = t0 + (k + 1) * h
         # --- TDB pistons: follow law on the rotor position at the step start
@@ -244,7 +261,9 @@ def run_steps(
             u0[kx] = u + u_add[k + 1, kx]
             ug[kx] = g
             ibase[kx] = act_a * cur[kx] + act_b * usat[kx]
-        # --- Newton on the nonlinear forces
+        # --- Newton on the nonlinear forces, from their linear extrapolation
+        for c in range(m):
+            fnew[c] = 2.0 * f_nl[c] - f_prev[c]
         converged = False
         it_count = 0
         for it in range(40):
@@ -255,7 +274,9 @@ def run_steps(
                     s += w[r, c] * fnew[c]
                 y[r] = s
                 yd[r] = a1 * (s - y_old[r]) - yd_old[r]
-            nonlinear_forces(y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new)
+            nonlinear_forces(
+                y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam_new, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new
+            )
             err = 0.0
             scale = 1.0
             for c in range(m):
@@ -265,29 +286,8 @@ def run_steps(
             if err <= newton_tol * scale:
                 converged = True
                 break
-            # dF/dy is sparse: an AMB force depends on its own axis only, a
-            # contact force on the rotor and TDB positions at that TDB.
-            for r in range(n_ax):
-                d = jac_y[r, r]
-                for c in range(m):
-                    jac[r, c] = (1.0 if r == c else 0.0) - d * w[r, c]
-            for j in range(n_tdb):
-                ir = n_ax + 2 * j
-                it = n_ax + 2 * n_tdb + 2 * j
-                for rr in range(2):
-                    r = n_ax + 2 * j + rr
-                    for c in range(m):
-                        s = (
-                            jac_y[r, ir] * w[ir, c]
-                            + jac_y[r, ir + 1] * w[ir + 1, c]
-                            + jac_y[r, it] * w[it, c]
-                            + jac_y[r, it + 1] * w[it + 1, c]
-                        )
-                        jac[r, c] = (1.0 if r == c else 0.0) - s
-            if not small_solve(jac, fres):
+            if not newton_update(jac_y, w, lam_new, n_ax, fres, fnew, jac, pos, rhs_a):
                 break
-            for c in range(m):
-                fnew[c] -= fres[c]
         stats[0] += it_count
         if it_count > stats[1]:
             stats[1] = it_count
@@ -301,16 +301,19 @@ def run_steps(
             if fc != 0.0:
                 for i in range(n):
                     qn[i] += zt[c, i] * fc
-        finite = True
+        # one sum is non-finite when any term is
+        total = 0.0
+        w_grav = 0.0
         for i in range(n):
-            vn[i] = a1 * (qn[i] - q[i]) - v[i]
-            anew = a0 * (qn[i] - q[i]) - a2 * v[i] - a[i]
-            if not (math.isfinite(qn[i]) and math.isfinite(anew)):
-                finite = False
-            tmp[i] = qn[i] - q[i]
+            dq = qn[i] - q[i]
+            vn[i] = a1 * dq - v[i]
+            anew = a0 * dq - a2 * v[i] - a[i]
+            total += qn[i] + anew
+            w_grav += f_grav[i] * dq
+            tmp[i] = dq
             tmp2[i] = 0.5 * (vn[i] + v[i])
             a[i] = anew
-        if not finite:
+        if not math.isfinite(total):
             return NONFINITE, k, n_rec
         # --- work terms, trapezoidal averages (exact energy identity of Newmark)
         for e in range(n_exo):
@@ -329,10 +332,7 @@ def run_steps(
             else:
                 acc[E_DIST] += dw
         if do_energy:
-            s = 0.0
-            for i in range(n):
-                s += f_grav[i] * tmp[i]
-            acc[E_GRAV] += s
+            acc[E_GRAV] += w_grav
         for kx in range(n_ax):
             acc[E_AMB] += 0.5 * (f_nl[kx] + fnew[kx]) * (y[kx] - y_old[kx])
         for j in range(n_tdb):
@@ -346,7 +346,8 @@ def run_steps(
                 acc[E_FRIC] += (ftot - fnor) * dd
                 acc[E_PISTON] += 0.5 * (fat_old[2 * j + d] + fat_new[2 * j + d]) * (y[it + d] - y_old[it + d])
         if do_energy:
-            acc[E_DISS] += h * dia_quad(damp, tmp2, tmp2, bw)
+            # the gyroscopic part is skew: it does no work
+            acc[E_DISS] += h * dia_quad_sym(damp0, tmp2, bw)
             for i in range(n):
                 tmp2[i] = 0.5 * (qn[i] + q[i])
             acc[E_CIRC] -= dia_quad(circ, tmp2, tmp, bw)
@@ -360,6 +361,7 @@ def run_steps(
             cur[kx] = cur_new[kx]
             usat[kx] = usat_new[kx]
         for c in range(m):
+            f_prev[c] = f_nl[c]
             f_nl[c] = fnew[c]
         for j in range(n_tdb):
             lam[j] = lam_new[j]
@@ -394,6 +396,8 @@ def run_steps(
                 command[kx] = u0[kx] + ug[kx] * y[kx]
             record_row(rec[n_rec], t1, y, lam, f_nl, cur, command, u_add[k + 1], piston, demand, fat_old, out_rows, q, it_count)
             n_rec += 1
-        if guard > 0.0 and near_contact(y, yd, lam, n_ax, par[P_CT], guard, h):
+        if stretch == STRETCH_FREE and near_contact(y, yd, lam, n_ax, par[P_CT], guard, h):
             return NEAR_CONTACT, k + 1, n_rec
+        if stretch == STRETCH_RUB and contact_changed(y, yd, lam, held, n_ax, par[P_CT], guard, h):
+            return CONTACT_CHANGED, k + 1, n_rec
     return OK, n_steps, n_rec

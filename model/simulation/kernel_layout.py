@@ -4,8 +4,8 @@ status codes (:mod:`relev.model.simulation.kernel`)."""
 
 # layout of the parameter vector ``par``
 P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)
-P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY, P_GUARD = range(9, 18)
-N_PAR = 18
+P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY, P_GUARD, P_STRETCH = range(9, 19)
+N_PAR = 19
 
 # energy accumulator slots
 E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
@@ -16,5 +16,9 @@ N_ENERGY = 9
 # (0 before it, 1 in it, 2 after it)
 N_TDB_STATS = 6
 
+# kinds of stretch (``par[P_STRETCH]``): every step taken; a free stretch,
+# ended near contact; a rub stretch, ended where the contacts change
+STRETCH_ALL, STRETCH_FREE, STRETCH_RUB = 0, 1, 2
+
 # status codes
-OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED, NEAR_CONTACT = 0, 1, 2, 3, 4
+OK, NEWTON_FAILED, NONFINITE, AMB_GAP_EXCEEDED, NEAR_CONTACT, CONTACT_CHANGED = 0, 1, 2, 3, 4, 5

@@ -1,6 +1,7 @@
-"""Parts of the simulator's time step, compiled into it: the contact guard, the TDB pistons, the recorded row.
+"""Parts of the simulator's time step, compiled into it: the contact guards, the TDB pistons,
+the Newton update of the nonlinear forces, the recorded row.
 
-:func:`relev.model.simulation.kernel.run_steps` inlines the last two
+:func:`relev.model.simulation.kernel.run_steps` inlines the last three
 (``inline="always"``), so the step's arithmetic is what it would be written
 out in place.
 """
@@ -12,6 +13,8 @@ import math
 import numba as nb
 import numpy as np
 
+from relev.model.simulation.banded import small_solve
+
 
 @nb.njit(cache=True)
 def near_contact(y: np.ndarray, yd: np.ndarray, lam: np.ndarray, n_ax: int, clearance: float, guard: float, h: float) -> bool:
@@ -21,19 +24,38 @@ def near_contact(y: np.ndarray, yd: np.ndarray, lam: np.ndarray, n_ax: int, clea
     ``y`` and ``yd`` are the output map's values and rates: the axis
     displacements, then the rotor and the ring positions at each TDB.
     """
-    n_tdb = lam.shape[0]
-    for j in range(n_tdb):
-        if lam[j] > 0.0:
-            return True
-        ir = n_ax + 2 * j
-        it = n_ax + 2 * n_tdb + 2 * j
-        dx = y[ir] - y[it]
-        dy = y[ir + 1] - y[it + 1]
-        r = math.sqrt(dx * dx + dy * dy)
-        vr = ((yd[ir] - yd[it]) * dx + (yd[ir + 1] - yd[it + 1]) * dy) / max(r, 1e-300)
-        if clearance - r < guard + 4.0 * h * max(vr, 0.0):
+    for j in range(lam.shape[0]):  # noqa: SIM110 (numba compiles the loop, not a generator)
+        if lam[j] > 0.0 or gap_closing(y, yd, j, lam.shape[0], n_ax, clearance, guard, h):
             return True
     return False
+
+
+@nb.njit(cache=True)
+def contact_changed(
+    y: np.ndarray, yd: np.ndarray, lam: np.ndarray, held: np.ndarray, n_ax: int, clearance: float, guard: float, h: float
+) -> bool:
+    """Whether a TDB in ``held`` (in contact at a stretch's start) has left
+    contact, or one not in it has come within the guard of
+    :func:`near_contact`."""
+    for j in range(lam.shape[0]):
+        if held[j]:
+            if lam[j] <= 0.0:
+                return True
+        elif lam[j] > 0.0 or gap_closing(y, yd, j, lam.shape[0], n_ax, clearance, guard, h):
+            return True
+    return False
+
+
+@nb.njit(cache=True, inline="always")
+def gap_closing(y: np.ndarray, yd: np.ndarray, j: int, n_tdb: int, n_ax: int, clearance: float, guard: float, h: float) -> bool:
+    """Whether TDB ``j``'s gap is below ``guard`` plus four steps ``h`` of the rotor's approach speed."""
+    ir = n_ax + 2 * j
+    it = n_ax + 2 * n_tdb + 2 * j
+    dx = y[ir] - y[it]
+    dy = y[ir + 1] - y[it + 1]
+    r = math.sqrt(dx * dx + dy * dy)
+    vr = ((yd[ir] - yd[it]) * dx + (yd[ir + 1] - yd[it + 1]) * dy) / max(r, 1e-300)
+    return clearance - r < guard + 4.0 * h * max(vr, 0.0)
 
 
 @nb.njit(cache=True, inline="always")
@@ -89,6 +111,65 @@ def piston_step(
             fya += fa * ey
         fat_new[2 * j] = fxa
         fat_new[2 * j + 1] = fya
+
+
+@nb.njit(cache=True, inline="always")
+def newton_update(
+    jac_y: np.ndarray,
+    w: np.ndarray,
+    lam: np.ndarray,
+    n_ax: int,
+    fres: np.ndarray,
+    fnew: np.ndarray,
+    jac: np.ndarray,
+    pos: np.ndarray,
+    rhs: np.ndarray,
+) -> bool:
+    """One Newton update of the nonlinear forces ``fnew`` from the residual ``fres = fnew - F``.
+
+    The Jacobian is ``I - (dF/dy) W`` with ``W`` the condensed compliance ``w``. ``dF/dy``
+    (``jac_y``) is sparse: an AMB force depends on its own axis only, a contact force on the
+    rotor and ring positions at its TDB. A TDB out of contact (``lam`` zero) has a force of
+    zero, so its two rows are those of the identity and its update is its residual; the rest
+    is solved on the AMB axes and the TDBs in contact only (``pos``: each force's place in
+    that system, -1 for the others). False if singular.
+    """
+    m = fnew.shape[0]
+    n_tdb = lam.shape[0]
+    na = 0
+    for c in range(m):
+        if c < n_ax or lam[(c - n_ax) // 2] > 0.0:
+            pos[c] = na
+            na += 1
+        else:
+            pos[c] = -1
+    for r in range(m):
+        ra = pos[r]
+        if ra < 0:
+            continue
+        if r >= n_ax:
+            j = (r - n_ax) // 2
+            ir = n_ax + 2 * j
+            it = n_ax + 2 * n_tdb + 2 * j
+        s = fres[r]
+        for c in range(m):
+            if r < n_ax:
+                g = jac_y[r, r] * w[r, c]
+            else:
+                g = jac_y[r, ir] * w[ir, c] + jac_y[r, ir + 1] * w[ir + 1, c]
+                g += jac_y[r, it] * w[it, c] + jac_y[r, it + 1] * w[it + 1, c]
+            jrc = (1.0 if r == c else 0.0) - g
+            if pos[c] < 0:
+                # an inactive force's update is known: move it to the right-hand side
+                s -= jrc * fres[c]
+            else:
+                jac[ra, pos[c]] = jrc
+        rhs[ra] = s
+    if not small_solve(jac[:na, :na], rhs[:na]):
+        return False
+    for c in range(m):
+        fnew[c] -= fres[c] if pos[c] < 0 else rhs[pos[c]]
+    return True
 
 
 @nb.njit(cache=True, inline="always")

@@ -5,11 +5,16 @@ Examples
 >>> opts = SimOptions(step_s=5e-6, record_every=10).with_free_step(2e-5)
 >>> opts.free_ratio(), opts.record_every
 (4, 12)
+>>> opts = SimOptions.adaptive()
+>>> opts.step_s, opts.free_step_s, opts.rub_step_s, opts.record_every
+(5e-06, 4e-05, 1e-05, 24)
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -43,7 +48,16 @@ class SimOptions:
         Gap (m) below which ``step_s`` is used.
     contact_chunk_s
         Length (s) of the stretches of ``step_s`` steps between two checks
-        for the free step.
+        for the free step and for the rub step.
+    rub_step_s
+        Step (s) in a sustained contact, a whole multiple of ``step_s``;
+        ``None`` keeps ``step_s``. After a ``contact_chunk_s`` stretch of
+        ``step_s`` steps in which every TDB was either in contact at every
+        step or clear of contact at every step, with at least one in contact,
+        the rub step is taken until a TDB in contact leaves it or a TDB clear
+        of contact comes within ``guard_m`` (as for the free step); then
+        ``step_s`` again. Impacts and bouncing are so stepped at ``step_s``,
+        a persistent rub at ``rub_step_s``.
     """
 
     step_s: float = 1.0e-5
@@ -60,22 +74,43 @@ class SimOptions:
     free_step_s: float | None = None
     guard_m: float = 50e-6
     contact_chunk_s: float = 2e-3
+    rub_step_s: float | None = None
 
-    def with_free_step(self, free_step_s: float | None) -> SimOptions:
-        """These options with a free step (s; None: a fixed step), the samples
-        every whole number of free steps at or above ``record_every``."""
-        if free_step_s is None:
-            return self
-        ratio = max(1, round(free_step_s / self.step_s))
-        return replace(self, free_step_s=free_step_s, record_every=-(-self.record_every // ratio) * ratio)
+    @classmethod
+    def adaptive(cls, free_step_s: float | None = 4e-5, rub_step_s: float | None = 1e-5, **fields: Any) -> SimOptions:
+        """The step scheme of ``relev simulate``: 5e-6 s at contact onsets, impacts and
+        bouncing, ``rub_step_s`` in a sustained rub, ``free_step_s`` clear of contact
+        (None: 5e-6 s there too), samples every 0.1 ms or the whole number of free and
+        rub steps above it; ``fields`` set any other option.
+
+        ``benchmarks/simulator_accuracy.py`` measures it against a 2.5e-6 s reference,
+        ``benchmarks/simulator.py`` and ``benchmarks/ross_rubbing.py`` its speed.
+        """
+        return cls(step_s=5e-6, record_every=20, **fields).with_free_step(free_step_s, rub_step_s)
+
+    def with_free_step(self, free_step_s: float | None, rub_step_s: float | None = None) -> SimOptions:
+        """These options with a free step and a rub step (s; None: ``step_s``),
+        the samples every whole number of free and rub steps at or above
+        ``record_every``."""
+        opts = replace(self, free_step_s=free_step_s, rub_step_s=rub_step_s)
+        ratio = math.lcm(*(max(1, round(x / self.step_s)) for x in (free_step_s, rub_step_s) if x is not None))
+        return replace(opts, record_every=-(-self.record_every // ratio) * ratio)
 
     def free_ratio(self) -> int:
         """Free steps per ``step_s`` (1 for a fixed step)."""
-        if self.free_step_s is None:
+        return self._ratio("free_step_s")
+
+    def rub_ratio(self) -> int:
+        """Rub steps per ``step_s`` (1 for a fixed step)."""
+        return self._ratio("rub_step_s")
+
+    def _ratio(self, name: str) -> int:
+        step = getattr(self, name)
+        if step is None:
             return 1
-        ratio = round(self.free_step_s / self.step_s)
-        if ratio < 1 or abs(ratio * self.step_s - self.free_step_s) > 1e-9 * self.free_step_s:
-            raise ValueError(f"free_step_s = {self.free_step_s:g} s is not a whole multiple of step_s = {self.step_s:g} s")
+        ratio = round(step / self.step_s)
+        if ratio < 1 or abs(ratio * self.step_s - step) > 1e-9 * step:
+            raise ValueError(f"{name} = {step:g} s is not a whole multiple of step_s = {self.step_s:g} s")
         if self.record_every % ratio:
-            raise ValueError(f"record_every = {self.record_every} is not a multiple of free_step_s / step_s = {ratio}")
+            raise ValueError(f"record_every = {self.record_every} is not a multiple of {name} / step_s = {ratio}")
         return ratio

@@ -28,6 +28,7 @@ Examples
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from typing import Any
@@ -42,13 +43,14 @@ from relev.model.simulation.assembly import SimModel, discrete_controller
 from relev.model.simulation.energy import energy_audit, stored_energy
 from relev.model.simulation.feedback import FeedbackLoop, Layout
 from relev.model.simulation.inputs import SimSetup
-from relev.model.simulation.kernel_parts import near_contact
+from relev.model.simulation.kernel_parts import gap_closing, near_contact
 from relev.model.simulation.nonlinear_forces import hertz_energy
 from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
 from relev.model.simulation.state import SimState, initial_state
 from relev.model.simulation.step_tables import (
     Factor,
+    exo_distribution,
     exo_groups,
     exo_tables,
     input_tables,
@@ -101,7 +103,8 @@ def simulate(
     n_total = round((t_end - t_start) / h)
     chunk = max(1, round(opt.chunk_s / h))
     ratio = opt.free_ratio()
-    contact_chunk = max(ratio, round(opt.contact_chunk_s / h / ratio) * ratio)
+    grid = math.lcm(ratio, opt.rub_ratio())
+    contact_chunk = max(grid, round(opt.contact_chunk_s / h / grid) * grid)
     n_rec_max = n_total // opt.record_every + 2
     ny, m = sm.ymat.shape[0], sm.bnl.shape[1]
     n_cols = 1 + ny + sm.n_tdb + m + 3 * sm.n_axes + 6 * sm.n_tdb + sm.out_rows.shape[0] + 1
@@ -114,10 +117,10 @@ def simulate(
     e_start = stored_energy(sm, st) + law_e0
     state0 = st.copy()
     facs: dict[int, Factor] = {}
-    ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio}}
+    ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio, opt.rub_ratio()}}
     y_idx, y_val = sparse_rows(sm.ymat)
     groups = exo_groups(setup)
-    e_pattern: tuple[np.ndarray, np.ndarray] | None = None
+    e_pattern = sparse_rows(exo_distribution(sm, setup).T)
     status, message = KL.OK, ""
     done = 0
     n_rec = 0
@@ -129,20 +132,24 @@ def simulate(
     if snap_steps and snap_steps[0] == 0:
         snapshots.append(st.copy())
         snap_steps.pop(0)
-    free = ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h)
+    ratios = {KL.STRETCH_ALL: 1, KL.STRETCH_FREE: ratio, KL.STRETCH_RUB: opt.rub_ratio()}
+    adaptive = ratio > 1 or ratios[KL.STRETCH_RUB] > 1
+    # STRETCH_ALL: in or near contact, at step_s
+    mode = KL.STRETCH_FREE if ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h) else KL.STRETCH_ALL
     loop = _feedback_loop(sm, setup, opt)
     wall0 = time.perf_counter()
     while done < n_total:
         # a fixed step keeps the long chunks (and their rounding: y is taken from q at each chunk start)
-        span = min(chunk if free or ratio == 1 else contact_chunk, n_total - done)
+        span = min(contact_chunk if adaptive and mode == KL.STRETCH_ALL else chunk, n_total - done)
         if snap_steps:
             span = min(span, snap_steps[0] - done)
-        # a free stretch starts on the free-step grid, so that samples stay evenly spaced
-        c = ratio if free and done % ratio == 0 and span >= ratio else 1
+        r = ratios[mode]
+        # a longer step starts on its own grid, so that samples stay evenly spaced
+        c = r if r > 1 and done % r == 0 and span >= r else 1
         if c > 1:
             n_steps = span // c
-        elif free and done % ratio:
-            n_steps = min(span, ratio - done % ratio)
+        elif r > 1 and done % r:
+            n_steps = min(span, r - done % r)
         else:
             n_steps = span
         hc = c * h
@@ -154,13 +161,11 @@ def simulate(
         fac = facs.get(c)
         if fac is None or abs(w_mid - fac.speed) > opt.speed_tolerance_rad_s:
             fac = facs[c] = linear_factor(sm, w_mid, hc)
-        exo, dist = exo_tables(sm, setup, t, theta, speed)
-        if e_pattern is None:
-            e_pattern = sparse_rows(dist.T)
+        exo = exo_tables(sm, setup, t, theta, speed)
         u_add, p_ext, follow = input_tables(sm, setup, t, theta)
         par = kernel_parameters(sm, law, opt, w_mid)
-        par[KL.P_GUARD] = opt.guard_m if c > 1 else 0.0
-        touched = float(np.sum(stats[2 :: KL.N_TDB_STATS]))
+        par[KL.P_STRETCH] = mode if c > 1 else KL.STRETCH_ALL
+        touched = stats[2 :: KL.N_TDB_STATS].copy()
         steps = nr = 0
         code = KL.OK
         if loop is not None:
@@ -215,11 +220,10 @@ def simulate(
             steps += k_steps
             nr += k_rec
         kernel_steps += steps
-        if code == KL.NEAR_CONTACT:
-            code, free = KL.OK, False
-        elif ratio > 1 and c == 1 and n_steps == span:
-            quiet = float(np.sum(stats[2 :: KL.N_TDB_STATS])) == touched
-            free = free or (quiet and not _near_contact(sm, st, opt.guard_m, ratio * h))
+        if code in (KL.NEAR_CONTACT, KL.CONTACT_CHANGED):
+            code, mode = KL.OK, KL.STRETCH_ALL
+        elif adaptive and mode == KL.STRETCH_ALL and n_steps == span:
+            mode = _next_stretch(sm, st, opt, stats[2 :: KL.N_TDB_STATS] - touched, span * h)
         steps *= c
         done += steps
         n_rec += nr
@@ -277,6 +281,23 @@ def _tdb_stats(stats: np.ndarray, j: int, simulated_s: float) -> dict[str, Any]:
     }
 
 
+def _next_stretch(sm: SimModel, st: SimState, opt: SimOptions, contact_s: np.ndarray, span_s: float) -> int:
+    """The stretch after ``span_s`` of steps at ``step_s`` in which the TDBs were in contact for
+    ``contact_s``: free if none touched and none is near; rub if each was in contact throughout or
+    not at all, at least one throughout, and those not at all are not near; else every step again."""
+    throughout = contact_s >= span_s * (1.0 - 1e-9)
+    untouched = contact_s == 0.0
+    if opt.free_ratio() > 1 and untouched.all() and not _near_contact(sm, st, opt.guard_m, opt.free_ratio() * opt.step_s):
+        return KL.STRETCH_FREE
+    if opt.rub_ratio() > 1 and throughout.any() and (throughout | untouched).all():
+        y, yd = sm.ymat @ st.q, sm.ymat @ st.v
+        h = opt.rub_ratio() * opt.step_s
+        ct = sm.rig.tdb.clearance_m
+        if not any(gap_closing(y, yd, j, sm.n_tdb, sm.n_axes, ct, opt.guard_m, h) for j in np.flatnonzero(untouched)):
+            return KL.STRETCH_RUB
+    return KL.STRETCH_ALL
+
+
 def _near_contact(sm: SimModel, st: SimState, guard_m: float, step_s: float) -> bool:
     """:func:`relev.model.simulation.kernel_parts.near_contact` of a state."""
     return bool(near_contact(sm.ymat @ st.q, sm.ymat @ st.v, st.lam, sm.n_axes, sm.rig.tdb.clearance_m, guard_m, step_s))
@@ -286,8 +307,8 @@ def _feedback_loop(sm: SimModel, setup: SimSetup, opt: SimOptions) -> FeedbackLo
     """The run's strategies on their sampled loop, or None without any."""
     if not setup.strategies:
         return None
-    if opt.free_ratio() > 1:
-        raise ValueError("feedback strategies run on a fixed step: leave SimOptions.free_step_s at None")
+    if opt.free_ratio() > 1 or opt.rub_ratio() > 1:
+        raise ValueError("feedback strategies run on a fixed step: leave SimOptions.free_step_s and rub_step_s at None")
     rig = sm.rig
     layout = Layout(
         tuple(sm.axis_names),

@@ -25,7 +25,7 @@ from relev.model.contact import HertzLaw
 from relev.model.linear_system import controlled_system
 from relev.model.simulation.assembly import SimModel
 from relev.model.simulation.inputs import SimSetup
-from relev.model.simulation.step_tables import exo_tables
+from relev.model.simulation.step_tables import exo_distribution, exo_tables
 
 
 @dataclass
@@ -103,8 +103,8 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
 
 
 def consistent_acceleration(sm: SimModel, setup: SimSetup, st: SimState, speed: float, theta: float) -> np.ndarray:
-    exo, dist = exo_tables(sm, setup, np.array([st.t_s]), np.array([theta]), np.array([speed]))
-    f = sm.f_grav * (1.0 if setup.gravity else 0.0) + dist @ exo[0] + sm.bnl @ st.f_nl
+    exo = exo_tables(sm, setup, np.array([st.t_s]), np.array([theta]), np.array([speed]))
+    f = sm.f_grav * (1.0 if setup.gravity else 0.0) + exo_distribution(sm, setup) @ exo[0] + sm.bnl @ st.f_nl
     kte, cte = sm.rig.tdb.support_stiffness_n_m, sm.rig.tdb.support_damping_n_s_m
     wp = 2 * np.pi * sm.rig.tdb.actuator_bandwidth_hz
     f[sm.tdb_dofs] += kte * st.piston + cte * wp * (st.demand - st.piston)

@@ -60,7 +60,9 @@ def linear_factor(sm: SimModel, speed: float, h: float) -> Factor:
     s = sm.newmark_matrix(speed, h)
     bw = sm.bandwidth(speed, h)
     zt = np.ascontiguousarray(np.linalg.solve(s, sm.bnl).T)
-    dia = np.stack([to_dia(sm.mass, bw), to_dia(sm.damping(speed), bw), to_dia(speed * sm.circulatory, bw)])
+    dia = np.stack(
+        [to_dia(sm.mass, bw), to_dia(sm.damping(speed), bw), to_dia(speed * sm.circulatory, bw), to_dia(sm.damping0, bw)]
+    )
     if bw <= 7 and s.shape[0] % 4 == 0:
         blocks = block_factor(s)
         sinv = np.zeros((1, 1))
@@ -90,36 +92,39 @@ def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float
     p[KL.P_OMEGA] = speed
     p[KL.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
     p[KL.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
+    p[KL.P_GUARD] = opt.guard_m
     return p
 
 
-def exo_tables(
-    sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Unbalance and disturbance forces on the step grid, and their distribution."""
+def exo_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """Unbalance and disturbance forces (N) on the step grid, one column each
+    (the columns of :func:`exo_distribution`)."""
     ub = setup.unbalance
-    bx, by = ub.distribution(sm.rotor)
     acc = setup.speed.acceleration(t)
     cols = []
-    dist_cols = []
     me = np.array(ub.masses_kg) * ub.radius_m
     for k in range(len(ub.disks)):
         ang = theta + ub.phases_rad[k]
         cols.append(me[k] * (speed**2 * np.cos(ang) + acc * np.sin(ang)))
         cols.append(me[k] * (speed**2 * np.sin(ang) - acc * np.cos(ang)))
-        dist_cols.append(bx[:, k])
-        dist_cols.append(by[:, k])
     for d in setup.disturbances:
-        fx, fy = d.force_xy(t, theta)
+        cols += d.force_xy(t, theta)
+    return np.column_stack(cols) if cols else np.zeros((len(t), 0))
+
+
+def exo_distribution(sm: SimModel, setup: SimSetup) -> np.ndarray:
+    """How each column of :func:`exo_tables` acts on the model's coordinates, ``(n, columns)``."""
+    bx, by = setup.unbalance.distribution(sm.rotor)
+    dist_cols = []
+    for k in range(bx.shape[1]):
+        dist_cols += [bx[:, k], by[:, k]]
+    for d in setup.disturbances:
         b = sm.rotor.translation_map(d.station)
-        cols += [fx, fy]
         dist_cols += [b[0], b[1]]
-    n_exo = len(cols)
-    table = np.column_stack(cols) if cols else np.zeros((len(t), 0))
-    dist = np.zeros((sm.n, n_exo))
-    if n_exo:
+    dist = np.zeros((sm.n, len(dist_cols)))
+    if dist_cols:
         dist[: sm.n_rotor] = np.column_stack(dist_cols)
-    return table, dist
+    return dist
 
 
 def input_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, ...]:

@@ -70,13 +70,26 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", help=f"scenario: {names_help('scenario')} (analysis/scenarios), or a TOML file")
     p.add_argument("--inputs", metavar="FILE", help="replay AMB/TDB input trajectories (CSV, MAT or NPZ) (default: none)")
     allow_other_rig(p, "--inputs")
-    p.add_argument("--step", type=positive_float, metavar="S", help="Newmark step, s (default: the simulator default)")
+    p.add_argument(
+        "--step",
+        type=positive_float,
+        metavar="S",
+        help="Newmark step, s: in and near contact, and throughout unless --free-step or --rub-step is given "
+        "(default: 5e-6 s, with a free step of 4e-5 s and a rub step of 1e-5 s)",
+    )
     p.add_argument(
         "--free-step",
         type=positive_float,
         metavar="S",
         help="a longer step while every TDB is clear of contact, a whole multiple of --step, s "
-        "(default: --step throughout; benchmarks/simulator_accuracy.py measures what it costs in accuracy)",
+        "(benchmarks/simulator_accuracy.py measures what it costs in accuracy)",
+    )
+    p.add_argument(
+        "--rub-step",
+        type=positive_float,
+        metavar="S",
+        help="a longer step in a sustained contact (every TDB in contact throughout or not at all), "
+        "a whole multiple of --step, s",
     )
     p.add_argument(
         "--contact-form",

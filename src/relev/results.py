@@ -69,7 +69,7 @@ def _scenarios(rig: str | None, root: Path, pdf: bool) -> dict[str, Any]:
     done = {}
     for name in RESULT_SCENARIOS:
         scen = load_scenario(name, r)
-        opts = SimOptions(progress_label=f"results {name}")
+        opts = SimOptions.adaptive(progress_label=f"results {name}")
         run = run_scenario(scen, r, rotor, opts)
         out = root / "scenarios"
         s = run.summary()

@@ -33,24 +33,34 @@ MAP_MAX_POINTS = 10_000
 """The largest ``relev map`` grid: beyond it a STEP is a typo, not a study (each point is a simulation)."""
 
 
-def sim_options(step: float | None, contact_form: str, progress: bool, label: str, free_step: float | None = None) -> SimOptions:
-    """The simulator options of a command (``step`` None: the simulator default).
+def sim_options(
+    step: float | None,
+    contact_form: str,
+    progress: bool,
+    label: str,
+    free_step: float | None = None,
+    rub_step: float | None = None,
+) -> SimOptions:
+    """The simulator options of a command.
 
-    With ``free_step`` (s) the samples are taken every whole number of free
-    steps nearest above the default sample interval.
+    With no step given, :meth:`SimOptions.adaptive`, with ``free_step`` and
+    ``rub_step`` (s) in place of its own where given. With ``step`` (s), that
+    step throughout, but for the free and rub steps given. The samples are
+    taken every whole number of free and rub steps nearest above the default
+    sample interval.
     """
-    base = SimOptions()
-    opts = SimOptions(
-        # "is None", not "or": a step of 0 is refused by the parser, never replaced by the default
-        step_s=base.step_s if step is None else step,
-        contact_form=contact_form,
-        progress=progress,
-        progress_label=label,
-    ).with_free_step(free_step)
-    try:
-        opts.free_ratio()
-    except ValueError as exc:
-        raise BadInput(f"--free-step: {exc}") from None
+    fields: dict[str, Any] = {"contact_form": contact_form, "progress": progress, "progress_label": label}
+    if step is None:
+        given = {"free_step_s": free_step, "rub_step_s": rub_step}
+        opts = SimOptions.adaptive(**{k: v for k, v in given.items() if v is not None}, **fields)
+    else:
+        # a step of 0 is refused by the parser
+        opts = SimOptions(step_s=step, **fields).with_free_step(free_step, rub_step)
+    for flag, check in (("--free-step", opts.free_ratio), ("--rub-step", opts.rub_ratio)):
+        try:
+            check()
+        except ValueError as exc:
+            raise BadInput(f"{flag}: {exc}") from None
     return opts
 
 
@@ -71,6 +81,7 @@ def run_simulate(
     allow_other_rig: bool = False,
     step: float | None = None,
     free_step: float | None = None,
+    rub_step: float | None = None,
     contact_form: str = "standard",
     reduced: bool = False,
     ensemble: int = 1,
@@ -95,7 +106,7 @@ def run_simulate(
         extra.append(tr.to_table())
         meta["inputs_file"] = str(inputs)
         meta["inputs_metadata"] = tr.metadata
-    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}", free_step)
+    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}", free_step, rub_step)
     o = out_dir(out) / sc.name
     rotor = build_rotor(r)
     if reduced:
@@ -127,6 +138,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
             allow_other_rig=args.allow_other_rig,
             step=args.step,
             free_step=args.free_step,
+            rub_step=args.rub_step,
             contact_form=args.contact_form,
             reduced=args.reduced,
             ensemble=args.ensemble,
