@@ -5,14 +5,15 @@ Run: ``python benchmarks/simulator.py [--repeats N] [--scenario NAME] [--json]``
 Reports, for the full FE model, the median wall time per simulated second
 over ``--repeats`` runs alternated in one process (the JIT compile is done
 first and timed apart), the number of steps, the cost per step, the ratio to
-the CLI default (a fixed 1e-5 s step, energy audit on) and to the 0.34 s/s
-of a compiled Newmark prototype of the same model, for each lever:
+the CLI default (``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a
+held rub, 4e-5 s clear of contact, energy audit on) and to the 0.34 s/s of a
+compiled Newmark prototype of the same model, for each lever:
 
 * the energy audit, on and off;
 * the step: fixed 1e-5 s, 2e-5 s and 5e-6 s;
 * the free step (``SimOptions.free_step_s``): 4e-5 s clear of contact with
-  1e-5 s in and near it, and 2e-5 s with 5e-6 s (the pair that keeps the
-  first impact within 0.3 %);
+  1e-5 s or 5e-6 s in and near it, and 2e-5 s with 5e-6 s;
+* the rub step (``SimOptions.rub_step_s``): the CLI default without it;
 * the feedback interface (:mod:`relev.model.simulation.feedback`): the
   scenario's strategies run as sampled strategies at 20 kHz and 10 kHz
   (:func:`relev.analysis.sampled_strategies.as_sampled`) instead of the
@@ -44,20 +45,22 @@ from relev.model.simulation.feedback import Command
 from relev.model.simulation.runner import SimOptions, simulate
 
 PROTOTYPE_S_PER_S = 0.34
-# (step s, free step s or None, energy audit, strategies); the first is the CLI default.
-# strategies: "kernel" (the kernel's per-step law), "sampled R" (as_sampled at R Hz),
-# "idle" (the kernel's law plus a strategy at 20 kHz that commands nothing)
+# (step s, free step s or None, rub step s or None, energy audit, strategies); the first is
+# the CLI default. strategies: "kernel" (the kernel's per-step law), "sampled R" (as_sampled
+# at R Hz, on a fixed step), "idle" (the kernel's law plus a strategy at 20 kHz that commands nothing)
 CONFIGS = (
-    (1e-5, None, True, "kernel"),
-    (1e-5, None, False, "kernel"),
-    (2e-5, None, True, "kernel"),
-    (5e-6, None, True, "kernel"),
-    (1e-5, 4e-5, True, "kernel"),
-    (1e-5, 4e-5, False, "kernel"),
-    (5e-6, 2e-5, True, "kernel"),
-    (1e-5, None, True, "sampled 20000"),
-    (1e-5, None, True, "sampled 10000"),
-    (1e-5, None, True, "idle"),
+    (5e-6, 4e-5, 1e-5, True, "kernel"),
+    (5e-6, 4e-5, 1e-5, False, "kernel"),
+    (5e-6, 4e-5, None, True, "kernel"),
+    (1e-5, None, None, True, "kernel"),
+    (1e-5, None, None, False, "kernel"),
+    (2e-5, None, None, True, "kernel"),
+    (5e-6, None, None, True, "kernel"),
+    (1e-5, 4e-5, None, True, "kernel"),
+    (5e-6, 2e-5, None, True, "kernel"),
+    (1e-5, None, None, True, "sampled 20000"),
+    (1e-5, None, None, True, "sampled 10000"),
+    (1e-5, None, None, True, "idle"),
 )
 RECORD_S = 1e-4
 
@@ -93,29 +96,30 @@ def main() -> None:
     rotor = build_rotor(rig)
     sc = load_scenario(args.scenario, rig)
     t0 = time.perf_counter()
-    run_scenario(sc, rig, rotor, SimOptions(progress=False))
+    run_scenario(sc, rig, rotor, SimOptions.adaptive(progress=False))
     first = time.perf_counter() - t0
     rows = []
     walls: dict[tuple, list[float]] = {c: [] for c in CONFIGS}
     last = {}
     for _ in range(args.repeats):
         for c in CONFIGS:
-            step, free, audit, strategies = c
-            # samples every 0.1 ms, or the whole number of free steps above it
+            step, free, rub, audit, strategies = c
+            # samples every 0.1 ms, or the whole number of free and rub steps above it
             opt = SimOptions(step_s=step, record_every=round(RECORD_S / step), energy_audit=audit, progress=False)
-            opt = opt.with_free_step(free)
+            opt = opt.with_free_step(free, rub)
             done = run(sc, rig, rotor, opt, strategies)
             walls[c].append(done.result.wall_time_s / done.result.simulated_time_s)
             last[c] = done
     default = statistics.median(walls[CONFIGS[0]])
     for c in CONFIGS:
-        step, free, audit, strategies = c
+        step, free, rub, audit, strategies = c
         r = last[c].result
         med = statistics.median(walls[c])
         rows.append(
             {
                 "step_s": step,
                 "free_step_s": free,
+                "rub_step_s": rub,
                 "energy_audit": audit,
                 "strategies": strategies,
                 "median_wall_per_simulated_s": med,
@@ -144,11 +148,14 @@ def main() -> None:
         return
     print(f"{sc.name} on the full model ({rotor.n_dof} rotor DOF); first run incl. JIT {first:.1f} s")
     print(f"run status: {rows[0]['run_status']} ({rows[0]['simulated_s']:.3f} s simulated)")
-    print("step (s)  free (s)  audit  strategies     median s/s  [min, max]       steps/s  us/step  x default  x proto  outcome")
+    print(
+        "step (s)  free (s)  rub (s)  audit  strategies     median s/s  [min, max]       steps/s  us/step  x default  "
+        "x proto  outcome"
+    )
     for r in rows:
-        free = f"{r['free_step_s']:.0e}" if r["free_step_s"] else "-    "
+        free, rub = (f"{r[k]:.0e}" if r[k] else "-    " for k in ("free_step_s", "rub_step_s"))
         print(
-            f"{r['step_s']:.0e}   {free}     {'on ' if r['energy_audit'] else 'off'}    {r['strategies']:13s}  "
+            f"{r['step_s']:.0e}   {free}     {rub}    {'on ' if r['energy_audit'] else 'off'}    {r['strategies']:13s}  "
             f"{r['median_wall_per_simulated_s']:.3f}"
             f"   [{r['min']:.3f}, {r['max']:.3f}]   {r['steps_per_simulated_s']:7.0f}  {r['cost_per_step_us']:6.2f}"
             f"   {r['ratio_to_default']:7.2f}    {r['ratio_to_prototype']:7.2f}   {r['outcome']}"

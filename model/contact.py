@@ -62,7 +62,6 @@ def invert(s: float, a: float, b: float, guess: float) -> float:
         return f_hi
     lo = -745.0
     hi = math.log(f_hi)
-    lb = math.log(b)
     # h(f) ~ a f (C0 + ln(b/f)): a first estimate from one fixed-point step.
     if guess > 0.0 and guess < f_hi:
         x = math.log(guess)
@@ -70,18 +69,16 @@ def invert(s: float, a: float, b: float, guess: float) -> float:
         f0 = s / (a * (C0 + math.log(b * a / s)))
         x = math.log(min(max(f0, 1e-300), 0.5 * f_hi))
     for _ in range(60):
-        # with x = ln f, ln(b/f) = ln b - x: one exp per iteration, no log
         f = math.exp(x)
-        g = a * f * (C0 + lb - x) - s
+        g = compliance(f, a, b) - s
         if g > 0.0:
             hi = x
         else:
             lo = x
-        dg = a * f * (C0 - 1.0 + lb - x)
-        xn = x - g / dg if dg > 0.0 else 0.5 * (lo + hi)
-        # a converged Newton step may land on the bracket's end by rounding: accept it
-        # before the bracket test, or bisection would creep down to the tolerance
-        if abs(xn - x) >= 1e-13 and not (lo < xn < hi):
+        dg = compliance_slope(f, a, b) * f
+        step = g / dg if dg > 0.0 else 0.0
+        xn = x - step
+        if not (lo < xn < hi) or dg <= 0.0:
             xn = 0.5 * (lo + hi)
         if abs(xn - x) < 1e-13:
             x = xn

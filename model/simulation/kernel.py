@@ -57,11 +57,8 @@ from relev.model.simulation.kernel_layout import (
 from relev.model.simulation.kernel_parts import contact_changed, near_contact, newton_update, piston_step, record_row
 from relev.model.simulation.nonlinear_forces import nonlinear_forces
 
-# fastmath without "nnan"/"ninf": the finiteness check of each step must stay
-FAST = {"reassoc", "contract", "nsz"}
 
-
-@nb.njit(cache=True, fastmath=FAST)
+@nb.njit(cache=True)
 def run_steps(
     n_steps: int,
     h: float,
@@ -167,12 +164,9 @@ def run_steps(
     y = np.empty(ny)
     yd = np.empty(ny)
     fnew = f_nl.copy()
-    f_prev = f_nl.copy()
     fres = np.empty(m)
     jac_y = np.zeros((m, ny))
     jac = np.empty((m, m))
-    pos = np.empty(m, dtype=np.int64)
-    rhs_a = np.empty(m)
     lam_new = lam.copy()
     cur_new = cur.copy()
     usat_new = usat.copy()
@@ -261,9 +255,7 @@ def run_steps(
             u0[kx] = u + u_add[k + 1, kx]
             ug[kx] = g
             ibase[kx] = act_a * cur[kx] + act_b * usat[kx]
-        # --- Newton on the nonlinear forces, from their linear extrapolation
-        for c in range(m):
-            fnew[c] = 2.0 * f_nl[c] - f_prev[c]
+        # --- Newton on the nonlinear forces
         converged = False
         it_count = 0
         for it in range(40):
@@ -274,9 +266,7 @@ def run_steps(
                     s += w[r, c] * fnew[c]
                 y[r] = s
                 yd[r] = a1 * (s - y_old[r]) - yd_old[r]
-            nonlinear_forces(
-                y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam_new, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new
-            )
+            nonlinear_forces(y, yd, n_ax, n_tdb, u0, ug, ibase, act_b, lam, par, fres, jac_y, lam_new, cur_new, usat_new, fn_new)
             err = 0.0
             scale = 1.0
             for c in range(m):
@@ -286,7 +276,7 @@ def run_steps(
             if err <= newton_tol * scale:
                 converged = True
                 break
-            if not newton_update(jac_y, w, lam_new, n_ax, fres, fnew, jac, pos, rhs_a):
+            if not newton_update(jac_y, w, n_ax, n_tdb, fres, fnew, jac):
                 break
         stats[0] += it_count
         if it_count > stats[1]:
@@ -361,7 +351,6 @@ def run_steps(
             cur[kx] = cur_new[kx]
             usat[kx] = usat_new[kx]
         for c in range(m):
-            f_prev[c] = f_nl[c]
             f_nl[c] = fnew[c]
         for j in range(n_tdb):
             lam[j] = lam_new[j]

@@ -115,60 +115,37 @@ def piston_step(
 
 @nb.njit(cache=True, inline="always")
 def newton_update(
-    jac_y: np.ndarray,
-    w: np.ndarray,
-    lam: np.ndarray,
-    n_ax: int,
-    fres: np.ndarray,
-    fnew: np.ndarray,
-    jac: np.ndarray,
-    pos: np.ndarray,
-    rhs: np.ndarray,
+    jac_y: np.ndarray, w: np.ndarray, n_ax: int, n_tdb: int, fres: np.ndarray, fnew: np.ndarray, jac: np.ndarray
 ) -> bool:
-    """One Newton update of the nonlinear forces ``fnew`` from the residual ``fres = fnew - F``.
+    """One Newton update of the nonlinear forces ``fnew`` from the residual ``fres = fnew - F``
+    (``fres`` is overwritten); False if the Jacobian is singular.
 
-    The Jacobian is ``I - (dF/dy) W`` with ``W`` the condensed compliance ``w``. ``dF/dy``
+    The Jacobian is ``I - (dF/dy) W`` with ``W`` the condensed compliance ``w``; ``dF/dy``
     (``jac_y``) is sparse: an AMB force depends on its own axis only, a contact force on the
-    rotor and ring positions at its TDB. A TDB out of contact (``lam`` zero) has a force of
-    zero, so its two rows are those of the identity and its update is its residual; the rest
-    is solved on the AMB axes and the TDBs in contact only (``pos``: each force's place in
-    that system, -1 for the others). False if singular.
+    rotor and ring positions at its TDB.
     """
     m = fnew.shape[0]
-    n_tdb = lam.shape[0]
-    na = 0
-    for c in range(m):
-        if c < n_ax or lam[(c - n_ax) // 2] > 0.0:
-            pos[c] = na
-            na += 1
-        else:
-            pos[c] = -1
-    for r in range(m):
-        ra = pos[r]
-        if ra < 0:
-            continue
-        if r >= n_ax:
-            j = (r - n_ax) // 2
-            ir = n_ax + 2 * j
-            it = n_ax + 2 * n_tdb + 2 * j
-        s = fres[r]
+    for r in range(n_ax):
+        d = jac_y[r, r]
         for c in range(m):
-            if r < n_ax:
-                g = jac_y[r, r] * w[r, c]
-            else:
-                g = jac_y[r, ir] * w[ir, c] + jac_y[r, ir + 1] * w[ir + 1, c]
-                g += jac_y[r, it] * w[it, c] + jac_y[r, it + 1] * w[it + 1, c]
-            jrc = (1.0 if r == c else 0.0) - g
-            if pos[c] < 0:
-                # an inactive force's update is known: move it to the right-hand side
-                s -= jrc * fres[c]
-            else:
-                jac[ra, pos[c]] = jrc
-        rhs[ra] = s
-    if not small_solve(jac[:na, :na], rhs[:na]):
+            jac[r, c] = (1.0 if r == c else 0.0) - d * w[r, c]
+    for j in range(n_tdb):
+        ir = n_ax + 2 * j
+        it = n_ax + 2 * n_tdb + 2 * j
+        for rr in range(2):
+            r = n_ax + 2 * j + rr
+            for c in range(m):
+                s = (
+                    jac_y[r, ir] * w[ir, c]
+                    + jac_y[r, ir + 1] * w[ir + 1, c]
+                    + jac_y[r, it] * w[it, c]
+                    + jac_y[r, it + 1] * w[it + 1, c]
+                )
+                jac[r, c] = (1.0 if r == c else 0.0) - s
+    if not small_solve(jac, fres):
         return False
     for c in range(m):
-        fnew[c] -= fres[c] if pos[c] < 0 else rhs[pos[c]]
+        fnew[c] -= fres[c]
     return True
 
 
