@@ -82,14 +82,14 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
         type=positive_float,
         metavar="S",
         help="a longer step while every TDB is clear of contact, a whole multiple of --step, s "
-        "(benchmarks/simulator_accuracy.py measures what it costs in accuracy)",
+        "(default: 4e-5 s without --step, none with it; benchmarks/simulator_accuracy.py measures what it costs in accuracy)",
     )
     p.add_argument(
         "--rub-step",
         type=positive_float,
         metavar="S",
         help="a longer step in a sustained contact (every TDB in contact throughout or not at all), "
-        "a whole multiple of --step, s",
+        "a whole multiple of --step, s (default: 1e-5 s without --step, none with it)",
     )
     p.add_argument(
         "--contact-form",
