@@ -8,8 +8,10 @@ circulatory terms use the speed of the chunk; the unbalance uses the exact
 Newton solve, a non-finite state, or a rotor outside the AMB gap. A stopped
 run keeps everything computed so far and is marked partial. With a free step
 (``SimOptions.free_step_s``) the chunks clear of contact take the longer
-step and end where a TDB gap closes in; the chunks in and near contact take
-``step_s``.
+step and end where a TDB gap closes in; with a rub step
+(``SimOptions.rub_step_s``) the chunks of a sustained contact take theirs
+and end where the contacts change; the chunks in and near contact otherwise
+take ``step_s`` (:meth:`SimOptions.adaptive` sets all three).
 
 Examples
 --------
