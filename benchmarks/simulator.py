@@ -106,7 +106,7 @@ def main() -> None:
             step, free, rub, audit, strategies = c
             # samples every 0.1 ms, or the whole number of free and rub steps above it
             opt = SimOptions(step_s=step, record_every=round(RECORD_S / step), energy_audit=audit, progress=False)
-            opt = opt.with_free_step(free, rub)
+            opt = opt.with_steps(free, rub)
             done = run(sc, rig, rotor, opt, strategies)
             walls[c].append(done.result.wall_time_s / done.result.simulated_time_s)
             last[c] = done

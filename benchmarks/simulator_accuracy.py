@@ -78,7 +78,7 @@ def options(spec: str) -> SimOptions:
     step, free, rub = [*spec.split("/"), "-", "-"][:3]
     h = float(step)
     opts = SimOptions(step_s=h, record_every=max(1, round(RECORD_S / h)), progress=False)
-    return opts.with_free_step(None if free == "-" else float(free), None if rub == "-" else float(rub))
+    return opts.with_steps(None if free == "-" else float(free), None if rub == "-" else float(rub))
 
 
 def _run(case: str, spec: str, rig: Any, rotor: Any, sm: Any) -> dict[str, Any]:

@@ -77,7 +77,7 @@ def test_bad_strategies_and_commands_are_refused_naming_them(models):
     with pytest.raises(ValueError, match="rate_hz"):
         simulate(sm, _free_setup(rig, strategies=[slow]), OPT)
     with pytest.raises(ValueError, match="fixed step"):
-        simulate(sm, _free_setup(rig, strategies=[Reads("t_s")]), OPT.with_free_step(4e-5))
+        simulate(sm, _free_setup(rig, strategies=[Reads("t_s")]), OPT.with_steps(4e-5))
 
 
 def test_measurements_carry_the_stated_noise_and_the_sensor_readings(models):

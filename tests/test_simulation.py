@@ -190,7 +190,7 @@ def rub_step_runs(rig, sim_model):
     phases = {"disk1": 10.0, "disk2": 0.0, "disk3": -10.0}
     ub = Unbalance.on_disks(rig, {d: RUB_MASS for d in phases}, phases)
     speed = SpeedProfile.constant(RUB_SPEED)
-    fine = SimOptions(step_s=5e-6, record_every=20, **QUIET).with_free_step(4e-5)
+    fine = SimOptions(step_s=5e-6, record_every=20, **QUIET).with_steps(4e-5)
     rub = SimOptions.adaptive(**QUIET)
     blow = SimSetup(0.6, speed, ub, True, [Disturbance("disk2", 600.0, 0.2, 0.1, 90.0)])
     runs = {"blow fine": simulate(sim_model, blow, fine), "blow rub": simulate(sim_model, blow, rub)}

@@ -2,7 +2,7 @@
 
 Examples
 --------
->>> opts = SimOptions(step_s=5e-6, record_every=10).with_free_step(2e-5)
+>>> opts = SimOptions(step_s=5e-6, record_every=10).with_steps(2e-5)
 >>> opts.free_ratio(), opts.record_every
 (4, 12)
 >>> opts = SimOptions.adaptive()
@@ -86,9 +86,9 @@ class SimOptions:
         ``benchmarks/simulator_accuracy.py`` measures it against a 2.5e-6 s reference,
         ``benchmarks/simulator.py`` and ``benchmarks/ross_rubbing.py`` its speed.
         """
-        return cls(step_s=5e-6, record_every=20, **fields).with_free_step(free_step_s, rub_step_s)
+        return cls(step_s=5e-6, record_every=20, **fields).with_steps(free_step_s, rub_step_s)
 
-    def with_free_step(self, free_step_s: float | None, rub_step_s: float | None = None) -> SimOptions:
+    def with_steps(self, free_step_s: float | None, rub_step_s: float | None = None) -> SimOptions:
         """These options with a free step and a rub step (s; None: ``step_s``),
         the samples every whole number of free and rub steps at or above
         ``record_every``."""

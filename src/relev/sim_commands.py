@@ -55,7 +55,7 @@ def sim_options(
         opts = SimOptions.adaptive(**{k: v for k, v in given.items() if v is not None}, **fields)
     else:
         # a step of 0 is refused by the parser
-        opts = SimOptions(step_s=step, **fields).with_free_step(free_step, rub_step)
+        opts = SimOptions(step_s=step, **fields).with_steps(free_step, rub_step)
     for flag, check in (("--free-step", opts.free_ratio), ("--rub-step", opts.rub_ratio)):
         try:
             check()
