@@ -37,10 +37,11 @@ fig7 (its blow, rub and strategies) runs with ``relev simulate``'s defaults
 4e-5 s clear of contact), with the fixed 1e-5 s step, and with the adaptive
 scheme's free step replaced by ``--free-step``; ROSS's cost per simulated
 second does not depend on contact, so its opening figure stands for the
-whole run, and the first of these rows is the CLI's ratio to ROSS. The peak and the
-mean over the last 20 % of the run of each tool's contact force, and the peak
-rotor radius at both TDB stations (peak and over the last 20 %), are printed
-as a sanity check that both solved the same kind of problem, not as an
+whole run, and the first of these rows is the CLI's ratio to ROSS.
+
+The peak and the mean over the last 20 % of the run of each tool's contact
+force, and the peak rotor radius at both TDB stations (peak and over the last
+20 %), are printed as a sanity check that both solved the same kind of problem, not as an
 accuracy claim.
 
 The ROSS model, built from the rig file with ROSS's own element classes:

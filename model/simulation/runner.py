@@ -45,7 +45,7 @@ from relev.model.simulation.assembly import SimModel, discrete_controller
 from relev.model.simulation.energy import energy_audit, stored_energy
 from relev.model.simulation.feedback import FeedbackLoop, Layout
 from relev.model.simulation.inputs import SimSetup
-from relev.model.simulation.kernel_parts import gap_closing, near_contact
+from relev.model.simulation.kernel_parts import contact_changed, near_contact
 from relev.model.simulation.nonlinear_forces import hertz_energy
 from relev.model.simulation.options import SimOptions
 from relev.model.simulation.result import SimResult, build_channels
@@ -105,7 +105,8 @@ def simulate(
     n_total = round((t_end - t_start) / h)
     chunk = max(1, round(opt.chunk_s / h))
     ratio = opt.free_ratio()
-    grid = math.lcm(ratio, opt.rub_ratio())
+    rub_ratio = opt.rub_ratio()
+    grid = math.lcm(ratio, rub_ratio)
     contact_chunk = max(grid, round(opt.contact_chunk_s / h / grid) * grid)
     n_rec_max = n_total // opt.record_every + 2
     ny, m = sm.ymat.shape[0], sm.bnl.shape[1]
@@ -119,7 +120,7 @@ def simulate(
     e_start = stored_energy(sm, st) + law_e0
     state0 = st.copy()
     facs: dict[int, Factor] = {}
-    ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio, opt.rub_ratio()}}
+    ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio, rub_ratio}}
     y_idx, y_val = sparse_rows(sm.ymat)
     groups = exo_groups(setup)
     e_pattern = sparse_rows(exo_distribution(sm, setup).T)
@@ -134,8 +135,8 @@ def simulate(
     if snap_steps and snap_steps[0] == 0:
         snapshots.append(st.copy())
         snap_steps.pop(0)
-    ratios = {KL.STRETCH_ALL: 1, KL.STRETCH_FREE: ratio, KL.STRETCH_RUB: opt.rub_ratio()}
-    adaptive = ratio > 1 or ratios[KL.STRETCH_RUB] > 1
+    ratios = {KL.STRETCH_ALL: 1, KL.STRETCH_FREE: ratio, KL.STRETCH_RUB: rub_ratio}
+    adaptive = ratio > 1 or rub_ratio > 1
     # STRETCH_ALL: in or near contact, at step_s
     mode = KL.STRETCH_FREE if ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h) else KL.STRETCH_ALL
     loop = _feedback_loop(sm, setup, opt)
@@ -163,7 +164,7 @@ def simulate(
         fac = facs.get(c)
         if fac is None or abs(w_mid - fac.speed) > opt.speed_tolerance_rad_s:
             fac = facs[c] = linear_factor(sm, w_mid, hc)
-        exo = exo_tables(sm, setup, t, theta, speed)
+        exo = exo_tables(setup, t, theta, speed)
         u_add, p_ext, follow = input_tables(sm, setup, t, theta)
         par = kernel_parameters(sm, law, opt, w_mid)
         par[KL.P_STRETCH] = mode if c > 1 else KL.STRETCH_ALL
@@ -285,18 +286,20 @@ def _tdb_stats(stats: np.ndarray, j: int, simulated_s: float) -> dict[str, Any]:
 
 def _next_stretch(sm: SimModel, st: SimState, opt: SimOptions, contact_s: np.ndarray, span_s: float) -> int:
     """The stretch after ``span_s`` of steps at ``step_s`` in which the TDBs were in contact for
-    ``contact_s``: free if none touched and none is near; rub if each was in contact throughout or
-    not at all, at least one throughout, and those not at all are not near; else every step again."""
+    ``contact_s``: free if none touched and none is near (the free stretch's own stop rule,
+    :func:`near_contact`, does not hold); rub if each was in contact throughout or not at all, at
+    least one throughout, and the rub stretch's stop rule (:func:`contact_changed` on those in
+    contact throughout) does not hold; else every step again."""
     throughout = contact_s >= span_s * (1.0 - 1e-9)
     untouched = contact_s == 0.0
-    if opt.free_ratio() > 1 and untouched.all() and not _near_contact(sm, st, opt.guard_m, opt.free_ratio() * opt.step_s):
+    y, yd = sm.ymat @ st.q, sm.ymat @ st.v
+    ct, guard = sm.rig.tdb.clearance_m, opt.guard_m
+    free, rub = opt.free_ratio(), opt.rub_ratio()
+    if free > 1 and untouched.all() and not near_contact(y, yd, st.lam, sm.n_axes, ct, guard, free * opt.step_s):
         return KL.STRETCH_FREE
-    if opt.rub_ratio() > 1 and throughout.any() and (throughout | untouched).all():
-        y, yd = sm.ymat @ st.q, sm.ymat @ st.v
-        h = opt.rub_ratio() * opt.step_s
-        ct = sm.rig.tdb.clearance_m
-        if not any(gap_closing(y, yd, j, sm.n_tdb, sm.n_axes, ct, opt.guard_m, h) for j in np.flatnonzero(untouched)):
-            return KL.STRETCH_RUB
+    sustained = rub > 1 and throughout.any() and (throughout | untouched).all()
+    if sustained and not contact_changed(y, yd, st.lam, throughout, sm.n_axes, ct, guard, rub * opt.step_s):
+        return KL.STRETCH_RUB
     return KL.STRETCH_ALL
 
 

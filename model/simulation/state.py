@@ -103,7 +103,7 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
 
 
 def consistent_acceleration(sm: SimModel, setup: SimSetup, st: SimState, speed: float, theta: float) -> np.ndarray:
-    exo = exo_tables(sm, setup, np.array([st.t_s]), np.array([theta]), np.array([speed]))
+    exo = exo_tables(setup, np.array([st.t_s]), np.array([theta]), np.array([speed]))
     f = sm.f_grav * (1.0 if setup.gravity else 0.0) + exo_distribution(sm, setup) @ exo[0] + sm.bnl @ st.f_nl
     kte, cte = sm.rig.tdb.support_stiffness_n_m, sm.rig.tdb.support_damping_n_s_m
     wp = 2 * np.pi * sm.rig.tdb.actuator_bandwidth_hz

@@ -96,7 +96,7 @@ def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float
     return p
 
 
-def exo_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndarray) -> np.ndarray:
+def exo_tables(setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """Unbalance and disturbance forces (N) on the step grid, one column each
     (the columns of :func:`exo_distribution`)."""
     ub = setup.unbalance
