@@ -168,7 +168,10 @@ class SynchronousCurrent:
 
     def amb_current_a(self, t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
         c = np.asarray(self.coefficients_a)
-        return self._window(t)[:, None] * np.real(c[None, :] * np.exp(1j * theta)[:, None])
+        w = self._window(t)
+        if not w.any():
+            return np.zeros((len(t), len(c)))
+        return w[:, None] * np.real(c[None, :] * np.exp(1j * theta)[:, None])
 
     def tdb_demand_m(self, t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
         return None

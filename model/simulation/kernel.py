@@ -167,6 +167,7 @@ def run_steps(
     fres = np.empty(m)
     jac_y = np.zeros((m, ny))
     jac = np.empty((m, m))
+    rows = np.empty(m, dtype=np.int64)
     lam_new = lam.copy()
     cur_new = cur.copy()
     usat_new = usat.copy()
@@ -276,7 +277,7 @@ def run_steps(
             if err <= newton_tol * scale:
                 converged = True
                 break
-            if not newton_update(jac_y, w, n_ax, n_tdb, fres, fnew, jac):
+            if not newton_update(jac_y, w, n_ax, n_tdb, lam_new, fres, fnew, jac, rows):
                 break
         stats[0] += it_count
         if it_count > stats[1]:

@@ -115,37 +115,77 @@ def piston_step(
 
 @nb.njit(cache=True, inline="always")
 def newton_update(
-    jac_y: np.ndarray, w: np.ndarray, n_ax: int, n_tdb: int, fres: np.ndarray, fnew: np.ndarray, jac: np.ndarray
+    jac_y: np.ndarray,
+    w: np.ndarray,
+    n_ax: int,
+    n_tdb: int,
+    lam: np.ndarray,
+    fres: np.ndarray,
+    fnew: np.ndarray,
+    jac: np.ndarray,
+    rows: np.ndarray,
 ) -> bool:
     """One Newton update of the nonlinear forces ``fnew`` from the residual ``fres = fnew - F``
     (``fres`` is overwritten); False if the Jacobian is singular.
 
     The Jacobian is ``I - (dF/dy) W`` with ``W`` the condensed compliance ``w``; ``dF/dy``
     (``jac_y``) is sparse: an AMB force depends on its own axis only, a contact force on the
-    rotor and ring positions at its TDB.
+    rotor and ring positions at its TDB (``lam`` > 0, the contact forces the residual was
+    taken at). A TDB out of contact with a zero residual has unit rows and keeps its zero
+    update: its rows are left out of the solve (``rows``, work space), which changes no
+    operation on the others as long as no row below would take their pivot.
     """
-    m = fnew.shape[0]
+    na = 0
     for r in range(n_ax):
-        d = jac_y[r, r]
-        for c in range(m):
-            jac[r, c] = (1.0 if r == c else 0.0) - d * w[r, c]
+        rows[na] = r
+        na += 1
     for j in range(n_tdb):
-        ir = n_ax + 2 * j
-        it = n_ax + 2 * n_tdb + 2 * j
-        for rr in range(2):
-            r = n_ax + 2 * j + rr
-            for c in range(m):
-                s = (
-                    jac_y[r, ir] * w[ir, c]
-                    + jac_y[r, ir + 1] * w[ir + 1, c]
-                    + jac_y[r, it] * w[it, c]
-                    + jac_y[r, it + 1] * w[it + 1, c]
-                )
-                jac[r, c] = (1.0 if r == c else 0.0) - s
-    if not small_solve(jac, fres):
+        r = n_ax + 2 * j
+        if lam[j] > 0.0 or fres[r] != 0.0 or fres[r + 1] != 0.0 or not _pivots_kept(jac_y, w, n_ax, n_tdb, lam, j):
+            rows[na] = r
+            rows[na + 1] = r + 1
+            na += 2
+    for ri in range(na):
+        r = rows[ri]
+        if r < n_ax:
+            d = jac_y[r, r]
+            for ci in range(na):
+                c = rows[ci]
+                jac[ri, ci] = (1.0 if r == c else 0.0) - d * w[r, c]
+        else:
+            j = (r - n_ax) // 2
+            ir = n_ax + 2 * j
+            it = n_ax + 2 * n_tdb + 2 * j
+            for ci in range(na):
+                c = rows[ci]
+                jac[ri, ci] = (1.0 if r == c else 0.0) - _coupling(jac_y, w, r, ir, it, c)
+        fres[ri] = fres[r]
+    if not small_solve(jac[:na, :na], fres[:na]):
         return False
-    for c in range(m):
-        fnew[c] -= fres[c]
+    for ri in range(na - 1, -1, -1):
+        fnew[rows[ri]] -= fres[ri]
+    return True
+
+
+@nb.njit(cache=True, inline="always")
+def _coupling(jac_y: np.ndarray, w: np.ndarray, r: int, ir: int, it: int, c: int) -> float:
+    """``(dF/dy W)[r, c]`` for a contact row ``r`` at the TDB whose rotor and ring rows start at ``ir``, ``it``."""
+    return jac_y[r, ir] * w[ir, c] + jac_y[r, ir + 1] * w[ir + 1, c] + jac_y[r, it] * w[it, c] + jac_y[r, it + 1] * w[it + 1, c]
+
+
+@nb.njit(cache=True, inline="always")
+def _pivots_kept(jac_y: np.ndarray, w: np.ndarray, n_ax: int, n_tdb: int, lam: np.ndarray, j: int) -> bool:
+    """Whether the contact rows below TDB ``j``'s couple to its force by less than half its
+    unit pivot, so that partial pivoting would not swap them into its place."""
+    for jb in range(j + 1, n_tdb):
+        if lam[jb] > 0.0:
+            ir = n_ax + 2 * jb
+            it = n_ax + 2 * n_tdb + 2 * jb
+            for rr in range(2):
+                r = ir + rr
+                for c in range(n_ax + 2 * j, n_ax + 2 * j + 2):
+                    if abs(_coupling(jac_y, w, r, ir, it, c)) >= 0.5:
+                        return False
     return True
 
 

@@ -140,6 +140,7 @@ def simulate(
     # STRETCH_ALL: in or near contact, at step_s
     mode = KL.STRETCH_FREE if ratio > 1 and not _near_contact(sm, st, opt.guard_m, ratio * h) else KL.STRETCH_ALL
     loop = _feedback_loop(sm, setup, opt)
+    par0 = kernel_parameters(sm, law, opt)
     wall0 = time.perf_counter()
     while done < n_total:
         # a fixed step keeps the long chunks (and their rounding: y is taken from q at each chunk start)
@@ -166,7 +167,8 @@ def simulate(
             fac = facs[c] = linear_factor(sm, w_mid, hc)
         exo = exo_tables(setup, t, theta, speed)
         u_add, p_ext, follow = input_tables(sm, setup, t, theta)
-        par = kernel_parameters(sm, law, opt, w_mid)
+        par = par0.copy()
+        par[KL.P_OMEGA] = w_mid
         par[KL.P_STRETCH] = mode if c > 1 else KL.STRETCH_ALL
         touched = stats[2 :: KL.N_TDB_STATS].copy()
         steps = nr = 0

@@ -72,7 +72,9 @@ def linear_factor(sm: SimModel, speed: float, h: float) -> Factor:
     return Factor(speed, bw, blocks, sinv, zt, dia)
 
 
-def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float) -> np.ndarray:
+def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions) -> np.ndarray:
+    """The kernel's parameters (:mod:`relev.model.simulation.kernel_layout`); the caller sets each
+    stretch's speed (``P_OMEGA``) and kind (``P_STRETCH``)."""
     rig = sm.rig
     p = np.zeros(KL.N_PAR)
     p[KL.P_KM] = rig.amb.force_coefficient_n_m2_a2
@@ -89,7 +91,6 @@ def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions, speed: float
     p[KL.P_STROKE] = rig.tdb.stroke_radial_m
     p[KL.P_FBLOCK] = rig.tdb.blocking_force_n
     p[KL.P_WP] = 2 * np.pi * rig.tdb.actuator_bandwidth_hz
-    p[KL.P_OMEGA] = speed
     p[KL.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
     p[KL.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
     p[KL.P_GUARD] = opt.guard_m
@@ -101,12 +102,18 @@ def exo_tables(setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndar
     (the columns of :func:`exo_distribution`)."""
     ub = setup.unbalance
     acc = setup.speed.acceleration(t)
+    # at a constant speed the tangential terms add zeros: leaving them out changes no value
+    steady = not acc.any()
+    w2 = speed**2
     cols = []
     me = np.array(ub.masses_kg) * ub.radius_m
     for k in range(len(ub.disks)):
         ang = theta + ub.phases_rad[k]
-        cols.append(me[k] * (speed**2 * np.cos(ang) + acc * np.sin(ang)))
-        cols.append(me[k] * (speed**2 * np.sin(ang) - acc * np.cos(ang)))
+        cos, sin = np.cos(ang), np.sin(ang)
+        if steady:
+            cols += [me[k] * (w2 * cos), me[k] * (w2 * sin)]
+        else:
+            cols += [me[k] * (w2 * cos + acc * sin), me[k] * (w2 * sin - acc * cos)]
     for d in setup.disturbances:
         cols += d.force_xy(t, theta)
     return np.column_stack(cols) if cols else np.zeros((len(t), 0))
@@ -140,7 +147,7 @@ def input_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray
     # per-axis piston demands to (x, y): p = sum_k p_k e_k
     p_ext = np.zeros_like(p_axis)
     e = sm.axis_tdb
-    for j in range(sm.n_tdb):
+    for j in range(sm.n_tdb if p_axis.any() else 0):
         for k in range(2):
             p_ext[:, 2 * j : 2 * j + 2] += p_axis[:, 2 * j + k, None] * e[k][None, :]
     follow = np.zeros((len(t), sm.n_tdb))
