@@ -78,6 +78,11 @@ def invert(s: float, a: float, b: float, guess: float) -> float:
         dg = compliance_slope(f, a, b) * f
         step = g / dg if dg > 0.0 else 0.0
         xn = x - step
+        # a converged Newton step may round onto the bracket's end: bisecting then would
+        # only creep back to the same root
+        if dg > 0.0 and abs(step) < 1e-13:
+            x = xn
+            break
         if not (lo < xn < hi) or dg <= 0.0:
             xn = 0.5 * (lo + hi)
         if abs(xn - x) < 1e-13:

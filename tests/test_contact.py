@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from relev.model.contact import HertzLaw
+from relev.model.contact import HertzLaw, compliance_slope, invert
 
 STANDARD = HertzLaw.standard(200e9, 0.3, 0.030, 0.025)
 
@@ -59,3 +60,19 @@ def test_paper_form_is_stiffer_than_the_standard_form():
     paper = HertzLaw.paper(200e9, 0.3, 0.030, 0.4e-3)
     assert paper.force(5e-6) > STANDARD.force(5e-6)
     assert math.isclose(paper.a / STANDARD.a, (1 - 0.3) / (1 - 0.3**2))
+
+
+def test_a_warm_started_inversion_ends_on_the_root_to_rounding():
+    """Started near its answer, as the simulator's Newton iteration starts it (from the last
+    step's force), the inversion ends within rounding of the force whose compliance is ``s``:
+    a converged step that rounds onto the bracket's end does not bisect away and creep back
+    (which left errors of 1e-13)."""
+    a, b = STANDARD.a, STANDARD.b
+    worst = 0.0
+    for f in np.geomspace(10.0, 2e4, 200):
+        s = STANDARD.compliance(f)
+        for rel in (-1e-2, -1e-4, -1e-6, 1e-6, 1e-4, 1e-2):
+            got = invert(s, a, b, f * (1.0 + rel))
+            # the residual in penetration over the slope is the force's error
+            worst = max(worst, abs((STANDARD.compliance(got) - s) / compliance_slope(got, a, b)) / got)
+    assert worst < 1e-14
