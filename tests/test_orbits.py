@@ -29,8 +29,12 @@ def sm():
 
 @pytest.fixture(scope="module")
 def rub22(sm):
+    """The synchronous rub at 22 g / 1170 rad/s, fitted from 200 revolutions after the blow on.
+    It is unstable (a torus): the simulator rubs quasi-periodically about it, and Newton's method
+    converges from the fit at some phases of the modulation and not at others, so the fit is
+    tried every 20 revolutions until it does."""
     pb = OrbitProblem(sm, harmonics=5)
-    return simulated_orbit(pb, 1170.0, 22e-3, SEED_BLOW, 200)
+    return simulated_orbit(pb, 1170.0, 22e-3, SEED_BLOW, 300, checkpoints=(200, 220, 240, 260, 280))
 
 
 def test_small_orbit_is_the_linear_loop_response(sm):

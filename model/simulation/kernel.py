@@ -7,7 +7,8 @@ dense reduced models). Every
 nonlinear force — the AMB force law on each control axis and the Hertz
 contact with friction at each TDB — is found exactly at the end of the step
 by a small Newton iteration on those forces alone, using the condensed
-compliance ``W = Y S^-1 B``. The controller and actuator lag are integrated
+compliance ``W = Y S^-1 B``, started from their linear extrapolation over
+the last step. The controller and actuator lag are integrated
 with the same trapezoidal rule, so the current at the end of the step is an
 affine function of the axis displacement (piecewise, through the saturation).
 
@@ -58,7 +59,8 @@ from relev.model.simulation.kernel_parts import contact_changed, near_contact, n
 from relev.model.simulation.nonlinear_forces import nonlinear_forces
 
 
-@nb.njit(cache=True)
+# reassociation and contraction, not the no-NaN/no-inf assumptions: the non-finite check must stay
+@nb.njit(cache=True, fastmath={"reassoc", "contract", "nsz", "arcp"})
 def run_steps(
     n_steps: int,
     h: float,
@@ -164,6 +166,7 @@ def run_steps(
     y = np.empty(ny)
     yd = np.empty(ny)
     fnew = f_nl.copy()
+    f_prev = f_nl.copy()
     fres = np.empty(m)
     jac_y = np.zeros((m, ny))
     jac = np.empty((m, m))
@@ -256,7 +259,10 @@ def run_steps(
             u0[kx] = u + u_add[k + 1, kx]
             ug[kx] = g
             ibase[kx] = act_a * cur[kx] + act_b * usat[kx]
-        # --- Newton on the nonlinear forces
+        # --- Newton on the nonlinear forces, from their extrapolation over the last step
+        if k > 0:
+            for c in range(m):
+                fnew[c] = 2.0 * f_nl[c] - f_prev[c]
         converged = False
         it_count = 0
         for it in range(40):
@@ -352,6 +358,7 @@ def run_steps(
             cur[kx] = cur_new[kx]
             usat[kx] = usat_new[kx]
         for c in range(m):
+            f_prev[c] = f_nl[c]
             f_nl[c] = fnew[c]
         for j in range(n_tdb):
             lam[j] = lam_new[j]
