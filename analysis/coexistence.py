@@ -230,7 +230,7 @@ def coexistence_map(
 ) -> CoexistenceMap:
     """Run the grid on ``workers`` processes (default: one per core), each disk
     at its phase of ``phases_deg``."""
-    opt = options or SimOptions(step_s=2e-5, energy_audit=False, progress=False)
+    opt = options or SimOptions(step_s=2e-5, energy_audit="off", progress=False)
     speeds = np.asarray(speeds_rad_s, dtype=float)
     masses = np.asarray(masses_kg, dtype=float)
     jobs = [(float(w), float(m)) for m in masses for w in speeds]

@@ -58,7 +58,7 @@ def validate_point(
     linear orbit at ``speed_rad_s`` would pass the AMB clearance, the rub is
     reached from a speed where it is not.
     """
-    opt = options or SimOptions(step_s=1e-5, energy_audit=False, progress=False)
+    opt = options or SimOptions(step_s=1e-5, energy_audit="off", progress=False)
     if branch not in ("free", "rub"):
         raise ValueError(f"branch must be 'free' or 'rub', not {branch!r}")
     if orbit is None and branch == "rub":

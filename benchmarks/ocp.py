@@ -167,7 +167,7 @@ def main() -> None:
         if label == "default" and args.replan:
             if not sol.success:
                 raise SystemExit("the nominal solve did not converge: nothing to re-plan from")
-            sim = SimOptions(energy_audit=False, progress=False)
+            sim = SimOptions(energy_audit="off", progress=False)
             capped = dataclasses.replace(replan_options(case), progress=not args.json)
             planner = Replanner(Recovery(case, su, nlp, sol), rig, rotor, sm, capped, sim)
             out["replan"] = replans(planner, args.replan, args.json)

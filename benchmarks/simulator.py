@@ -6,10 +6,12 @@ Reports, for the full FE model, the median wall time per simulated second
 over ``--repeats`` runs alternated in one process (the JIT compile is done
 first and timed apart), the number of steps, the cost per step, the ratio to
 the CLI default (``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a
-held rub, 4e-5 s clear of contact, energy audit on) and to the 0.34 s/s of a
+held rub, 4e-5 s clear of contact, sampled energy audit) and to the 0.34 s/s of a
 compiled Newmark prototype of the same model, for each lever:
 
-* the energy audit, on and off;
+* the energy audit (``SimOptions.energy_audit``): sampled (each recorded
+  step's energy identity checked), full (every step's dissipation summed
+  into the run's balance) and off;
 * the step: fixed 1e-5 s, 2e-5 s and 5e-6 s;
 * the free step (``SimOptions.free_step_s``): 4e-5 s clear of contact with
   1e-5 s or 5e-6 s in and near it, and 2e-5 s with 5e-6 s;
@@ -45,22 +47,23 @@ from relev.model.simulation.feedback import Command
 from relev.model.simulation.runner import SimOptions, simulate
 
 PROTOTYPE_S_PER_S = 0.34
-# (step s, free step s or None, rub step s or None, energy audit, strategies); the first is
-# the CLI default. strategies: "kernel" (the kernel's per-step law), "sampled R" (as_sampled
+# (step s, free step s or None, rub step s or None, energy audit (SimOptions.energy_audit),
+# strategies); the first is the CLI default. strategies: "kernel" (the kernel's per-step law), "sampled R" (as_sampled
 # at R Hz, on a fixed step), "idle" (the kernel's law plus a strategy at 20 kHz that commands nothing)
 CONFIGS = (
-    (5e-6, 4e-5, 1e-5, True, "kernel"),
-    (5e-6, 4e-5, 1e-5, False, "kernel"),
-    (5e-6, 4e-5, None, True, "kernel"),
-    (1e-5, None, None, True, "kernel"),
-    (1e-5, None, None, False, "kernel"),
-    (2e-5, None, None, True, "kernel"),
-    (5e-6, None, None, True, "kernel"),
-    (1e-5, 4e-5, None, True, "kernel"),
-    (5e-6, 2e-5, None, True, "kernel"),
-    (1e-5, None, None, True, "sampled 20000"),
-    (1e-5, None, None, True, "sampled 10000"),
-    (1e-5, None, None, True, "idle"),
+    (5e-6, 4e-5, 1e-5, "sampled", "kernel"),
+    (5e-6, 4e-5, 1e-5, "full", "kernel"),
+    (5e-6, 4e-5, 1e-5, "off", "kernel"),
+    (5e-6, 4e-5, None, "sampled", "kernel"),
+    (1e-5, None, None, "full", "kernel"),
+    (1e-5, None, None, "off", "kernel"),
+    (2e-5, None, None, "sampled", "kernel"),
+    (5e-6, None, None, "sampled", "kernel"),
+    (1e-5, 4e-5, None, "sampled", "kernel"),
+    (5e-6, 2e-5, None, "sampled", "kernel"),
+    (1e-5, None, None, "full", "sampled 20000"),
+    (1e-5, None, None, "full", "sampled 10000"),
+    (1e-5, None, None, "full", "idle"),
 )
 RECORD_S = 1e-4
 
@@ -121,6 +124,7 @@ def main() -> None:
                 "free_step_s": free,
                 "rub_step_s": rub,
                 "energy_audit": audit,
+                "newton_iterations_mean": r.newton_iterations_mean,
                 "strategies": strategies,
                 "median_wall_per_simulated_s": med,
                 "min": min(walls[c]),
@@ -149,15 +153,15 @@ def main() -> None:
     print(f"{sc.name} on the full model ({rotor.n_dof} rotor DOF); first run incl. JIT {first:.1f} s")
     print(f"run status: {rows[0]['run_status']} ({rows[0]['simulated_s']:.3f} s simulated)")
     print(
-        "step (s)  free (s)  rub (s)  audit  strategies     median s/s  [min, max]       steps/s  us/step  x default  "
-        "x proto  outcome"
+        "step (s)  free (s)  rub (s)  audit    strategies     median s/s  [min, max]       steps/s  us/step  Newton  "
+        "x default  x proto  outcome"
     )
     for r in rows:
         free, rub = (f"{r[k]:.0e}" if r[k] else "-    " for k in ("free_step_s", "rub_step_s"))
         print(
-            f"{r['step_s']:.0e}   {free}     {rub}    {'on ' if r['energy_audit'] else 'off'}    {r['strategies']:13s}  "
+            f"{r['step_s']:.0e}   {free}     {rub}    {r['energy_audit']:7s}  {r['strategies']:13s}  "
             f"{r['median_wall_per_simulated_s']:.3f}"
-            f"   [{r['min']:.3f}, {r['max']:.3f}]   {r['steps_per_simulated_s']:7.0f}  {r['cost_per_step_us']:6.2f}"
+            f"   [{r['min']:.3f}, {r['max']:.3f}]   {r['steps_per_simulated_s']:7.0f}  {r['cost_per_step_us']:6.2f}  {r['newton_iterations_mean']:5.2f}"
             f"   {r['ratio_to_default']:7.2f}    {r['ratio_to_prototype']:7.2f}   {r['outcome']}"
         )
     print(f"CLI default / fastest: {out['ratio_default_to_fastest']:.2f}")

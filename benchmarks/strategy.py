@@ -70,7 +70,7 @@ def main() -> None:
     case = load_case("m22g", rig)
     ub = case.unbalance.unbalance(rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
-    opt = SimOptions(progress=False, energy_audit=False)
+    opt = SimOptions(progress=False, energy_audit="off")
     into = bring_into_rub(sm, ub, speed, case.disturbance, case.settle_s, opt)
     run, st = into.run, into.run.final_state
     t0 = float(st.t_s)

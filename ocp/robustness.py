@@ -138,7 +138,7 @@ def run_sample(p: Perturbation, job: Job) -> dict[str, Any]:
     p = p.only(job.perturbations, rig)
     case = load_case(job.case_path, rig)
     speed = SpeedProfile.constant(case.speed_rad_s)
-    opt = SimOptions(step_s=job.step_s, energy_audit=False, progress=False)
+    opt = SimOptions(step_s=job.step_s, energy_audit="off", progress=False)
     t0 = case.ocp_start_s
     row: dict[str, Any] = {**dataclasses.asdict(p), "rub": False, "message": ""}
     sm, ub, into = perturbed_rub(p, case, rig, rotor, opt)

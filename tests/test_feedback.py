@@ -21,7 +21,7 @@ from relev.model.unbalance import Unbalance
 from relev.ocp.case import load_case
 from relev.ocp.perturbation import keyphasor_start_s
 
-OPT = SimOptions(progress=False, energy_audit=False)
+OPT = SimOptions(progress=False, energy_audit="off")
 
 
 @pytest.fixture(scope="module")

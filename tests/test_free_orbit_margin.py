@@ -12,7 +12,7 @@ from relev.ocp.case import load_case
 from relev.ocp.free_orbit import rates_by_margin, sample_margin
 from relev.ocp.perturbation import Perturbation, perturbed_rub
 
-OPT = SimOptions(step_s=1e-5, energy_audit=False, progress=False)
+OPT = SimOptions(step_s=1e-5, energy_audit="off", progress=False)
 
 
 @pytest.fixture(scope="module")

@@ -96,7 +96,7 @@ def test_rub_orbit_against_the_simulator(sm, rub22):
     r_orbit = rub22.tdb_radius_m()[1]
     period = 2 * np.pi / 1170.0
     setup = SimSetup(300 * period, SpeedProfile.constant(1170.0), rub22.problem.unbalance.scaled(22e-3), disturbances=[SEED_BLOW])
-    run = simulate(sm, setup, SimOptions(step_s=1e-5, energy_audit=False, progress=False))
+    run = simulate(sm, setup, SimOptions(step_s=1e-5, energy_audit="off", progress=False))
     t = run.channels["time_s"]
     keep = t > t[-1] - 10 * period
     f_sim = run.channels["tdb_B_contact_force_N"][keep].mean()

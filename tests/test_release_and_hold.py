@@ -14,7 +14,7 @@ from relev.model.simulation.rub import bring_into_rub
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.ocp.case import load_case
 
-OPT = SimOptions(progress=False, energy_audit=False)
+OPT = SimOptions(progress=False, energy_audit="off")
 
 
 @pytest.fixture(scope="module")

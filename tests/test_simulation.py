@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -194,6 +196,7 @@ def rub_step_runs(rig, sim_model):
     rub = SimOptions.adaptive(**QUIET)
     blow = SimSetup(0.6, speed, ub, True, [Disturbance("disk2", 600.0, 0.2, 0.1, 90.0)])
     runs = {"blow fine": simulate(sim_model, blow, fine), "blow rub": simulate(sim_model, blow, rub)}
+    runs["blow rub, full audit"] = simulate(sim_model, blow, replace(rub, energy_audit="full"))
     state = runs["blow fine"].final_state
     for name, opts in (("fine", fine), ("rub", rub)):
         runs[name] = simulate(sim_model, SimSetup(0.2, speed, ub, True), opts, state=state)
@@ -208,7 +211,7 @@ def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
     # the step's error in the rub: force and radius
     for ch, rel in (("tdb_B_contact_force_N", 5e-3), ("tdb_B_rotor_radius_m", 5e-4)):
         assert rub.channels[ch].mean() == pytest.approx(fine.channels[ch].mean(), rel=rel)
-    assert rub.energy["relative_residual"] < 0.01
+    assert rub.energy["max_step_relative_residual"] < 1e-8
     assert np.ptp(np.diff(rub.time_s)) < 1e-12 and rub.time_s[1] - rub.time_s[0] == pytest.approx(1.2e-4)
     # the onset and the first impact are stepped at 5e-6 s with or without the rub step
     blow_fine, blow_rub = rub_step_runs["blow fine"], rub_step_runs["blow rub"]
@@ -218,6 +221,25 @@ def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
         assert blow_rub.contact_stats[tdb]["first_contact_peak_force_N"] == pytest.approx(
             s["first_contact_peak_force_N"], rel=1e-9
         )
+
+
+def test_the_sampled_audit_checks_every_recorded_step_and_changes_nothing_else(rub_step_runs):
+    """The adaptive scheme's sampled audit checks the energy identity of each recorded step alone
+    (impacts and a rub among them): to rounding, where a missing or wrong work term would leave
+    the size of that term. The run and the forces' work are the full audit's, bit for bit."""
+    sampled, full = rub_step_runs["blow rub"], rub_step_runs["blow rub, full audit"]
+    assert sampled.energy["audit"] == "sampled" and full.energy["audit"] == "full"
+    assert sampled.energy["checked_steps"] == len(sampled.time_s)
+    assert sampled.energy["max_step_relative_residual"] < 1e-8
+    assert "relative_residual" not in sampled.energy and full.energy["relative_residual"] < 0.01
+    assert all(np.array_equal(sampled.channels[k], full.channels[k]) for k in full.channels)
+    works = ("unbalance_work_J", "disturbance_work_J", "amb_work_J", "friction_work_J", "normal_contact_work_J", "gravity_work_J")
+    assert all(sampled.energy[k] == full.energy[k] for k in works)
+
+
+def test_an_unknown_energy_audit_is_refused():
+    with pytest.raises(ValueError, match="energy_audit"):
+        SimOptions(energy_audit="partial")
 
 
 def test_a_free_step_off_the_grid_is_refused():

@@ -10,7 +10,7 @@ from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.unbalance import Unbalance
 
-QUIET = SimOptions(progress=False, energy_audit=False)
+QUIET = SimOptions(progress=False, energy_audit="off")
 
 
 def ub_all(rig, m):

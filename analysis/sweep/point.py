@@ -156,7 +156,7 @@ def _evaluate(point: SweepPoint, run: RunOptions, rig_path: str | None, optimal:
     lin = linear_tdb_orbit(rig, rotor, ub, point.speed_rad_s)
     if lin > NO_FREE_ORBIT_FRACTION * rig.tdb.clearance_m:
         return _rows(point, run, {"disturbance_outcome": "no-free-orbit", "outcome": "no-free-orbit", "linear_orbit_m": lin}, {})
-    opt = SimOptions(step_s=run.step_s, energy_audit=False, progress=False)
+    opt = SimOptions(step_s=run.step_s, energy_audit="off", progress=False)
     speed = SpeedProfile.constant(point.speed_rad_s)
     rub = bring_into_rub(sm, ub, speed, point.disturbance, run.settle_s, opt)
     if rub.stopped:

@@ -27,7 +27,7 @@ from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
 from relev.model.simulation.result import SimResult
 from relev.model.simulation.runner import SimOptions, simulate
 
-SEED_OPTIONS = SimOptions(step_s=2e-5, energy_audit=False, progress=False)
+SEED_OPTIONS = SimOptions(step_s=2e-5, energy_audit="off", progress=False)
 """The simulator's settings for a seed run (those of ``relev map``)."""
 
 

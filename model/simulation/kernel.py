@@ -24,19 +24,17 @@ import math
 import numba as nb
 import numpy as np
 
-from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2, dia_quad, dia_quad_sym
+from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2
+from relev.model.simulation.kernel_energy import dissipation_and_circulatory, identity_residual, step_work
 from relev.model.simulation.kernel_layout import (
     AMB_GAP_EXCEEDED,
+    AUDIT_FULL,
+    AUDIT_OFF,
+    AUDIT_SAMPLED,
     CONTACT_CHANGED,
-    E_AMB,
-    E_CIRC,
-    E_DISS,
-    E_DIST,
-    E_FRIC,
+    E_CHECKED,
     E_GRAV,
-    E_NORMAL,
-    E_PISTON,
-    E_UNB,
+    E_STEP_MAX,
     N_TDB_STATS,
     NEAR_CONTACT,
     NEWTON_FAILED,
@@ -140,7 +138,9 @@ def run_steps(
     damp = dia[1]
     circ = dia[2]
     damp0 = dia[3]
-    do_energy = par[P_ENERGY] != 0.0
+    stiff = dia[4]
+    audit = int(par[P_ENERGY])
+    wk = np.zeros(E_CHECKED)
     a0 = 4.0 / (h * h)
     a1 = 2.0 / h
     a2 = 4.0 / h
@@ -313,41 +313,19 @@ def run_steps(
         if not math.isfinite(total):
             return NONFINITE, k, n_rec
         # --- work terms, trapezoidal averages (exact energy identity of Newmark)
-        for e in range(n_exo):
-            g = 0.5 * (exo[k, e] + exo[k + 1, e])
-            if g == 0.0:
-                continue
-            s = 0.0
-            for l in range(e_idx.shape[1]):
-                i = e_idx[e, l]
-                if i < 0:
-                    break
-                s += e_val[e, l] * tmp[i]
-            dw = g * s
-            if exo_group[e] == 0:
-                acc[E_UNB] += dw
-            else:
-                acc[E_DIST] += dw
-        if do_energy:
-            acc[E_GRAV] += w_grav
-        for kx in range(n_ax):
-            acc[E_AMB] += 0.5 * (f_nl[kx] + fnew[kx]) * (y[kx] - y_old[kx])
-        for j in range(n_tdb):
-            ir = n_ax + 2 * j
-            it = n_ax + 2 * n_tdb + 2 * j
-            for d in range(2):
-                dd = (y[ir + d] - y_old[ir + d]) - (y[it + d] - y_old[it + d])
-                ftot = 0.5 * (f_nl[n_ax + 2 * j + d] + fnew[n_ax + 2 * j + d])
-                fnor = 0.5 * (fn_old[2 * j + d] + fn_new[2 * j + d])
-                acc[E_NORMAL] += fnor * dd
-                acc[E_FRIC] += (ftot - fnor) * dd
-                acc[E_PISTON] += 0.5 * (fat_old[2 * j + d] + fat_new[2 * j + d]) * (y[it + d] - y_old[it + d])
-        if do_energy:
-            # the gyroscopic part is skew: it does no work
-            acc[E_DISS] += h * dia_quad_sym(damp0, tmp2, bw)
-            for i in range(n):
-                tmp2[i] = 0.5 * (qn[i] + q[i])
-            acc[E_CIRC] -= dia_quad(circ, tmp2, tmp, bw)
+        recorded = (rec_start + k + 1) % rec_every == 0
+        for e in range(E_CHECKED):
+            wk[e] = 0.0
+        step_work(exo, k, e_idx, e_val, exo_group, tmp, y, y_old, f_nl, fnew, fn_old, fn_new, fat_old, fat_new, n_ax, wk)
+        if audit != AUDIT_OFF:
+            wk[E_GRAV] = w_grav
+        if audit == AUDIT_FULL or (audit == AUDIT_SAMPLED and recorded):
+            dissipation_and_circulatory(h, damp0, circ, q, qn, tmp, tmp2, bw, wk)
+        if audit == AUDIT_SAMPLED and recorded:
+            acc[E_CHECKED] += 1.0
+            acc[E_STEP_MAX] = max(acc[E_STEP_MAX], identity_residual(mass, stiff, q, qn, v, vn, bw, wk, tmp, tmp2))
+        for e in range(E_CHECKED):
+            acc[e] += wk[e]
         for i in range(n):
             q[i] = qn[i]
             v[i] = vn[i]
@@ -388,7 +366,7 @@ def run_steps(
         for kx in range(n_ax):
             if abs(y[kx]) >= amb_limit:
                 return AMB_GAP_EXCEEDED, k + 1, n_rec
-        if (rec_start + k + 1) % rec_every == 0 and n_rec < rec.shape[0]:
+        if recorded and n_rec < rec.shape[0]:
             for kx in range(n_ax):
                 command[kx] = u0[kx] + ug[kx] * y[kx]
             record_row(rec[n_rec], t1, y, lam, f_nl, cur, command, u_add[k + 1], piston, demand, fat_old, out_rows, q, it_count)

@@ -7,9 +7,13 @@ P_KM, P_CM, P_I0, P_CT, P_MU, P_RJ, P_VREG, P_HA, P_HB = range(9)
 P_KTE, P_CTE, P_STROKE, P_FBLOCK, P_WP, P_OMEGA, P_AMB_LIMIT, P_ENERGY, P_GUARD, P_STRETCH = range(9, 19)
 N_PAR = 19
 
-# energy accumulator slots
-E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC = range(9)
-N_ENERGY = 9
+# energy accumulator slots; the sampled audit's checked steps and their largest relative residual
+E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC, E_CHECKED, E_STEP_MAX = range(11)
+N_ENERGY = 11
+
+# energy audits (``par[P_ENERGY]``): none; every step's dissipation and circulatory work
+# accumulated; the energy identity of each recorded step checked alone
+AUDIT_OFF, AUDIT_FULL, AUDIT_SAMPLED = 0, 1, 2
 
 # per-TDB slots of ``stats``: time in contact, last and first contact time,
 # peak force, peak force of the first contact episode, that episode's state

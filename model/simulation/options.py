@@ -17,6 +17,9 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 
+ENERGY_AUDITS = ("full", "sampled", "off")
+
+
 @dataclass(frozen=True)
 class SimOptions:
     """Numerical options of the simulator.
@@ -35,6 +38,12 @@ class SimOptions:
     amb_gap_fraction
         The run stops if an AMB axis displacement exceeds this fraction of the
         AMB clearance (the force law is singular at the pole face).
+    energy_audit
+        ``"full"``: every step's work terms, dissipation included, summed into
+        the run's energy balance; ``"sampled"``: the work of the forces summed,
+        and the energy identity of each recorded step checked alone (the
+        damping's dissipation and the circulatory work are evaluated on those
+        steps only, so the run's balance is not formed); ``"off"``: neither.
     free_step_s
         Step (s) while every TDB is clear of contact, a whole multiple of
         ``step_s``; ``None`` keeps ``step_s`` throughout. A free step ends
@@ -68,7 +77,7 @@ class SimOptions:
     speed_tolerance_rad_s: float = 0.5
     chunk_s: float = 0.02
     amb_gap_fraction: float = 0.95
-    energy_audit: bool = True
+    energy_audit: str = "full"
     progress: bool = True
     progress_label: str = "simulate"
     free_step_s: float | None = None
@@ -76,16 +85,21 @@ class SimOptions:
     contact_chunk_s: float = 2e-3
     rub_step_s: float | None = None
 
+    def __post_init__(self) -> None:
+        if self.energy_audit not in ENERGY_AUDITS:
+            raise ValueError(f"energy_audit must be one of {', '.join(ENERGY_AUDITS)}, not {self.energy_audit!r}")
+
     @classmethod
     def adaptive(cls, free_step_s: float | None = 4e-5, rub_step_s: float | None = 1e-5, **fields: Any) -> SimOptions:
         """The step scheme of ``relev simulate``: 5e-6 s at contact onsets, impacts and
         bouncing, ``rub_step_s`` in a sustained rub, ``free_step_s`` clear of contact
         (None: 5e-6 s there too), samples every 0.1 ms or the whole number of free and
-        rub steps above it; ``fields`` set any other option.
+        rub steps above it, the sampled energy audit; ``fields`` set any other option.
 
         ``benchmarks/simulator_accuracy.py`` measures it against a 2.5e-6 s reference,
         ``benchmarks/simulator.py`` and ``benchmarks/ross_rubbing.py`` its speed.
         """
+        fields.setdefault("energy_audit", "sampled")
         return cls(step_s=5e-6, record_every=20, **fields).with_steps(free_step_s, rub_step_s)
 
     def with_steps(self, free_step_s: float | None, rub_step_s: float | None = None) -> SimOptions:

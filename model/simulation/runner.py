@@ -249,7 +249,7 @@ def simulate(
             break
     wall = time.perf_counter() - wall0
     prog.close()
-    energy = energy_audit(sm, state0, st, acc, e_start, law)
+    energy = energy_audit(sm, state0, st, acc, e_start, law, opt.energy_audit)
     channels, units = build_channels(sm, rec[:n_rec], setup, opt)
     return SimResult(
         channels=channels,

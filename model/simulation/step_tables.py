@@ -60,9 +60,8 @@ def linear_factor(sm: SimModel, speed: float, h: float) -> Factor:
     s = sm.newmark_matrix(speed, h)
     bw = sm.bandwidth(speed, h)
     zt = np.ascontiguousarray(np.linalg.solve(s, sm.bnl).T)
-    dia = np.stack(
-        [to_dia(sm.mass, bw), to_dia(sm.damping(speed), bw), to_dia(speed * sm.circulatory, bw), to_dia(sm.damping0, bw)]
-    )
+    matrices = (sm.mass, sm.damping(speed), speed * sm.circulatory, sm.damping0, sm.stiffness)
+    dia = np.stack([to_dia(a, bw) for a in matrices])
     if bw <= 7 and s.shape[0] % 4 == 0:
         blocks = block_factor(s)
         sinv = np.zeros((1, 1))
@@ -70,6 +69,9 @@ def linear_factor(sm: SimModel, speed: float, h: float) -> Factor:
         blocks = (np.zeros((0, 4, 4)),) * 3
         sinv = np.ascontiguousarray(np.linalg.inv(s))
     return Factor(speed, bw, blocks, sinv, zt, dia)
+
+
+AUDITS = {"off": KL.AUDIT_OFF, "full": KL.AUDIT_FULL, "sampled": KL.AUDIT_SAMPLED}
 
 
 def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions) -> np.ndarray:
@@ -92,7 +94,7 @@ def kernel_parameters(sm: SimModel, law: HertzLaw, opt: SimOptions) -> np.ndarra
     p[KL.P_FBLOCK] = rig.tdb.blocking_force_n
     p[KL.P_WP] = 2 * np.pi * rig.tdb.actuator_bandwidth_hz
     p[KL.P_AMB_LIMIT] = opt.amb_gap_fraction * rig.amb.clearance_m
-    p[KL.P_ENERGY] = 1.0 if opt.energy_audit else 0.0
+    p[KL.P_ENERGY] = AUDITS[opt.energy_audit]
     p[KL.P_GUARD] = opt.guard_m
     return p
 

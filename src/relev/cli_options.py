@@ -11,6 +11,7 @@ import argparse
 
 from relev import defaults as D
 from relev.command import names_help
+from relev.model.simulation.options import ENERGY_AUDITS
 from relev.options import nonnegative_int, positive_float, positive_int
 
 
@@ -90,6 +91,13 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
         metavar="S",
         help="a longer step in a sustained contact (every TDB in contact throughout or not at all), "
         "a whole multiple of --step, s (default: 1e-5 s without --step, none with it)",
+    )
+    p.add_argument(
+        "--energy-audit",
+        choices=ENERGY_AUDITS,
+        default="sampled",
+        help="sampled: the energy identity of each recorded step checked; full: every step's work and "
+        "dissipation summed into the run's balance (slower); off (default: sampled)",
     )
     p.add_argument(
         "--contact-form",

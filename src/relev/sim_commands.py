@@ -40,6 +40,7 @@ def sim_options(
     label: str,
     free_step: float | None = None,
     rub_step: float | None = None,
+    energy_audit: str = "sampled",
 ) -> SimOptions:
     """The simulator options of a command.
 
@@ -47,9 +48,14 @@ def sim_options(
     ``rub_step`` (s) in place of its own where given. With ``step`` (s), that
     step throughout, but for the free and rub steps given. The samples are
     taken every whole number of free and rub steps nearest above the default
-    sample interval.
+    sample interval. ``energy_audit`` is :attr:`SimOptions.energy_audit`.
     """
-    fields: dict[str, Any] = {"contact_form": contact_form, "progress": progress, "progress_label": label}
+    fields: dict[str, Any] = {
+        "contact_form": contact_form,
+        "progress": progress,
+        "progress_label": label,
+        "energy_audit": energy_audit,
+    }
     if step is None:
         given = {"free_step_s": free_step, "rub_step_s": rub_step}
         opts = SimOptions.adaptive(**{k: v for k, v in given.items() if v is not None}, **fields)
@@ -82,6 +88,7 @@ def run_simulate(
     step: float | None = None,
     free_step: float | None = None,
     rub_step: float | None = None,
+    energy_audit: str = "sampled",
     contact_form: str = "standard",
     reduced: bool = False,
     ensemble: int = 1,
@@ -106,7 +113,7 @@ def run_simulate(
         extra.append(tr.to_table())
         meta["inputs_file"] = str(inputs)
         meta["inputs_metadata"] = tr.metadata
-    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}", free_step, rub_step)
+    opts = sim_options(step, contact_form, progress, f"simulate {sc.name}", free_step, rub_step, energy_audit)
     o = out_dir(out) / sc.name
     rotor = build_rotor(r)
     if reduced:
@@ -139,6 +146,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
             step=args.step,
             free_step=args.free_step,
             rub_step=args.rub_step,
+            energy_audit=args.energy_audit,
             contact_form=args.contact_form,
             reduced=args.reduced,
             ensemble=args.ensemble,
