@@ -188,7 +188,8 @@ def test_the_free_step_keeps_the_orbit_and_the_energy_balance(free_step_runs):
 @pytest.fixture(scope="module")
 def rub_step_runs(rig, sim_model):
     """The 22 g blow into a full rub at TDB-B at 5e-6 s with a 4e-5 s free step, without and
-    with a 1e-5 s rub step, and 0.2 s more of that rub from the same state, without and with."""
+    with the adaptive scheme's 1.5e-5 s rub step, and 0.2 s more of that rub from the same state,
+    without and with."""
     phases = {"disk1": 10.0, "disk2": 0.0, "disk3": -10.0}
     ub = Unbalance.on_disks(rig, {d: RUB_MASS for d in phases}, phases)
     speed = SpeedProfile.constant(RUB_SPEED)
@@ -206,8 +207,8 @@ def rub_step_runs(rig, sim_model):
 def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
     fine, rub = rub_step_runs["fine"], rub_step_runs["rub"]
     assert fine.contact_stats["B"]["contact_fraction"] == pytest.approx(1.0) and fine.contact_stats["A"]["last_contact_s"] is None
-    # the held rub at twice the step, after the first 2 ms at 5e-6 s
-    assert rub.steps < 0.55 * fine.steps
+    # the held rub at three times the step, after the first 2 ms at 5e-6 s
+    assert rub.steps < 0.4 * fine.steps
     # the step's error in the rub: force and radius
     for ch, rel in (("tdb_B_contact_force_N", 5e-3), ("tdb_B_rotor_radius_m", 5e-4)):
         assert rub.channels[ch].mean() == pytest.approx(fine.channels[ch].mean(), rel=rel)
@@ -249,3 +250,28 @@ def test_a_free_step_off_the_grid_is_refused():
         SimOptions(step_s=1e-5, free_step_s=4e-5, record_every=10).free_ratio()
     with pytest.raises(ValueError, match="rub_step_s"):
         SimOptions(step_s=1e-5, rub_step_s=1.5e-5).rub_ratio()
+
+
+def test_the_follow_law_demands_the_rotor_position_at_the_step_end(sim_model):
+    """A rotor moving at a constant velocity at each TDB: the follow law's demand for the end of a
+    step is where the rotor is then. Taken at the step's start alone, it lagged by one step, an
+    error first order in the step (fig6's final rub force 0.42 % from its 2.5e-6 s value at the
+    adaptive scheme's steps; benchmarks/simulator_accuracy.py)."""
+    from relev.model.simulation.kernel_parts import piston_step
+
+    n_ax, n_tdb, h = sim_model.n_axes, sim_model.n_tdb, 1e-5
+    ny = n_ax + 4 * n_tdb
+    y_old, yd_old = np.zeros(ny), np.zeros(ny)
+    rotor = n_ax + 2 * np.arange(n_tdb)
+    y_old[rotor], yd_old[rotor] = 1e-4, 0.02
+    y_old[rotor + 1], yd_old[rotor + 1] = -5e-5, -0.01
+    tdb = sim_model.rig.tdb
+    wp = 2 * np.pi * tdb.actuator_bandwidth_hz
+    coefficients = (1.0, 1.0, 0.0, tdb.support_stiffness_n_m, tdb.support_damping_n_s_m, wp, tdb.blocking_force_n)
+    dem_new, pist_new, fat_new = (np.zeros(2 * n_tdb) for _ in range(3))
+    piston, demand, p_ext = (np.zeros(2 * n_tdb) for _ in range(3))
+    follow = np.ones(n_tdb)
+    axes = sim_model.axis_tdb
+    piston_step(follow, p_ext, y_old, yd_old, h, n_ax, piston, demand, axes, coefficients, dem_new, pist_new, fat_new)
+    assert np.allclose(dem_new[0::2], 1e-4 + 0.02 * h, rtol=1e-12)
+    assert np.allclose(dem_new[1::2], -5e-5 - 0.01 * h, rtol=1e-12)

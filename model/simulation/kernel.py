@@ -211,8 +211,22 @@ def run_steps(
     held = lam > 0.0
     for k in range(n_steps):
         t1 = t0 + (k + 1) * h
-        # --- TDB pistons: follow law on the rotor position at the step start
-        piston_step(follow[k + 1], p_ext[k + 1], y_old, n_ax, piston, demand, axis_tdb, coefficients, dem_new, pist_new, fat_new)
+        # --- TDB pistons: follow law on the rotor position predicted at the step end
+        piston_step(
+            follow[k + 1],
+            p_ext[k + 1],
+            y_old,
+            yd_old,
+            h,
+            n_ax,
+            piston,
+            demand,
+            axis_tdb,
+            coefficients,
+            dem_new,
+            pist_new,
+            fat_new,
+        )
         # --- linear predictor
         for i in range(n):
             tmp[i] = a0 * q[i] + a2 * v[i] + a[i]

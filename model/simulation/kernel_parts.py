@@ -63,6 +63,8 @@ def piston_step(
     follow_row: np.ndarray,
     p_ext_row: np.ndarray,
     y_old: np.ndarray,
+    yd_old: np.ndarray,
+    h: float,
     n_ax: int,
     piston: np.ndarray,
     demand: np.ndarray,
@@ -72,9 +74,11 @@ def piston_step(
     pist_new: np.ndarray,
     fat_new: np.ndarray,
 ) -> None:
-    """The TDB pistons over one step: the demand from the follow law on the rotor position at the
-    step start (within the stroke), the piston positions at its end (first-order lag, trapezoidal),
-    and the actuator force on each ring (per piston axis, within the blocking force).
+    """The TDB pistons over one step of ``h``: the demand from the follow law on the rotor position
+    at the step's end, predicted from its start (``y_old``, ``yd_old``; within the stroke), the
+    piston positions at its end (first-order lag, trapezoidal), and the actuator force on each
+    ring (per piston axis, within the blocking force). The prediction keeps the follow law's
+    error second order in the step: the position at the start alone lags the law by one step.
 
     ``coefficients``: stroke (m), lag factors ``pa``, ``pb``, stiffness ``kte`` (N/m), damping
     ``cte`` (N s/m), lag bandwidth ``wp`` (rad/s), blocking force (N).
@@ -83,8 +87,8 @@ def piston_step(
     n_tdb = follow_row.shape[0]
     for j in range(n_tdb):
         ir = n_ax + 2 * j
-        gx = follow_row[j] * y_old[ir] + p_ext_row[2 * j]
-        gy = follow_row[j] * y_old[ir + 1] + p_ext_row[2 * j + 1]
+        gx = follow_row[j] * (y_old[ir] + h * yd_old[ir]) + p_ext_row[2 * j]
+        gy = follow_row[j] * (y_old[ir + 1] + h * yd_old[ir + 1]) + p_ext_row[2 * j + 1]
         rr = math.sqrt(gx * gx + gy * gy)
         if rr > stroke:
             gx *= stroke / rr
