@@ -38,7 +38,10 @@ fig7 (its blow, rub and strategies) runs with ``relev simulate``'s defaults
 step (full audit), and with the adaptive
 scheme's free step replaced by ``--free-step``; ROSS's cost per simulated
 second does not depend on contact, so its opening figure stands for the
-whole run, and the first of these rows is the CLI's ratio to ROSS.
+whole run, and the first of these rows is the CLI's ratio to ROSS. fig7
+ends contact-free or in full rub at rounding level, and a rub costs more
+steps, so ``--members`` runs from initial states perturbed at 1e-12 at the
+CLI defaults are timed and reported by outcome.
 
 The peak and the mean over the last 20 % of the run of each tool's contact
 force, and the peak rotor radius at both TDB stations (peak and over the last
@@ -130,12 +133,16 @@ from typing import Any
 
 import numpy as np
 
+from relev.analysis.ensemble import EnsembleOptions, perturbed
 from relev.analysis.reduction_check import engaged_contact_stiffness_n_m
 from relev.analysis.scenario import Scenario, load_scenario
-from relev.analysis.scenario_run import run_scenario
+from relev.analysis.scenario_run import ScenarioRun, run_scenario
+from relev.model.contact import HertzLaw
 from relev.model.rig import Rig, load_rig
 from relev.model.rotor import RotorModel, build_rotor, mesh_nodes
-from relev.model.simulation.runner import SimOptions
+from relev.model.simulation.assembly import build_sim_model
+from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import initial_state
 
 STEP_S = 1.0e-5
 N_MODES = 12
@@ -349,6 +356,25 @@ def run_relev(
     return wall, r.wall_time_s, out
 
 
+def run_members(sc: Scenario, rig: Rig, rotor: RotorModel, members: int) -> list[dict[str, Any]]:
+    """fig7 at the CLI defaults from ``members`` initial states perturbed at rounding level
+    (:func:`relev.analysis.ensemble.perturbed`, member 0 the nominal): each run's wall time
+    per simulated second around the simulation, its steps and its outcome."""
+    sm = build_sim_model(rig, rotor)
+    setup = sc.setup(rotor, rig)
+    start = initial_state(sm, setup, HertzLaw.for_rig(rig))
+    opt = SimOptions.adaptive(progress=False)
+    draw = EnsembleOptions(runs=max(members, 1))
+    out = []
+    for k in range(members):
+        t0 = time.perf_counter()
+        r = simulate(sm, setup, opt, state=perturbed(start, k, draw))
+        wall = time.perf_counter() - t0
+        outcome = ScenarioRun(sc, r, rig).outcome
+        out.append({"wall_per_simulated_s": wall / r.simulated_time_s, "steps": r.steps, "outcome": outcome})
+    return out
+
+
 def contact_span(fraction: float, last_s: float | None) -> str:
     if last_s is None:
         return "no contact"
@@ -369,6 +395,12 @@ def main() -> None:
         type=float,
         default=8e-5,
         help="relev's free step in the adaptive scheme for the whole-fig7 lever row, s (default 8e-5)",
+    )
+    ap.add_argument(
+        "--members",
+        type=int,
+        default=8,
+        help="fig7 runs at the CLI defaults from initial states perturbed at 1e-12, timed by outcome (default 8)",
     )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
@@ -415,6 +447,10 @@ def main() -> None:
             lever_w[label].append(w / lever_out[label]["simulated_s"])
     ross_med = statistics.median(ross_w)
     relev_med = statistics.median(relev_w)
+    members = run_members(full, rig, rotor, args.members)
+    by_outcome = {
+        o: [m["wall_per_simulated_s"] for m in members if m["outcome"] == o] for o in sorted({m["outcome"] for m in members})
+    }
     summary = {
         "benchmark": "ross_rubbing",
         "simulated_s": args.duration,
@@ -468,6 +504,13 @@ def main() -> None:
         },
         "ratio_ross_to_relev": ross_med / relev_med,
         "ratio_ross_to_relev_loop": ross_med / statistics.median(relev_loop),
+        "relev_fig7_members": {
+            "runs": members,
+            "by_outcome": {
+                o: {"runs": len(w), "wall_per_simulated_s": spread(w), "ratio_ross_to_relev": ross_med / statistics.median(w)}
+                for o, w in by_outcome.items()
+            },
+        },
     }
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -499,6 +542,14 @@ def main() -> None:
             f"relev {label}: {w['median']:.3f} s/s [{w['min']:.3f}, {w['max']:.3f}], ratio ROSS/relev "
             f"{row['ratio_ross_to_relev']:.2f} ({row['steps']} steps; in contact {frac})"
         )
+    if members:
+        print(f"relev whole fig7, CLI defaults, {len(members)} runs perturbed at 1e-12 (member 0 nominal), by outcome:")
+        for o, row in summary["relev_fig7_members"]["by_outcome"].items():
+            w = row["wall_per_simulated_s"]
+            print(
+                f"  {o}: {row['runs']} runs, {w['median']:.3f} s/s [{w['min']:.3f}, {w['max']:.3f}], "
+                f"ratio ROSS/relev {row['ratio_ross_to_relev']:.2f}"
+            )
     print()
     tail = f"tail = last {TAIL_FRACTION:.0%}"
     print(f"sanity check, not an accuracy claim (last run; {tail}; clearance {case.clearance_m * 1e3:g} mm):")
