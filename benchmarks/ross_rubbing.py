@@ -33,7 +33,7 @@ from numba's on-disk cache when it is there). The figures are:
 
 The ratio ROSS/relev is taken on the whole-call figures. Then the whole of
 fig7 (its blow, rub and strategies) runs with ``relev simulate``'s defaults
-(``SimOptions.adaptive()``: 5e-6 s at impacts, 1.5e-5 s in a sustained rub,
+(``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a sustained rub,
 4e-5 s clear of contact, the sampled energy audit), with the fixed 1e-5 s
 step (full audit), and with the adaptive
 scheme's free step replaced by ``--free-step``; ROSS's cost per simulated

@@ -188,7 +188,7 @@ def test_the_free_step_keeps_the_orbit_and_the_energy_balance(free_step_runs):
 @pytest.fixture(scope="module")
 def rub_step_runs(rig, sim_model):
     """The 22 g blow into a full rub at TDB-B at 5e-6 s with a 4e-5 s free step, without and
-    with the adaptive scheme's 1.5e-5 s rub step, and 0.2 s more of that rub from the same state,
+    with the adaptive scheme's 1e-5 s rub step, and 0.2 s more of that rub from the same state,
     without and with."""
     phases = {"disk1": 10.0, "disk2": 0.0, "disk3": -10.0}
     ub = Unbalance.on_disks(rig, {d: RUB_MASS for d in phases}, phases)
@@ -207,8 +207,8 @@ def rub_step_runs(rig, sim_model):
 def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
     fine, rub = rub_step_runs["fine"], rub_step_runs["rub"]
     assert fine.contact_stats["B"]["contact_fraction"] == pytest.approx(1.0) and fine.contact_stats["A"]["last_contact_s"] is None
-    # the held rub at three times the step, after the first 2 ms at 5e-6 s
-    assert rub.steps < 0.4 * fine.steps
+    # the held rub at twice the step, after the first 2 ms at 5e-6 s
+    assert rub.steps < 0.55 * fine.steps
     # the step's error in the rub: force and radius
     for ch, rel in (("tdb_B_contact_force_N", 5e-3), ("tdb_B_rotor_radius_m", 5e-4)):
         assert rub.channels[ch].mean() == pytest.approx(fine.channels[ch].mean(), rel=rel)

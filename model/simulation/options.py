@@ -7,7 +7,7 @@ Examples
 (4, 12)
 >>> opts = SimOptions.adaptive()
 >>> opts.step_s, opts.free_step_s, opts.rub_step_s, opts.record_every
-(5e-06, 4e-05, 1.5e-05, 24)
+(5e-06, 4e-05, 1e-05, 24)
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ class SimOptions:
             raise ValueError(f"energy_audit must be one of {', '.join(ENERGY_AUDITS)}, not {self.energy_audit!r}")
 
     @classmethod
-    def adaptive(cls, free_step_s: float | None = 4e-5, rub_step_s: float | None = 1.5e-5, **fields: Any) -> SimOptions:
+    def adaptive(cls, free_step_s: float | None = 4e-5, rub_step_s: float | None = 1e-5, **fields: Any) -> SimOptions:
         """The step scheme of ``relev simulate``: 5e-6 s at contact onsets, impacts and
         bouncing, ``rub_step_s`` in a sustained rub, ``free_step_s`` clear of contact
         (None: 5e-6 s there too), samples every 0.1 ms or the whole number of free and
