@@ -145,6 +145,18 @@ def dia_quad_sym(d: np.ndarray, x: np.ndarray, bw: int) -> float:
     return s
 
 
+@nb.njit(cache=True, inline="always")
+def padded_dot(idx: np.ndarray, val: np.ndarray, r: int, x: np.ndarray) -> float:
+    """Row ``r`` of a matrix in padded sparse rows (index -1 pads) times ``x``."""
+    s = 0.0
+    for l in range(idx.shape[1]):
+        i = idx[r, l]
+        if i < 0:
+            break
+        s += val[r, l] * x[i]
+    return s
+
+
 @nb.njit(cache=True)
 def small_solve(a: np.ndarray, b: np.ndarray) -> bool:
     """Solve ``a x = b`` in place (``b`` becomes ``x``) by partial pivoting."""

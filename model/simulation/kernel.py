@@ -24,7 +24,7 @@ import math
 import numba as nb
 import numpy as np
 
-from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2
+from relev.model.simulation.banded import block_solve, dense_solve, dia_matvec2, padded_dot
 from relev.model.simulation.kernel_energy import dissipation_and_circulatory, identity_residual, step_work
 from relev.model.simulation.kernel_layout import (
     AMB_GAP_EXCEEDED,
@@ -250,13 +250,7 @@ def run_steps(
         else:
             dense_solve(sinv, rhs, qs)
         for r in range(ny):
-            s = 0.0
-            for l in range(y_idx.shape[1]):
-                i = y_idx[r, l]
-                if i < 0:
-                    break
-                s += y_val[r, l] * qs[i]
-            ys[r] = s
+            ys[r] = padded_dot(y_idx, y_val, r, qs)
         # --- controller and actuator: affine in the end-of-step axis position
         for kx in range(n_ax):
             xo = y_old[kx]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from relev.model.simulation.banded import dia_quad, dia_quad_sym
+from relev.model.simulation.banded import dia_quad, dia_quad_sym, padded_dot
 from relev.model.simulation.kernel_layout import E_AMB, E_CIRC, E_DISS, E_DIST, E_FRIC, E_GRAV, E_NORMAL, E_PISTON, E_UNB
 
 
@@ -47,13 +47,7 @@ def step_work(
         g = 0.5 * (exo[k, e] + exo[k + 1, e])
         if g == 0.0:
             continue
-        s = 0.0
-        for l in range(e_idx.shape[1]):
-            i = e_idx[e, l]
-            if i < 0:
-                break
-            s += e_val[e, l] * dq[i]
-        wk[E_UNB if exo_group[e] == 0 else E_DIST] += g * s
+        wk[E_UNB if exo_group[e] == 0 else E_DIST] += g * padded_dot(e_idx, e_val, e, dq)
     for kx in range(n_ax):
         wk[E_AMB] += 0.5 * (f_old[kx] + f_new[kx]) * (y[kx] - y_old[kx])
     n_tdb = fn_old.shape[0] // 2
