@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from relev.analysis.orbit_map import FLOQUET_SAMPLES, SEED_BLOW, SEED_REVOLUTIONS
+from relev.analysis.orbit_map import FLOQUET_SAMPLES, SEED_BLOW, SEED_CHECKPOINTS, SEED_REVOLUTIONS
 from relev.model.orbits.balance import Orbit, OrbitProblem
 from relev.model.orbits.floquet import floquet
 from relev.model.orbits.seed import SEED_OPTIONS, fit_last_revolution, simulated_orbit
@@ -62,7 +62,8 @@ def validate_point(
     if branch not in ("free", "rub"):
         raise ValueError(f"branch must be 'free' or 'rub', not {branch!r}")
     if orbit is None and branch == "rub":
-        orbit = simulated_orbit(problem, speed_rad_s, mass_kg, SEED_BLOW, SEED_REVOLUTIONS, SEED_OPTIONS)
+        # a torus-unstable rub is fitted from the quasi-periodic run at several revolution counts
+        orbit = simulated_orbit(problem, speed_rad_s, mass_kg, SEED_BLOW, SEED_REVOLUTIONS, SEED_OPTIONS, SEED_CHECKPOINTS)
     elif orbit is None:
         orbit = problem.solve(speed_rad_s, mass_kg)
     disturbances = [SEED_BLOW] if branch == "rub" else []

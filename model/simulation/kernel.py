@@ -120,8 +120,9 @@ def run_steps(
     :func:`contact_changed` on the TDBs in contact at the start, both with
     the guard ``par[P_GUARD]``. ``exo``, ``u_add``, ``p_ext`` and
     ``follow`` are tabulated at ``n_steps + 1`` instants (start included).
-    ``dia`` holds mass, damping (with the gyroscopic part), circulatory and
-    damping (without it) matrices in diagonal storage;
+    ``dia`` holds mass, damping (with the gyroscopic part), circulatory,
+    damping (without it) and symmetric stiffness matrices in diagonal storage;
+    ``par[P_ENERGY]`` is the energy audit (``AUDIT_*``; ``acc`` its sums);
     ``blk_*`` are the block factors of ``S`` (empty to use ``sinv`` instead);
     ``zt`` is ``(S^-1 B)'``; ``y_idx, y_val`` and ``e_idx, e_val`` are the
     sparse rows of the output map and the columns of the exogenous force

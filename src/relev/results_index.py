@@ -90,9 +90,11 @@ def _orbit_lines(root: Path) -> list[str]:
         )
         for r in rows:
             force = f"{r['orbit_mean_force_N']:.0f} / {r['simulation_mean_force_N']:.0f} N" if r["branch"] == "rub" else "-"
+            # an orbit that did not converge has no multipliers
+            floquet = "-" if r["max_multiplier"] is None else f"{r['max_multiplier']:.3f} ({r['critical_kind']})"
             lines.append(
                 f"| {r['speed_rad_s']:.0f} | {r['mass_kg'] * 1e3:g} | {r['branch']} | {_mm(r['orbit_radius_m'])} / "
-                f"{_mm(r['simulation_radius_m'])} | {force} | {r['max_multiplier']:.3f} ({r['critical_kind']}) | "
+                f"{_mm(r['simulation_radius_m'])} | {force} | {floquet} | "
                 f"{'yes' if r['simulation_periodic'] else 'no'} |"
             )
         lines.append("")
