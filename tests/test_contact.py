@@ -66,7 +66,7 @@ def test_a_warm_started_inversion_ends_on_the_root_to_rounding():
     """Started near its answer, as the simulator's Newton iteration starts it (from the last
     step's force), the inversion ends within rounding of the force whose compliance is ``s``:
     a converged step that rounds onto the bracket's end does not bisect away and creep back
-    (which left errors of 1e-13)."""
+    (a creep that ends up to 1e-13 from the root)."""
     a, b = STANDARD.a, STANDARD.b
     worst = 0.0
     for f in np.geomspace(10.0, 2e4, 200):

@@ -254,7 +254,7 @@ def test_a_free_step_off_the_grid_is_refused():
 
 def test_the_follow_law_demands_the_rotor_position_at_the_step_end(sim_model):
     """A rotor moving at a constant velocity at each TDB: the follow law's demand for the end of a
-    step is where the rotor is then. Taken at the step's start alone, it lagged by one step, an
+    step is where the rotor is then. Taken at the step's start alone, it lags by one step, an
     error first order in the step (fig6's final rub force 0.42 % from its 2.5e-6 s value at the
     adaptive scheme's steps; benchmarks/simulator_accuracy.py)."""
     from relev.model.simulation.kernel_parts import piston_step
