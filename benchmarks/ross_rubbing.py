@@ -136,13 +136,12 @@ import numpy as np
 from relev.analysis.ensemble import EnsembleOptions, perturbed
 from relev.analysis.reduction_check import engaged_contact_stiffness_n_m
 from relev.analysis.scenario import Scenario, load_scenario
-from relev.analysis.scenario_run import ScenarioRun, run_scenario
-from relev.model.contact import HertzLaw
+from relev.analysis.scenario_run import run_scenario
 from relev.model.rig import Rig, load_rig
 from relev.model.rotor import RotorModel, build_rotor, mesh_nodes
 from relev.model.simulation.assembly import build_sim_model
-from relev.model.simulation.runner import SimOptions, simulate
-from relev.model.simulation.state import initial_state
+from relev.model.simulation.runner import SimOptions
+from relev.model.simulation.state import SimState, initial_state
 
 STEP_S = 1.0e-5
 N_MODES = 12
@@ -331,16 +330,18 @@ def run_ross(case: RossCase, duration_s: float) -> tuple[float, dict[str, Any]]:
 
 
 def run_relev(
-    sc: Scenario, rig: Rig, rotor: RotorModel, options: SimOptions | None = None
+    sc: Scenario, rig: Rig, rotor: RotorModel, options: SimOptions | None = None, state: SimState | None = None
 ) -> tuple[float, float, dict[str, Any]]:
-    """One fig7 run (a fixed 1e-5 s step unless ``options``): whole-call wall, stepping-loop wall, contact figures."""
+    """One fig7 run (a fixed 1e-5 s step unless ``options``; from its contact-free orbit unless
+    ``state``): whole-call wall, stepping-loop wall, contact figures and outcome."""
     t0 = time.perf_counter()
-    run = run_scenario(sc, rig, rotor, options or SimOptions(progress=False))
+    run = run_scenario(sc, rig, rotor, options or SimOptions(progress=False), state=state)
     wall = time.perf_counter() - t0
     r = run.result
     ch = r.channels
     out = {
         "status": r.status,
+        "outcome": run.outcome,
         "simulated_s": r.simulated_time_s,
         "steps": r.steps,
         "peak_contact_force_N": {n: s["peak_contact_force_N"] for n, s in r.contact_stats.items()},
@@ -358,20 +359,15 @@ def run_relev(
 
 def run_members(sc: Scenario, rig: Rig, rotor: RotorModel, members: int) -> list[dict[str, Any]]:
     """fig7 at the CLI defaults from ``members`` initial states perturbed at rounding level
-    (:func:`relev.analysis.ensemble.perturbed`, member 0 the nominal): each run's wall time
-    per simulated second around the simulation, its steps and its outcome."""
-    sm = build_sim_model(rig, rotor)
-    setup = sc.setup(rotor, rig)
-    start = initial_state(sm, setup, HertzLaw.for_rig(rig))
+    (:func:`relev.analysis.ensemble.perturbed`, member 0 the nominal), each timed as
+    :func:`run_relev` times a run: its wall time per simulated second, steps and outcome."""
+    start = initial_state(build_sim_model(rig, rotor), sc.setup(rotor, rig))
     opt = SimOptions.adaptive(progress=False)
     draw = EnsembleOptions(runs=max(members, 1))
     out = []
     for k in range(members):
-        t0 = time.perf_counter()
-        r = simulate(sm, setup, opt, state=perturbed(start, k, draw))
-        wall = time.perf_counter() - t0
-        outcome = ScenarioRun(sc, r, rig).outcome
-        out.append({"wall_per_simulated_s": wall / r.simulated_time_s, "steps": r.steps, "outcome": outcome})
+        wall, _, r = run_relev(sc, rig, rotor, opt, perturbed(start, k, draw))
+        out.append({"wall_per_simulated_s": wall / r["simulated_s"], "steps": r["steps"], "outcome": r["outcome"]})
     return out
 
 

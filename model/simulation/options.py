@@ -17,6 +17,8 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 ENERGY_AUDITS = ("full", "sampled", "off")
+ADAPTIVE_ENERGY_AUDIT = "sampled"
+"""The energy audit of :meth:`SimOptions.adaptive` and of ``relev simulate``."""
 
 
 @dataclass(frozen=True)
@@ -98,7 +100,7 @@ class SimOptions:
         ``benchmarks/simulator_accuracy.py`` measures it against a 2.5e-6 s reference,
         ``benchmarks/simulator.py`` and ``benchmarks/ross_rubbing.py`` its speed.
         """
-        fields.setdefault("energy_audit", "sampled")
+        fields.setdefault("energy_audit", ADAPTIVE_ENERGY_AUDIT)
         return cls(step_s=5e-6, record_every=20, **fields).with_steps(free_step_s, rub_step_s)
 
     def with_steps(self, free_step_s: float | None, rub_step_s: float | None = None) -> SimOptions:

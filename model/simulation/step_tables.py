@@ -149,9 +149,10 @@ def input_tables(sm: SimModel, setup: SimSetup, t: np.ndarray, theta: np.ndarray
     # per-axis piston demands to (x, y): p = sum_k p_k e_k
     p_ext = np.zeros_like(p_axis)
     e = sm.axis_tdb
-    for j in range(sm.n_tdb if p_axis.any() else 0):
-        for k in range(2):
-            p_ext[:, 2 * j : 2 * j + 2] += p_axis[:, 2 * j + k, None] * e[k][None, :]
+    if p_axis.any():
+        for j in range(sm.n_tdb):
+            for k in range(2):
+                p_ext[:, 2 * j : 2 * j + 2] += p_axis[:, 2 * j + k, None] * e[k][None, :]
     follow = np.zeros((len(t), sm.n_tdb))
     names = sm.tdb_names
     for f in setup.follow:

@@ -11,7 +11,7 @@ import argparse
 
 from relev import defaults as D
 from relev.command import names_help
-from relev.model.simulation.options import ENERGY_AUDITS
+from relev.model.simulation.options import ADAPTIVE_ENERGY_AUDIT, ENERGY_AUDITS
 from relev.options import nonnegative_int, positive_float, positive_int
 
 
@@ -95,9 +95,9 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--energy-audit",
         choices=ENERGY_AUDITS,
-        default="sampled",
+        default=ADAPTIVE_ENERGY_AUDIT,
         help="sampled: the energy identity of each recorded step checked; full: every step's work and "
-        "dissipation summed into the run's balance (slower); off (default: sampled)",
+        f"dissipation summed into the run's balance (slower); off (default: {ADAPTIVE_ENERGY_AUDIT})",
     )
     p.add_argument(
         "--contact-form",

@@ -26,6 +26,7 @@ from relev.model.reduction import reduce_rotor
 from relev.model.rig import load_rig
 from relev.model.rotor import build_rotor
 from relev.model.simulation.inputs import Disturbance
+from relev.model.simulation.options import ADAPTIVE_ENERGY_AUDIT
 from relev.model.simulation.runner import SimOptions
 from relev.model.trajectory import InputTrajectory, check_span
 
@@ -40,7 +41,7 @@ def sim_options(
     label: str,
     free_step: float | None = None,
     rub_step: float | None = None,
-    energy_audit: str = "sampled",
+    energy_audit: str = ADAPTIVE_ENERGY_AUDIT,
 ) -> SimOptions:
     """The simulator options of a command.
 
@@ -88,7 +89,7 @@ def run_simulate(
     step: float | None = None,
     free_step: float | None = None,
     rub_step: float | None = None,
-    energy_audit: str = "sampled",
+    energy_audit: str = ADAPTIVE_ENERGY_AUDIT,
     contact_form: str = "standard",
     reduced: bool = False,
     ensemble: int = 1,
