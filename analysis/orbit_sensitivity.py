@@ -46,8 +46,9 @@ from relev.model.simulation.assembly import build_sim_model
 
 SPEEDS_RAD_S = (750.0, 800.0, 850.0, 900.0, 950.0, 1000.0, 1047.0)
 """From below the first flexural critical to the motor limit."""
-SEED_MASSES_KG = (20e-3, 25e-3)
-"""Heavy masses where each variant's rub branch is seeded by simulation."""
+SEED_MASSES_KG = (12.5e-3, 15e-3, 20e-3, 25e-3)
+"""Masses where each variant's rub branch is seeded by simulation, heaviest first: a rig whose AMBs sit
+further inboard meets the AMB stator in a rub at 20 g and more, and its fold lies at 5-8 g."""
 PAPER_MASSES_KG = (7.5e-3, 10e-3)
 PAPER_SPEED_BAND_RAD_S = (740.0, 940.0)
 """The paper's recovery speed is not stated; it lies in this band (Section 5)."""

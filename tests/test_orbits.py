@@ -5,21 +5,26 @@ from __future__ import annotations
 import itertools
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from relev.analysis.coexistence import linear_tdb_orbit
-from relev.analysis.orbit_map import SEED_BLOW
+from relev.analysis.orbit_map import SEED_BLOW, SEED_CHECKPOINTS, SEED_REVOLUTIONS
+from relev.analysis.orbit_sensitivity import default_variants
 from relev.model.orbits.balance import OrbitProblem
 from relev.model.orbits.continuation import continue_orbits
 from relev.model.orbits.curves import fold_curve
 from relev.model.orbits.floquet import floquet
-from relev.model.orbits.seed import simulated_orbit
+from relev.model.orbits.seed import SEED_OPTIONS, START_CLEARANCE_FRACTION, clear_start, simulated_orbit
 from relev.model.orbits.turning import CORNER_NOTE, Penetration, at_penetration, fold_by_penetration, grazing, rub_fold
-from relev.model.simulation.assembly import load_models
+from relev.model.rig import load_rig
+from relev.model.rotor import build_rotor
+from relev.model.simulation.assembly import build_sim_model, load_models
 from relev.model.simulation.inputs import SimSetup, SpeedProfile
 from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import initial_state, tdb_offsets_m
 
 
 @pytest.fixture(scope="module")
@@ -229,6 +234,35 @@ def test_speed_continuation_follows_the_rub(rub22):
     pb = rub22.problem
     br = continue_orbits(pb, "speed", 22e-3, 1170.0, 1120.0, start=rub22, max_step=1.0)
     assert br.stopped == "reached" and all(o.in_contact for o in br.orbits)
+
+
+def test_a_seed_run_starts_clear_of_the_tdbs(sm):
+    c = sm.rig.tdb.clearance_m
+    setup = SimSetup(0.01, SpeedProfile.constant(1047.0), OrbitProblem(sm, 3).unbalance.scaled(25e-3))
+    linear = initial_state(sm, setup)
+    radius = np.hypot(*tdb_offsets_m(sm, sm.ymat @ linear.q).T).max()
+    # above grazing the linear orbit sits deep inside the ring
+    assert radius > 1.1 * c and linear.lam.max() > 0
+    cleared = clear_start(sm, setup)
+    # within the static sag, which does not scale with the unbalance
+    assert np.hypot(*tdb_offsets_m(sm, sm.ymat @ cleared.q).T).max() == pytest.approx(START_CLEARANCE_FRACTION * c, rel=1e-2)
+    assert cleared.lam.max() == 0.0
+    light = replace(setup, unbalance=setup.unbalance.scaled(0.1))
+    assert np.array_equal(clear_start(sm, light).q, initial_state(sm, light).q)
+
+
+def test_a_rig_with_inboard_ambs_gets_its_rub_seed_from_the_cleared_start():
+    # AMBs 15 mm further inboard: started on its linear orbit, 20 g at 1047 rad/s throws the
+    # rotor into the AMB stator at once; from the cleared start it settles into a rub
+    rig = load_rig()
+    variant = next(v for v in default_variants(rig) if v.label == "AMB-TDB 75 mm").apply(rig)
+    vsm = build_sim_model(variant, build_rotor(variant))
+    pb = OrbitProblem(vsm, harmonics=5)
+    period = 2 * np.pi / 1047.0
+    setup = SimSetup(60 * period, SpeedProfile.constant(1047.0), pb.unbalance.scaled(20e-3), disturbances=[SEED_BLOW])
+    assert simulate(vsm, setup, SEED_OPTIONS).partial
+    o = simulated_orbit(pb, 1047.0, 20e-3, SEED_BLOW, SEED_REVOLUTIONS, checkpoints=SEED_CHECKPOINTS)
+    assert o.converged and o.in_contact
 
 
 def test_cli_orbits_json(tmp_path):

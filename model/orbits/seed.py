@@ -22,13 +22,36 @@ from dataclasses import replace
 
 import numpy as np
 
+from relev.model.contact import HertzLaw
 from relev.model.orbits.balance import Orbit, OrbitProblem
+from relev.model.simulation.assembly import SimModel
 from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
 from relev.model.simulation.result import SimResult
 from relev.model.simulation.runner import SimOptions, simulate
+from relev.model.simulation.state import SimState, initial_state, tdb_offsets_m
 
 SEED_OPTIONS = SimOptions(step_s=2e-5, energy_audit="off", progress=False)
 """The simulator's settings for a seed run (those of ``relev map``)."""
+START_CLEARANCE_FRACTION = 0.9
+"""A seed run starts with the rotor at most this fraction of the TDB clearance from either ring."""
+
+
+def clear_start(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) -> SimState:
+    """The linear orbit of ``setup`` (:func:`initial_state`), or, where that orbit lies
+    beyond the TDB clearance, the linear orbit of the unbalance scaled down to clear it.
+
+    Above grazing the linear orbit can sit a few tenths of a millimetre inside
+    the ring, a penetration whose contact force no rig ever sees; started
+    there, a run can throw the rotor into the AMB stator at once. From the
+    cleared orbit the full unbalance drives it into contact within a few
+    revolutions instead.
+    """
+    st = initial_state(sm, setup, law)
+    radius_m = float(np.hypot(*tdb_offsets_m(sm, sm.ymat @ st.q).T).max())
+    clear_m = START_CLEARANCE_FRACTION * sm.rig.tdb.clearance_m
+    if radius_m <= clear_m:
+        return st
+    return initial_state(sm, replace(setup, unbalance=setup.unbalance.scaled(clear_m / radius_m)), law)
 
 
 def fit_last_revolution(problem: OrbitProblem, run: SimResult, speed_rad_s: float) -> np.ndarray:
@@ -66,8 +89,9 @@ def simulated_orbit(
     options: SimOptions = SEED_OPTIONS,
     checkpoints: tuple[int, ...] = (),
 ) -> Orbit:
-    """Simulate ``revolutions`` at constant speed from the linear orbit (after an
-    optional blow at its start), fit the last one, and refine it by Newton's method.
+    """Simulate ``revolutions`` at constant speed from the linear orbit cleared of the
+    TDBs (:func:`clear_start`; an optional blow at its start), fit the last one, and
+    refine it by Newton's method.
 
     With ``checkpoints`` (revolution counts below ``revolutions``) the fit is
     tried at each of them first, and the run goes on only while Newton's
@@ -84,7 +108,7 @@ def simulated_orbit(
         disturbances=[disturbance] if disturbance else [],
     )
     stops = sorted({c for c in checkpoints if 0 < c < revolutions} | {revolutions})
-    state = None
+    state = clear_start(sm, setup, HertzLaw.for_rig(sm.rig, options.contact_form))
     done = 0
     for stop in stops:
         run = simulate(sm, replace(setup, duration_s=(stop - done) * period), options, state=state)

@@ -91,8 +91,7 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
     f_nl[:na] = axis_force(rig.amb, y[:na], cur)
     lam = np.zeros(nt)
     law = law or HertzLaw.for_rig(rig)
-    for j in range(nt):
-        d = y[na + 2 * j : na + 2 * j + 2] - y[na + 2 * nt + 2 * j : na + 2 * nt + 2 * j + 2]
+    for j, d in enumerate(tdb_offsets_m(sm, y)):
         r = float(np.hypot(*d))
         if r > rig.tdb.clearance_m:
             lam[j] = law.force(r - rig.tdb.clearance_m)
@@ -100,6 +99,13 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
     state = SimState(t0, q, v, np.zeros(sm.n), ctrl_z, cur, usat, np.zeros(2 * nt), np.zeros(2 * nt), f_nl, lam)
     state.a = consistent_acceleration(sm, setup, state, speed0, theta0)
     return state
+
+
+def tdb_offsets_m(sm: SimModel, y: np.ndarray) -> np.ndarray:
+    """The rotor's displacement (m) relative to each TDB's ring, ``(n_tdb, 2)`` in x and y,
+    from the outputs ``y = sm.ymat @ q``."""
+    na, nt = sm.n_axes, sm.n_tdb
+    return (y[na : na + 2 * nt] - y[na + 2 * nt : na + 4 * nt]).reshape(nt, 2)
 
 
 def consistent_acceleration(sm: SimModel, setup: SimSetup, st: SimState, speed: float, theta: float) -> np.ndarray:
