@@ -11,6 +11,7 @@ from relev.model.linear_system import orbit_semi_major, synchronous_response
 from relev.model.reduction import reduce_rotor
 from relev.model.simulation.assembly import build_sim_model
 from relev.model.simulation.inputs import Disturbance, SimSetup, SpeedProfile
+from relev.model.simulation.kernel_layout import SAMPLED_LONG_STEP_EVERY
 from relev.model.simulation.runner import SimOptions, simulate
 from relev.model.unbalance import Unbalance
 
@@ -224,18 +225,27 @@ def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
         )
 
 
-def test_the_sampled_audit_checks_every_recorded_step_and_changes_nothing_else(rub_step_runs):
-    """The adaptive scheme's sampled audit checks the energy identity of each recorded step alone
+def test_the_sampled_audit_checks_recorded_steps_and_changes_nothing_else(rub_step_runs):
+    """The adaptive scheme's sampled audit checks the energy identity of recorded steps alone
     (impacts and a rub among them): to rounding, where a missing or wrong work term would leave
-    the size of that term. The run and the forces' work are the full audit's, bit for bit."""
+    the size of that term. It checks each one where every step is taken and one in
+    ``SAMPLED_LONG_STEP_EVERY`` of the free and rub steps. The run and the forces' work are the
+    full audit's, bit for bit."""
     sampled, full = rub_step_runs["blow rub"], rub_step_runs["blow rub, full audit"]
     assert sampled.energy["audit"] == "sampled" and full.energy["audit"] == "full"
-    assert sampled.energy["checked_steps"] == len(sampled.time_s)
+    rows = len(sampled.time_s)
+    assert rows / SAMPLED_LONG_STEP_EVERY < sampled.energy["checked_steps"] < rows
     assert sampled.energy["max_step_relative_residual"] < 1e-8
     assert "relative_residual" not in sampled.energy and full.energy["relative_residual"] < 0.01
     assert all(np.array_equal(sampled.channels[k], full.channels[k]) for k in full.channels)
     works = ("unbalance_work_J", "disturbance_work_J", "amb_work_J", "friction_work_J", "normal_contact_work_J", "gravity_work_J")
     assert all(sampled.energy[k] == full.energy[k] for k in works)
+
+
+def test_at_a_fixed_step_the_sampled_audit_checks_every_recorded_step(sim_model, rig):
+    ub = Unbalance.on_disks(rig, {"disk2": 5e-3})
+    run = simulate(sim_model, SimSetup(0.02, SpeedProfile.constant(1000.0), ub), SimOptions(energy_audit="sampled", **QUIET))
+    assert run.energy["checked_steps"] == len(run.time_s) and run.energy["max_step_relative_residual"] < 1e-8
 
 
 def test_an_unknown_energy_audit_is_refused():

@@ -57,11 +57,20 @@ class SpeedProfile:
     def angle(self, t: np.ndarray) -> np.ndarray:
         """``theta(t) = int_0^t Omega``, exact for the piecewise-linear profile."""
         t = np.asarray(t, dtype=float)
-        knots = np.unique(np.concatenate([[0.0], np.asarray(self.times_s), t.ravel()]))
-        knots = knots[knots >= 0.0]
-        w = self.speed(knots)
-        cum = np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(knots))])
-        return np.interp(t, knots, cum)
+        profile = np.array(sorted(x for x in {0.0, *self.times_s} if x >= 0.0))
+        if t.ndim == 1 and len(t) > 1 and t[0] >= profile[-1] and (np.diff(t) > 0.0).all():
+            # a step grid after the profile's last knot (every chunk of a run at a constant
+            # speed): the knots below are the sorted union of the two, without sorting it
+            first = len(profile) - 1 if t[0] == profile[-1] else len(profile)
+            knots = np.concatenate([profile, t[len(profile) - first :]])
+            return _trapezoid_integral(knots, self.speed(knots))[first:]
+        knots = np.unique(np.concatenate([profile, t.ravel()]))
+        return np.interp(t, knots, _trapezoid_integral(knots, self.speed(knots)))
+
+
+def _trapezoid_integral(knots: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """The integral of ``w`` from the first knot to each, exact for a ``w`` linear between knots."""
+    return np.concatenate([[0.0], np.cumsum(0.5 * (w[1:] + w[:-1]) * np.diff(knots))])
 
 
 @dataclass(frozen=True)
@@ -81,6 +90,8 @@ class Disturbance:
 
     def force_xy(self, t: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         on = (t >= self.start_s) & (t < self.start_s + self.duration_s)
+        if not on.any():
+            return np.zeros(len(t)), np.zeros(len(t))
         ang = np.deg2rad(self.direction_deg) + (theta if self.rotating else 0.0)
         mag = np.where(on, self.force_n, 0.0)
         return mag * np.cos(ang), mag * np.sin(ang)
@@ -168,6 +179,8 @@ class SynchronousCurrent:
 
     def amb_current_a(self, t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
         c = np.asarray(self.coefficients_a)
+        if t.max() < self.start_s or t.min() >= self.stop_s:
+            return np.zeros((len(t), len(c)))
         w = self._window(t)
         if not w.any():
             return np.zeros((len(t), len(c)))

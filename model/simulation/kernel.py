@@ -7,8 +7,8 @@ dense reduced models). Every
 nonlinear force — the AMB force law on each control axis and the Hertz
 contact with friction at each TDB — is found exactly at the end of the step
 by a small Newton iteration on those forces alone, using the condensed
-compliance ``W = Y S^-1 B``, started from their linear extrapolation over
-the last step. The controller and actuator lag are integrated
+compliance ``W = Y S^-1 B``, started from their quadratic extrapolation over
+the last two steps. The controller and actuator lag are integrated
 with the same trapezoidal rule, so the current at the end of the step is an
 affine function of the axis displacement (piecewise, through the saturation).
 
@@ -50,6 +50,8 @@ from relev.model.simulation.kernel_layout import (
     P_STRETCH,
     P_STROKE,
     P_WP,
+    SAMPLED_LONG_STEP_EVERY,
+    STRETCH_ALL,
     STRETCH_FREE,
     STRETCH_RUB,
 )
@@ -99,7 +101,8 @@ def run_steps(
     f_nl: np.ndarray,
     lam: np.ndarray,
     par: np.ndarray,
-    out_rows: np.ndarray,
+    out_idx: np.ndarray,
+    out_val: np.ndarray,
     rec: np.ndarray,
     rec_every: int,
     rec_start: int,
@@ -126,7 +129,8 @@ def run_steps(
     ``blk_*`` are the block factors of ``S`` (empty to use ``sinv`` instead);
     ``zt`` is ``(S^-1 B)'``; ``y_idx, y_val`` and ``e_idx, e_val`` are the
     sparse rows of the output map and the columns of the exogenous force
-    distribution (index -1 pads).
+    distribution, ``out_idx, out_val`` those of the recorded rows of ``q``
+    (index -1 pads).
     """
     n = q.shape[0]
     n_ax = cur.shape[0]
@@ -168,6 +172,7 @@ def run_steps(
     yd = np.empty(ny)
     fnew = f_nl.copy()
     f_prev = f_nl.copy()
+    f_prev2 = f_nl.copy()
     fres = np.empty(m)
     jac_y = np.zeros((m, ny))
     jac = np.empty((m, m))
@@ -210,6 +215,7 @@ def run_steps(
     guard = par[P_GUARD]
     stretch = par[P_STRETCH]
     held = lam > 0.0
+    check_every = rec_every if stretch == STRETCH_ALL else rec_every * SAMPLED_LONG_STEP_EVERY
     for k in range(n_steps):
         t1 = t0 + (k + 1) * h
         # --- TDB pistons: follow law on the rotor position predicted at the step end
@@ -268,8 +274,11 @@ def run_steps(
             u0[kx] = u + u_add[k + 1, kx]
             ug[kx] = g
             ibase[kx] = act_a * cur[kx] + act_b * usat[kx]
-        # --- Newton on the nonlinear forces, from their extrapolation over the last step
-        if k > 0:
+        # --- Newton on the nonlinear forces, from their extrapolation over the last two steps
+        if k > 1:
+            for c in range(m):
+                fnew[c] = 3.0 * (f_nl[c] - f_prev[c]) + f_prev2[c]
+        elif k > 0:
             for c in range(m):
                 fnew[c] = 2.0 * f_nl[c] - f_prev[c]
         converged = False
@@ -323,14 +332,15 @@ def run_steps(
             return NONFINITE, k, n_rec
         # --- work terms, trapezoidal averages (exact energy identity of Newmark)
         recorded = (rec_start + k + 1) % rec_every == 0
+        checked = audit == AUDIT_SAMPLED and (rec_start + k + 1) % check_every == 0
         for e in range(E_CHECKED):
             wk[e] = 0.0
         step_work(exo, k, e_idx, e_val, exo_group, tmp, y, y_old, f_nl, fnew, fn_old, fn_new, fat_old, fat_new, n_ax, wk)
         if audit != AUDIT_OFF:
             wk[E_GRAV] = w_grav
-        if audit == AUDIT_FULL or (audit == AUDIT_SAMPLED and recorded):
+        if audit == AUDIT_FULL or checked:
             dissipation_and_circulatory(h, damp0, circ, q, qn, tmp, tmp2, bw, wk)
-        if audit == AUDIT_SAMPLED and recorded:
+        if checked:
             acc[E_CHECKED] += 1.0
             acc[E_STEP_MAX] = max(acc[E_STEP_MAX], identity_residual(mass, stiff, q, qn, v, vn, bw, wk, tmp, tmp2))
         for e in range(E_CHECKED):
@@ -345,6 +355,7 @@ def run_steps(
             cur[kx] = cur_new[kx]
             usat[kx] = usat_new[kx]
         for c in range(m):
+            f_prev2[c] = f_prev[c]
             f_prev[c] = f_nl[c]
             f_nl[c] = fnew[c]
         for j in range(n_tdb):
@@ -378,7 +389,9 @@ def run_steps(
         if recorded and n_rec < rec.shape[0]:
             for kx in range(n_ax):
                 command[kx] = u0[kx] + ug[kx] * y[kx]
-            record_row(rec[n_rec], t1, y, lam, f_nl, cur, command, u_add[k + 1], piston, demand, fat_old, out_rows, q, it_count)
+            record_row(
+                rec[n_rec], t1, y, lam, f_nl, cur, command, u_add[k + 1], piston, demand, fat_old, out_idx, out_val, q, it_count
+            )
             n_rec += 1
         if stretch == STRETCH_FREE and near_contact(y, yd, lam, n_ax, par[P_CT], guard, h):
             return NEAR_CONTACT, k + 1, n_rec

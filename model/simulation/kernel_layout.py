@@ -12,8 +12,12 @@ E_UNB, E_DIST, E_GRAV, E_AMB, E_PISTON, E_FRIC, E_NORMAL, E_DISS, E_CIRC, E_CHEC
 N_ENERGY = 11
 
 # energy audits (``par[P_ENERGY]``): none; every step's dissipation and circulatory work
-# accumulated; the energy identity of each recorded step checked alone
+# accumulated; the energy identity of recorded steps checked alone
 AUDIT_OFF, AUDIT_FULL, AUDIT_SAMPLED = 0, 1, 2
+# the sampled audit checks every recorded step where each step is taken (contact onsets,
+# impacts, bouncing) and one recorded step in this many in free and rub stretches, whose
+# steps repeat the same terms
+SAMPLED_LONG_STEP_EVERY = 10
 
 # per-TDB slots of ``stats``: time in contact, last and first contact time,
 # peak force, peak force of the first contact episode, that episode's state

@@ -13,7 +13,7 @@ import math
 import numba as nb
 import numpy as np
 
-from relev.model.simulation.banded import small_solve
+from relev.model.simulation.banded import padded_dot, small_solve
 
 
 @nb.njit(cache=True)
@@ -206,13 +206,14 @@ def record_row(
     piston: np.ndarray,
     demand: np.ndarray,
     fat: np.ndarray,
-    out_rows: np.ndarray,
+    out_idx: np.ndarray,
+    out_val: np.ndarray,
     q: np.ndarray,
     it_count: int,
 ) -> None:
     """One recorded sample: time, outputs, contact forces, nonlinear forces, per axis the current,
     command and added current, per piston axis its position, demand and force, the output rows
-    of ``q``, and the step's Newton iterations (the layout of
+    of ``q`` (``out_idx, out_val``: padded sparse rows), and the step's Newton iterations (the layout of
     :func:`relev.model.simulation.result.build_channels`)."""
     row[0] = t1
     col = 1
@@ -225,10 +226,7 @@ def record_row(
         for k in range(3):
             row[col + k : col + 3 * n : 3] = triple[k]
         col += 3 * n
-    for r in range(out_rows.shape[0]):
-        s = 0.0
-        for i in range(q.shape[0]):
-            s += out_rows[r, i] * q[i]
-        row[col] = s
+    for r in range(out_idx.shape[0]):
+        row[col] = padded_dot(out_idx, out_val, r, q)
         col += 1
     row[col] = it_count

@@ -42,9 +42,11 @@ class SimOptions:
     energy_audit
         ``"full"``: every step's work terms, dissipation included, summed into
         the run's energy balance; ``"sampled"``: the work of the forces summed,
-        and the energy identity of each recorded step checked alone (the
-        damping's dissipation and the circulatory work are evaluated on those
-        steps only, so the run's balance is not formed); ``"off"``: neither.
+        and the energy identity of recorded steps checked alone: each one at
+        ``step_s`` (contact onsets, impacts, bouncing), one in ten of the free
+        and rub steps (the damping's dissipation and the circulatory work are
+        evaluated on those steps only, so the run's balance is not formed);
+        ``"off"``: neither.
     free_step_s
         Step (s) while every TDB is clear of contact, a whole multiple of
         ``step_s``; ``None`` keeps ``step_s`` throughout. A free step ends

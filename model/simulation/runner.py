@@ -122,6 +122,7 @@ def simulate(
     facs: dict[int, Factor] = {}
     ctrls = {c: discrete_controller(sm, c * h) for c in {1, ratio, rub_ratio}}
     y_idx, y_val = sparse_rows(sm.ymat)
+    out_pattern = sparse_rows(sm.out_rows)
     groups = exo_groups(setup)
     e_pattern = sparse_rows(exo_distribution(sm, setup).T)
     status, message = KL.OK, ""
@@ -214,7 +215,7 @@ def simulate(
                 st.f_nl,
                 st.lam,
                 par,
-                sm.out_rows,
+                *out_pattern,
                 rec[n_rec + nr :],
                 opt.record_every // c,
                 done // c + steps,

@@ -107,18 +107,21 @@ def exo_tables(setup: SimSetup, t: np.ndarray, theta: np.ndarray, speed: np.ndar
     # at a constant speed the tangential terms add zeros: leaving them out changes no value
     steady = not acc.any()
     w2 = speed**2
-    cols = []
+    out = np.empty((len(t), 2 * (len(ub.disks) + len(setup.disturbances))))
     me = np.array(ub.masses_kg) * ub.radius_m
     for k in range(len(ub.disks)):
         ang = theta + ub.phases_rad[k]
         cos, sin = np.cos(ang), np.sin(ang)
         if steady:
-            cols += [me[k] * (w2 * cos), me[k] * (w2 * sin)]
+            out[:, 2 * k] = me[k] * (w2 * cos)
+            out[:, 2 * k + 1] = me[k] * (w2 * sin)
         else:
-            cols += [me[k] * (w2 * cos + acc * sin), me[k] * (w2 * sin - acc * cos)]
-    for d in setup.disturbances:
-        cols += d.force_xy(t, theta)
-    return np.column_stack(cols) if cols else np.zeros((len(t), 0))
+            out[:, 2 * k] = me[k] * (w2 * cos + acc * sin)
+            out[:, 2 * k + 1] = me[k] * (w2 * sin - acc * cos)
+    for j, d in enumerate(setup.disturbances):
+        c = 2 * (len(ub.disks) + j)
+        out[:, c], out[:, c + 1] = d.force_xy(t, theta)
+    return out
 
 
 def exo_distribution(sm: SimModel, setup: SimSetup) -> np.ndarray:
