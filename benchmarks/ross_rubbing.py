@@ -31,8 +31,8 @@ from numba's on-disk cache when it is there). The figures are:
   timed around the call (force table, pseudo-modal basis, Newmark loop,
   expansion of every step back to the physical coordinates, results object).
 
-The ratio ROSS/relev is taken on the whole-call figures. Then the whole of
-fig7 (its blow, rub and strategies) runs with ``relev simulate``'s defaults
+The ratio ROSS/relev is taken on the whole-call figures. Each repeat then
+runs the whole of fig7 (its blow, rub and strategies) with ``relev simulate``'s defaults
 (``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a sustained rub,
 4e-5 s clear of contact, the sampled energy audit), with the fixed 1e-5 s
 step (full audit), and with the adaptive
@@ -41,7 +41,9 @@ second does not depend on contact, so its opening figure stands for the
 whole run, and the first of these rows is the CLI's ratio to ROSS. fig7
 ends contact-free or in full rub at rounding level, and a rub costs more
 steps, so ``--members`` runs from initial states perturbed at 1e-12 at the
-CLI defaults are timed and reported by outcome.
+CLI defaults are timed and reported by outcome. Every ratio is the median
+over the repeats of ROSS's figure over relev's in the same repeat, so that a
+drift of the machine's speed between the two tools' runs cancels.
 
 The peak and the mean over the last 20 % of the run of each tool's contact
 force, and the peak rotor radius at both TDB stations (peak and over the last
@@ -432,6 +434,8 @@ def main() -> None:
     }
     lever_w: dict[str, list[float]] = {k: [] for k in levers}
     lever_out: dict[str, dict[str, Any]] = {}
+    member_w: list[list[float]] = []
+    members: list[dict[str, Any]] = []
     for _ in range(args.repeats):
         w, ross_out = run_ross(case, args.duration)
         ross_w.append(w / args.duration)
@@ -441,12 +445,19 @@ def main() -> None:
         for label, opt in levers.items():
             w, _, lever_out[label] = run_relev(full, rig, rotor, opt)
             lever_w[label].append(w / lever_out[label]["simulated_s"])
-    ross_med = statistics.median(ross_w)
-    relev_med = statistics.median(relev_w)
-    members = run_members(full, rig, rotor, args.members)
-    by_outcome = {
-        o: [m["wall_per_simulated_s"] for m in members if m["outcome"] == o] for o in sorted({m["outcome"] for m in members})
-    }
+        members = run_members(full, rig, rotor, args.members)
+        member_w.append([m["wall_per_simulated_s"] for m in members])
+    outcomes = sorted({m["outcome"] for m in members})
+    by_outcome = {o: [k for k, m in enumerate(members) if m["outcome"] == o] for o in outcomes}
+
+    def paired(relev: list[float]) -> float:
+        """ROSS's figure over relev's, repeat by repeat, the median over the repeats."""
+        return statistics.median(r / x for r, x in zip(ross_w, relev))
+
+    def outcome_w(o: str) -> list[float]:
+        """Per repeat, the median of the members that end in outcome ``o``."""
+        return [statistics.median(ws[k] for k in by_outcome[o]) for ws in member_w]
+
     summary = {
         "benchmark": "ross_rubbing",
         "simulated_s": args.duration,
@@ -492,19 +503,23 @@ def main() -> None:
         "relev_whole_fig7": {
             label: {
                 "wall_per_simulated_s": spread(w),
-                "ratio_ross_to_relev": ross_med / statistics.median(w),
+                "ratio_ross_to_relev": paired(w),
                 "contact_fraction": lever_out[label]["contact_fraction"],
                 "steps": lever_out[label]["steps"],
             }
             for label, w in lever_w.items()
         },
-        "ratio_ross_to_relev": ross_med / relev_med,
-        "ratio_ross_to_relev_loop": ross_med / statistics.median(relev_loop),
+        "ratio_ross_to_relev": paired(relev_w),
+        "ratio_ross_to_relev_loop": paired(relev_loop),
         "relev_fig7_members": {
             "runs": members,
             "by_outcome": {
-                o: {"runs": len(w), "wall_per_simulated_s": spread(w), "ratio_ross_to_relev": ross_med / statistics.median(w)}
-                for o, w in by_outcome.items()
+                o: {
+                    "runs": len(by_outcome[o]),
+                    "wall_per_simulated_s": spread([ws[k] for ws in member_w for k in by_outcome[o]]),
+                    "ratio_ross_to_relev": paired(outcome_w(o)),
+                }
+                for o in outcomes
             },
         },
     }
