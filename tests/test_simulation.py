@@ -248,6 +248,17 @@ def test_at_a_fixed_step_the_sampled_audit_checks_every_recorded_step(sim_model,
     assert run.energy["checked_steps"] == len(run.time_s) and run.energy["max_step_relative_residual"] < 1e-8
 
 
+def test_the_angle_on_a_step_grid_is_the_general_integral_bit_for_bit():
+    """A step grid after the speed profile's last knot takes a path without sorting; it gives
+    the general path's values (here forced by a reversed grid) exactly, from the knot on and after it."""
+    sp = SpeedProfile.ramp(0.5, 1.5, 100.0, 900.0)
+    for t0 in (1.5, 1.6):
+        t = t0 + 1e-5 * np.arange(401)
+        assert np.array_equal(sp.angle(t), sp.angle(t[::-1])[::-1])
+    # 0.5 s at 100 rad/s, the ramp's 1 s at a mean 500 rad/s, 0.5 s at 900 rad/s
+    assert sp.angle(np.array([1.5, 2.0])) == pytest.approx([550.0, 1000.0], rel=1e-14)
+
+
 def test_an_unknown_energy_audit_is_refused():
     with pytest.raises(ValueError, match="energy_audit"):
         SimOptions(energy_audit="partial")
