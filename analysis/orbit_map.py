@@ -20,7 +20,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,16 +38,14 @@ from relev.model.simulation.inputs import Disturbance
 
 SEED_BLOW = Disturbance("disk2", 600.0, 0.02, 0.1, 90.0)
 """The blow of the seed simulation: ``relev map``'s 600 N for 0.1 s on Disk 2."""
-SEED_BLOWS = (SEED_BLOW, replace(SEED_BLOW, force_n=300.0))
-"""The seed's blows, tried in turn: on some rigs 600 N drives the rotor into the AMB stator or into a
-strongly quasi-periodic rub where half of it settles into a periodic one."""
 SEED_REVOLUTIONS = 200
 SEED_CHECKPOINTS = (60, 80, 100, 120, 140, 160, 180)
 """Revolutions after which the seed's fit is tried before the run goes on to ``SEED_REVOLUTIONS``."""
 FLOQUET_SAMPLES = 256
 """Magnus intervals per revolution: the multipliers change by under 0.01 from 256 to 512."""
 SEED_CANDIDATES = 32
-"""Seed runs tried at most: one that fails ends within a few hundred revolutions, most of them within a few."""
+"""Seed runs tried at most: a failing one costs up to ``SEED_REVOLUTIONS`` revolutions, one that reaches the AMB
+stator a few."""
 
 
 @dataclass
@@ -180,11 +178,8 @@ def _rub_orbits(problem: OrbitProblem, heavy: Orbit, fold_kg: float, masses: np.
     return orbits
 
 
-def _seed_candidates(
-    speeds: np.ndarray, masses: np.ndarray, count: int = SEED_CANDIDATES
-) -> list[tuple[float, float, Disturbance]]:
-    """Seed runs ``(speed, mass, blow)``: each blow of ``SEED_BLOWS`` in turn, the heaviest
-    mass first, each at the speeds from the grid's top down.
+def _seed_candidates(speeds: np.ndarray, masses: np.ndarray, count: int = SEED_CANDIDATES) -> list[tuple[float, float]]:
+    """Seed points ``(speed, mass)``: the heaviest mass first, each at the speeds from the grid's top down.
 
     Several are tried because a seed can fail in three ways: a strongly
     quasi-periodic rub gives Newton's method no start, a rub too heavy for
@@ -192,12 +187,7 @@ def _seed_candidates(
     below the fold leaves the rotor contact-free.
     """
     step = max(1, len(speeds) // 4)
-    picks = [
-        (float(w), float(m), blow)
-        for blow in SEED_BLOWS
-        for m in sorted(masses, reverse=True)
-        for w in sorted(speeds, reverse=True)[::step]
-    ]
+    picks = [(float(w), float(m)) for m in sorted(masses, reverse=True) for w in sorted(speeds, reverse=True)[::step]]
     return picks[:count]
 
 
@@ -231,9 +221,8 @@ def orbit_map(
         which is all the co-existence region needs.
     seed
         (speed, mass) of the simulated rub the rub branch starts from
-        (default: the first of up to ``SEED_CANDIDATES`` grid points and blows,
-        heaviest first, whose simulated rub Newton's method refines); a given
-        point is tried with each of ``SEED_BLOWS``.
+        (default: the first of up to ``SEED_CANDIDATES`` grid points, heaviest
+        first, whose simulated rub Newton's method refines).
     start
         A rub orbit (of this model or of a nearby one, such as a variant's
         base rig) refined at its own speed and mass and tried first as the
@@ -243,18 +232,16 @@ def orbit_map(
     masses = np.asarray(masses_kg, dtype=float)
     problem = OrbitProblem(sm, harmonics, phases_deg=phases_deg)
     tried = []
-    candidates = [(*seed, blow) for blow in SEED_BLOWS] if seed else _seed_candidates(speeds, masses)
+    candidates = [seed] if seed else _seed_candidates(speeds, masses)
     rub0 = None
     if start is not None:
         rub0 = problem.solve(start.speed_rad_s, start.mass_kg, problem.scaled(start.coef))
         w0, m0 = rub0.speed_rad_s, rub0.mass_kg
         tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "the given orbit"})
     if rub0 is None or not (rub0.converged and rub0.in_contact):
-        for w0, m0, blow in candidates:
-            rub0 = simulated_orbit(problem, w0, m0, blow, SEED_REVOLUTIONS, checkpoints=SEED_CHECKPOINTS)
-            tried.append(
-                {"speed_rad_s": w0, "mass_kg": m0, "blow_n": blow.force_n, "converged": rub0.converged, "from": "simulation"}
-            )
+        for w0, m0 in candidates:
+            rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS, checkpoints=SEED_CHECKPOINTS)
+            tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "simulation"})
             if rub0.converged and rub0.in_contact:
                 break
     seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}

@@ -18,6 +18,17 @@ from relev.model.simulation.assembly import build_sim_model
 os.environ["RELEV_CACHE_DIR"] = "off"
 
 
+def _file_is_slow(item: pytest.Item) -> bool:
+    marks = getattr(getattr(item, "module", None), "pytestmark", [])
+    return any(m.name == "slow" for m in (marks if isinstance(marks, list) else [marks]))
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Files marked slow as a whole run first: with a file to a process (``--dist loadfile``)
+    the longest one taken last leaves the other process idle while it runs."""
+    items.sort(key=lambda item: not _file_is_slow(item))
+
+
 @pytest.fixture(autouse=True)
 def _no_solver_cache(monkeypatch):
     monkeypatch.setenv("RELEV_CACHE_DIR", "off")

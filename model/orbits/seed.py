@@ -40,11 +40,11 @@ def clear_start(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) -> S
     """The linear orbit of ``setup`` (:func:`initial_state`), or, where that orbit lies
     beyond the TDB clearance, the linear orbit of the unbalance scaled down to clear it.
 
-    Above grazing the linear orbit can sit a few tenths of a millimetre inside
-    the ring, a penetration whose contact force no rig ever sees; started
-    there, a run can throw the rotor into the AMB stator at once. From the
-    cleared orbit the full unbalance drives it into contact within a few
-    revolutions instead.
+    Above grazing the linear orbit lies inside the ring (0.08 mm inside on the
+    Bath rig at 25 g per disk and 1047 rad/s), a penetration whose contact
+    force no rig ever sees; started there, a run can throw the rotor into the
+    AMB stator at once. From the cleared orbit the full unbalance drives it
+    into contact within a few revolutions instead.
     """
     st = initial_state(sm, setup, law)
     radius_m = float(np.hypot(*tdb_offsets_m(sm, sm.ymat @ st.q).T).max())
