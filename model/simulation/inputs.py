@@ -179,10 +179,9 @@ class SynchronousCurrent:
 
     def amb_current_a(self, t: np.ndarray, theta: np.ndarray) -> np.ndarray | None:
         c = np.asarray(self.coefficients_a)
-        if t.max() < self.start_s or t.min() >= self.stop_s:
-            return np.zeros((len(t), len(c)))
-        w = self._window(t)
-        if not w.any():
+        # the window's own arithmetic only where the stretch overlaps it
+        w = self._window(t) if t.max() >= self.start_s and t.min() < self.stop_s else None
+        if w is None or not w.any():
             return np.zeros((len(t), len(c)))
         return w[:, None] * np.real(c[None, :] * np.exp(1j * theta)[:, None])
 
