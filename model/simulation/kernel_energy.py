@@ -7,7 +7,8 @@ Newmark's average-acceleration rule conserves a discrete energy exactly: over on
 at the average of its values at the step's ends over the step's displacement (the circulatory
 force's among them) and ``D = h vm' C0 vm`` (``vm`` the mean velocity; the gyroscopic part is
 skew and does no work). The full audit sums every term over the run; the sampled audit checks
-the identity on the recorded steps alone, without the two banded quadratic forms at every step.
+the identity on recorded steps alone (one in ``SAMPLED_LONG_STEP_EVERY`` in free and rub
+stretches), without the two banded quadratic forms at every step.
 :func:`relev.model.simulation.kernel.run_steps` inlines both (``inline="always"``).
 """
 

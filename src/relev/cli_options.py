@@ -96,7 +96,8 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
         "--energy-audit",
         choices=ENERGY_AUDITS,
         default=ADAPTIVE_ENERGY_AUDIT,
-        help="sampled: the energy identity of each recorded step checked; full: every step's work and "
+        help="sampled: the energy identity of recorded steps checked (each at the contact step, one in ten "
+        "of the free and rub steps); full: every step's work and "
         f"dissipation summed into the run's balance (slower); off (default: {ADAPTIVE_ENERGY_AUDIT})",
     )
     p.add_argument(
