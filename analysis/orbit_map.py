@@ -20,7 +20,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +30,8 @@ from relev.model.orbits.balance import MAP_PHASES_DEG, Orbit, OrbitProblem
 from relev.model.orbits.curves import carry, fold_curve, grazing_near, track
 from relev.model.orbits.floquet import floquet
 from relev.model.orbits.seed import simulated_orbit
-from relev.model.orbits.turning import grazing
+from relev.model.orbits.speculation import Speculation
+from relev.model.orbits.turning import TurningPoint, grazing
 from relev.model.output import save_figure
 from relev.model.progress import Progress
 from relev.model.simulation.assembly import SimModel
@@ -178,6 +179,14 @@ def _rub_orbits(problem: OrbitProblem, heavy: Orbit, fold_kg: float, masses: np.
     return orbits
 
 
+def _grazing_line(problem: OrbitProblem, speeds: np.ndarray) -> tuple[dict[float, TurningPoint], dict[float, Any]]:
+    """Grazing at each speed, carried from the first (the orbits left out, to be sent from another
+    process), and the linear parts built on the way (:meth:`OrbitProblem.portable_systems`)."""
+    line = track(grazing_near, problem, grazing(problem, float(speeds[0])), speeds)
+    light = {w: replace(tp, orbit=None, previous=None) for w, tp in line.items()}
+    return light, problem.portable_systems()
+
+
 def _seed_candidates(speeds: np.ndarray, masses: np.ndarray, count: int = SEED_CANDIDATES) -> list[tuple[float, float]]:
     """Seed points ``(speed, mass)``: the heaviest mass first, each at the speeds from the grid's top down.
 
@@ -231,6 +240,9 @@ def orbit_map(
     speeds = np.asarray(speeds_rad_s, dtype=float)
     masses = np.asarray(masses_kg, dtype=float)
     problem = OrbitProblem(sm, harmonics, phases_deg=phases_deg)
+    # grazing needs no rub orbit: it runs on another core while the seed is simulated, and
+    # hands over the linear parts it built at the grid's speeds, which the folds need too
+    graze_run = Speculation(_grazing_line, problem, speeds)
     tried = []
     candidates = [seed] if seed else _seed_candidates(speeds, masses)
     rub0 = None
@@ -247,8 +259,8 @@ def orbit_map(
     seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
     # two steps per speed: its fold, then the rub orbits on the grid
     prog = Progress("orbit map", 2 * len(speeds), "steps", progress)
-    first = grazing(problem, float(speeds[0]))
-    grazes = track(grazing_near, problem, first, speeds)
+    grazes, systems = graze_run.result()
+    problem.adopt_systems(systems)
     searched: list[float] = []
 
     def fold_done(w: float) -> None:

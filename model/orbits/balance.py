@@ -19,7 +19,7 @@ Examples
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -146,6 +146,16 @@ class OrbitProblem(HarmonicBalance):
 
     def gain(self, speed_rad_s: float) -> np.ndarray:
         return self._system(speed_rad_s)[1]
+
+    def portable_systems(self) -> dict[float, tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]]:
+        """The linear parts built so far, keyed by speed, detached from the model: for another process
+        working on the same model to :meth:`adopt_systems` instead of building them again."""
+        return {w: (replace(hs, sm=None), *rest) for w, (hs, *rest) in self._systems.items()}
+
+    def adopt_systems(self, systems: dict[float, tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]]) -> None:
+        """Take the linear parts of :meth:`portable_systems` (made on this model) as built."""
+        for w, (hs, *rest) in systems.items():
+            self._systems.setdefault(w, (replace(hs, sm=self.sm), *rest))
 
     def laws(self, speed_rad_s: float) -> NonlinearLaws:
         key = (float(speed_rad_s), self.contact_softening)

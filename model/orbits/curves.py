@@ -21,10 +21,12 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
 from relev.model.orbits.balance import Orbit, OrbitProblem
+from relev.model.orbits.speculation import Speculation, can_fork
 from relev.model.orbits.turning import (
     Penetration,
     TurningPoint,
@@ -180,6 +182,42 @@ def carry(
     return carry(problem, mid, w, m, depth + 1) if mid.converged else o
 
 
+def _fallback(
+    problem: OrbitProblem, speed: float, last: TurningPoint | None, rub: Orbit, heavy: Orbit | None
+) -> tuple[TurningPoint | None, Orbit | None]:
+    """The fold at ``speed`` from the heavy rub there (``heavy``, or ``rub`` carried there from its own speed),
+    brought down to just above ``last``'s mass first; and the heavy rub at ``speed`` where it was carried
+    there now (None otherwise, or where it did not carry)."""
+    carried = None
+    if heavy is None:
+        o = carry(problem, rub, speed)
+        if o.converged and o.in_contact:
+            heavy = carried = o
+    if heavy is None:
+        return None, None
+    near = carry(problem, heavy, mass_kg=1.03 * last.mass_kg) if last is not None else heavy
+    tp = rub_fold(problem, near if near.converged and near.in_contact else heavy, penetration=last is None)
+    return tp, carried
+
+
+def _portable_fallback(
+    problem: OrbitProblem, speed: float, last: TurningPoint | None, rub: Orbit, heavy: Orbit | None
+) -> tuple[TurningPoint | None, Orbit | None]:
+    """:func:`_fallback` with its orbits detached from the problem, to be sent from another process."""
+    tp, carried = _fallback(problem, speed, last, rub, heavy)
+    if tp is not None and tp.orbit is not None:
+        tp = replace(tp, orbit=replace(tp.orbit, problem=None), previous=None)
+    return tp, replace(carried, problem=None) if carried is not None else None
+
+
+def _restore(problem: OrbitProblem, found: tuple[TurningPoint | None, Orbit | None]) -> tuple[TurningPoint | None, Orbit | None]:
+    """:func:`_portable_fallback`'s orbits attached to ``problem`` again."""
+    tp, carried = found
+    if tp is not None and tp.orbit is not None:
+        tp = replace(tp, orbit=replace(tp.orbit, problem=problem))
+    return tp, replace(carried, problem=problem) if carried is not None else None
+
+
 def fold_curve(
     problem: OrbitProblem,
     seed: Orbit,
@@ -202,26 +240,26 @@ def fold_curve(
     heavy: dict[float, Orbit] = {}
     w0 = seed.speed_rad_s
     for side in _outwards(speeds_rad_s, w0):
-        rub, last = seed, None
-
-        def carry_heavy(w: float) -> None:
-            nonlocal rub
-            rub_w = carry(problem, rub, w)
-            if rub_w.converged and rub_w.in_contact:
-                rub = heavy[w] = rub_w
-
+        rub, last, fell_back = seed, None, False
         for w in side:
             if every_speed or last is None:
-                carry_heavy(w)
+                carried = carry(problem, rub, w)
+                if carried.converged and carried.in_contact:
+                    rub = heavy[w] = carried
             # where the fold does not carry in one step the branch has kinks (a partial rub), and
             # halving the speed step meets them again: the heavy rub brought down in mass goes first,
-            # by continuation (the penetration search stalls at those kinks)
+            # by continuation (the penetration search stalls at those kinks); where that was needed
+            # at the last speed it is likely needed here too, and starts on another core at once
+            spec = Speculation(_portable_fallback, problem, w, last, rub, heavy.get(w)) if fell_back and can_fork() else None
             tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0, halve=False) if last is not None else None
-            if (tp is None or not tp.converged) and w not in heavy:
-                carry_heavy(w)
-            if (tp is None or not tp.converged) and w in heavy:
-                near = carry(problem, heavy[w], mass_kg=1.03 * last.mass_kg) if last is not None else heavy[w]
-                tp = rub_fold(problem, near if near.converged and near.in_contact else heavy[w], penetration=last is None)
+            fell_back = tp is None or not tp.converged
+            if fell_back:
+                found, carried = _restore(problem, spec.result()) if spec else _fallback(problem, w, last, rub, heavy.get(w))
+                if carried is not None:
+                    rub = heavy[w] = carried
+                tp = found if found is not None else tp
+            elif spec is not None:
+                spec.cancel()
             if last is not None and not tp.converged:
                 # the whole step has failed above: only its halves are left to try
                 tp = _halves(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0)

@@ -72,6 +72,20 @@ class PeriodicSolution:
         return self.problem.basis.evaluate(self.coef, theta)
 
 
+@dataclass
+class _Evaluation:
+    """One residual evaluation, kept to give its Jacobian when that is asked for next."""
+
+    key: tuple
+    law: Any
+    r: np.ndarray
+    dr_dm: np.ndarray
+    jz: np.ndarray
+    jv: np.ndarray
+    greal: np.ndarray
+    jacobian: LowRankJacobian | None = None
+
+
 class HarmonicBalance:
     """The residual, its Jacobian and Newton's method; subclasses give the system.
 
@@ -88,6 +102,7 @@ class HarmonicBalance:
         self.n_z = len(channel_scale)
         self.scale = np.repeat(np.asarray(channel_scale, dtype=float), basis.n_coef)
         self._gains: dict[tuple[float, bytes], tuple[np.ndarray, bool]] = {}
+        self._last: _Evaluation | None = None
         # the projections of a sampled gain onto coefficient pairs, for the input
         # and for its rate (per rad/s): analysis[c, s] times synthesis[s, b]
         ed = basis.synthesis @ basis.angular
@@ -126,32 +141,47 @@ class HarmonicBalance:
     ) -> tuple[np.ndarray, LowRankJacobian | None, np.ndarray]:
         """Scaled residual at scaled coefficients ``y``, its Jacobian in ``y`` (None without ``jacobian``)
         and its derivative in the parameter (per 1e-3 of its unit: per g of mass)."""
+        law = self.laws(speed_rad_s)
+        key = (float(speed_rad_s), float(mass_kg), y.tobytes())
+        # Newton's line search and the continuation's tangent ask again, for the Jacobian,
+        # at the point just evaluated: the last evaluation is kept and completed
+        memo = self._last
+        if memo is None or memo.key != key or memo.law is not law:
+            memo = self._last = self._evaluate(y, speed_rad_s, mass_kg, law, key)
+        if not jacobian:
+            return memo.r, None, memo.dr_dm
+        if memo.jacobian is None:
+            memo.jacobian = self._jacobian(speed_rad_s, memo)
+        return memo.r, memo.jacobian, memo.dr_dm
+
+    def _evaluate(self, y: np.ndarray, speed_rad_s: float, mass_kg: float, law: Any, key: tuple) -> _Evaluation:
         b = self.basis
         nz, nc = self.n_z, b.n_coef
         c = (y * self.scale).reshape(nz, nc)
         z = c @ b.synthesis.T
         zdot = speed_rad_s * (c @ b.angular.T) @ b.synthesis.T
-        law = self.laws(speed_rad_s)
         w, jz, jv = (law.evaluate if hasattr(law, "evaluate") else law)(z, zdot)
         wc = w @ b.analysis.T
         greal = self.gain(speed_rad_s)
         ext, d_ext = self.external(speed_rad_s, mass_kg)
         r = (c - (greal @ wc.ravel()).reshape(nz, nc) - ext).ravel() / self.scale
         dr_dm = -(d_ext.ravel() / self.scale) * 1e-3
-        if not jacobian:
-            return r, None, dr_dm
-        act = active_inputs(jz, jv)
+        return _Evaluation(key, law, r, dr_dm, jz, jv, greal)
+
+    def _jacobian(self, speed_rad_s: float, ev: _Evaluation) -> LowRankJacobian:
+        nz, nc = self.n_z, self.basis.n_coef
+        act = active_inputs(ev.jz, ev.jv)
         k = len(act) * nc
         rows = np.empty((k, nz * nc))
         used = np.empty((len(act), nz), dtype=bool)
-        input_rows(self._pe, self._pd, float(speed_rad_s), jz, jv, act, rows, used)
+        input_rows(self._pe, self._pd, float(speed_rad_s), ev.jz, ev.jv, act, rows, used)
         # J = I - S^-1 G D S in the scaled unknowns (S the scales): u = S^-1 G_A, v = D_A S, v u = D_A G_A
-        u, by_harmonic = self._scaled_gain(float(speed_rad_s), greal, act)
+        u, by_harmonic = self._scaled_gain(float(speed_rad_s), ev.greal, act)
         vu = None
         if by_harmonic:
             vu = np.empty((k, k))
-            row_gain_product(rows, used, greal, act, vu)
-        return r, LowRankJacobian(u, rows * self.scale[None, :], vu), dr_dm
+            row_gain_product(rows, used, ev.greal, act, vu)
+        return LowRankJacobian(u, rows * self.scale[None, :], vu)
 
     def _scaled_gain(self, speed_rad_s: float, greal: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, bool]:
         """``S^-1 G_A`` (the columns of the active inputs of the gain ``greal`` at ``speed_rad_s``, divided

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
-from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.lapack import dgetrf, dgetrs
 
 
 class LowRankJacobian:
@@ -59,7 +59,7 @@ class LowRankJacobian:
             return np.array(r, dtype=float)
         if self._lu is None:
             self._lu = _factor(np.eye(self.rank) - self._vu)
-        return r + self.u @ lu_solve(self._lu, self.v @ r)
+        return r + self.u @ _lu_solve(self._lu, self.v @ r)
 
     def solve_bordered(self, b: np.ndarray, c: np.ndarray, d: float, rhs: np.ndarray) -> np.ndarray:
         """``x`` (``n + 1``) with ``[[J, b], [c', d]] x = rhs``.
@@ -80,7 +80,7 @@ class LowRankJacobian:
         cap[k + 1, k + 1] = d
         top, last = rhs[:-1], rhs[-1]
         qr = np.concatenate([self.v @ top, [last, c @ top + (d - 1.0) * last]])
-        z = lu_solve(_factor(cap), qr)
+        z = _lu_solve(_factor(cap), qr)
         x = np.empty(self.n + 1)
         x[:-1] = top - (-(self.u @ z[:k]) + b * z[k])
         x[-1] = last - z[k + 1]
@@ -88,11 +88,17 @@ class LowRankJacobian:
 
 
 def _factor(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    # as numpy's solve: an exactly singular matrix raises, a non-finite one gives non-finite solutions
-    lu, piv = lu_factor(a, check_finite=False)
-    if np.any(np.diag(lu) == 0.0):
+    # as numpy's solve: an exactly singular matrix raises, a non-finite one gives non-finite solutions;
+    # LAPACK is called directly, without scipy's wrappers (a good part of a solve of this size)
+    lu, piv, info = dgetrf(a)
+    if info < 0 or np.any(np.diag(lu) == 0.0):
         raise np.linalg.LinAlgError("singular matrix")
     return lu, piv
+
+
+def _lu_solve(factors: tuple[np.ndarray, np.ndarray], b: np.ndarray) -> np.ndarray:
+    x, _ = dgetrs(*factors, b)
+    return x
 
 
 @nb.njit(cache=True)
@@ -120,20 +126,29 @@ def input_rows(pe, pd, speed, jz, jv, active, out, used):
     nc = pe.shape[0]
     out[:, :] = 0.0
     used[:, :] = False
+    ez = np.empty(ns)
+    ev = np.empty(ns)
     for a in range(active.shape[0]):
         lw = active[a]
         for j in range(nz):
+            rate = False
             for s in range(ns):
-                if jz[s, lw, j] != 0.0 or jv[s, lw, j] != 0.0:
-                    used[a, j] = True
-                    break
+                ez[s] = jz[s, lw, j]
+                ev[s] = jv[s, lw, j]
+                used[a, j] = used[a, j] or ez[s] != 0.0 or ev[s] != 0.0
+                rate = rate or ev[s] != 0.0
             if not used[a, j]:
                 continue
             for c in range(nc):
                 for b in range(nc):
                     acc = 0.0
-                    for s in range(ns):
-                        acc += pe[c, b, s] * jz[s, lw, j] + speed * pd[c, b, s] * jv[s, lw, j]
+                    if rate:
+                        for s in range(ns):
+                            acc += pe[c, b, s] * ez[s] + speed * pd[c, b, s] * ev[s]
+                    else:
+                        # the rate term is zero at every sample (a law of the displacement alone)
+                        for s in range(ns):
+                            acc += pe[c, b, s] * ez[s]
                     out[a * nc + c, j * nc + b] = acc
 
 
