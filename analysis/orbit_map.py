@@ -29,8 +29,8 @@ import numpy as np
 from relev.model.orbits.balance import MAP_PHASES_DEG, Orbit, OrbitProblem
 from relev.model.orbits.curves import carry, fold_curve, grazing_near, track
 from relev.model.orbits.floquet import floquet
+from relev.model.orbits.forked import Speculation, forked_map
 from relev.model.orbits.seed import simulated_orbit
-from relev.model.orbits.speculation import Speculation
 from relev.model.orbits.turning import TurningPoint, grazing
 from relev.model.output import save_figure
 from relev.model.progress import Progress
@@ -165,7 +165,7 @@ class OrbitMap:
         return save_figure(fig, path_stem, pdf)
 
 
-def _rub_orbits(problem: OrbitProblem, heavy: Orbit, fold_kg: float, masses: np.ndarray, stability: bool) -> dict[float, Orbit]:
+def _rub_orbits(problem: OrbitProblem, heavy: Orbit, fold_kg: float, masses: np.ndarray) -> dict[float, Orbit]:
     """Rub orbits at the grid's masses above the fold, each carried down in mass from the last, heaviest first."""
     orbits: dict[float, Orbit] = {}
     last = heavy
@@ -173,10 +173,21 @@ def _rub_orbits(problem: OrbitProblem, heavy: Orbit, fold_kg: float, masses: np.
         o = carry(problem, last, mass_kg=m)
         if not (o.converged and o.in_contact):
             continue
-        if stability:
-            o.stability = floquet(o, FLOQUET_SAMPLES)
         orbits[m] = last = o
     return orbits
+
+
+def _floquet(orbit: Orbit) -> dict[str, Any]:
+    return floquet(orbit, FLOQUET_SAMPLES)
+
+
+def _stability(lines: list[SpeedLine], progress: bool) -> None:
+    """The Floquet multipliers of every rub orbit on the grid, a few seconds each, on every core."""
+    orbits = [o for line in lines for o in line.rub_orbits.values()]
+    prog = Progress("Floquet multipliers", len(orbits), "orbits", progress)
+    for o, st in zip(orbits, forked_map(_floquet, orbits, lambda n: prog.update(n, ""))):
+        o.stability = st
+    prog.close()
 
 
 def _grazing_line(problem: OrbitProblem, speeds: np.ndarray) -> tuple[dict[float, TurningPoint], dict[float, Any]]:
@@ -277,9 +288,11 @@ def orbit_map(
             notes.append("no rub orbit reached at this speed")
         fold_kg = fold.mass_kg if fold is not None and fold.converged else float("nan")
         solve = grid_orbits and w in heavy and np.isfinite(fold_kg)
-        orbits = _rub_orbits(problem, heavy[w], fold_kg, masses, stability) if solve else {}
+        orbits = _rub_orbits(problem, heavy[w], fold_kg, masses) if solve else {}
         graze_kg = graze.mass_kg if graze is not None and graze.converged else float("nan")
         lines.append(SpeedLine(w, graze_kg, fold_kg, orbits, "; ".join(notes)))
         prog.update(len(speeds) + j + 1, f"orbits at {w:g} rad/s")
     prog.close()
+    if stability:
+        _stability(lines, progress)
     return OrbitMap(speeds, masses, lines, harmonics, tuple(phases_deg), seed_info, rub0 if seed_info["in_contact"] else None)

@@ -26,7 +26,7 @@ from dataclasses import replace
 import numpy as np
 
 from relev.model.orbits.balance import Orbit, OrbitProblem
-from relev.model.orbits.speculation import Speculation, can_fork
+from relev.model.orbits.forked import Speculation, can_fork
 from relev.model.orbits.turning import (
     Penetration,
     TurningPoint,
