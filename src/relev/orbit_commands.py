@@ -14,6 +14,7 @@ from relev.analysis.orbit_sensitivity import PAPER_MASSES_KG, PAPER_SPEED_BAND_R
 from relev.analysis.orbit_validation import validate_point
 from relev.command import emit, out_dir, strictly_increasing
 from relev.model.orbits.balance import OrbitProblem
+from relev.model.orbits.forked import forked_map
 from relev.model.output import write_json
 from relev.model.progress import log
 from relev.model.rig import load_rig
@@ -65,15 +66,18 @@ def run_orbits(
     d["figures"] = [str(p) for p in m.plot(o / "orbits", pdf, marks=marks, motor_limit_rad_s=MOTOR_LIMIT_RAD_S)]
     if validate:
         problem = OrbitProblem(sm, m.harmonics, phases_deg=m.phases_deg)
-        rows = []
-        for w, mk, branch, approach in VALIDATION_POINTS:
+
+        def validate(point: tuple[float, float, str, float | None]) -> dict[str, Any]:
+            w, mk, branch, approach = point
             log(f"orbits: validating the {branch} orbit at {w:g} rad/s, {mk * 1e3:g} g against the simulator")
             on_grid = [line.rub_orbits.get(mk) for line in m.speeds if line.speed_rad_s == w]
             orbit = on_grid[0] if branch == "rub" and on_grid and on_grid[0] is not None else None
             # a slowly settling stable rub (|mu| near 0.99) needs longer to settle than a free orbit
             revs = 2 * SEED_REVOLUTIONS if approach else SEED_REVOLUTIONS
-            rows.append(validate_point(problem, w, mk, branch, revs, orbit=orbit, approach_rad_s=approach))
-        d["validation"] = rows
+            return validate_point(problem, w, mk, branch, revs, orbit=orbit, approach_rad_s=approach)
+
+        # each point's simulation and multipliers are independent: one point per core at a time
+        d["validation"] = forked_map(validate, VALIDATION_POINTS)
     write_json(o / "orbits.json", d)
     return d
 
