@@ -244,7 +244,7 @@ def run(
     )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
     for b in sol.solver_builds:
-        how = "loaded from the cache" if b["cached"] else "built"
+        how = {"disk": "loaded from the cache", "kept": "kept from an earlier solve"}.get(b.get("source", ""), "built")
         print(f"  {b['solver']}{' (warm)' if b['warm'] else ''}: {how} in {b['time_s']:.1f} s")
     print(
         "stage  sigma    solver          status                       iterations  time (s)  s/iteration  linear solver"

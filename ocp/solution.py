@@ -71,8 +71,9 @@ class OcpSolution:
     n_constraints: int
     gap_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     solver_builds: list[dict[str, Any]] = field(default_factory=list)
-    """Per solver built: ``{"solver", "warm", "cached", "time_s"}``, ``cached``
-    when it was loaded from the cache (:mod:`relev.ocp.solver_cache`)."""
+    """Per solver built: ``{"solver", "warm", "cached", "source", "time_s"}``, ``cached``
+    when it was loaded from the cache or kept from an earlier solve (``source``: ``"disk"``, ``"kept"``
+    or ``"built"``; :mod:`relev.ocp.solver_cache`)."""
     lam_g: np.ndarray | None = None
     lam_x: np.ndarray | None = None
     """The multipliers of the constraints and of the variable bounds at ``z``

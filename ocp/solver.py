@@ -217,8 +217,10 @@ class _Solvers:
         key = (kind, warm, monotone, max_iter)
         if key not in self.by_key:
             t = time.perf_counter()
-            self.by_key[key], hit = make_solver(self.nlp, replace(self.opts, max_iter=max_iter), kind, warm, monotone)
-            self.builds.append({"solver": kind, "warm": warm, "cached": hit, "time_s": time.perf_counter() - t})
+            self.by_key[key], source = make_solver(self.nlp, replace(self.opts, max_iter=max_iter), kind, warm, monotone)
+            took_s = time.perf_counter() - t
+            how = source or "built"
+            self.builds.append({"solver": kind, "warm": warm, "cached": bool(source), "source": how, "time_s": took_s})
         return self.by_key[key]
 
 

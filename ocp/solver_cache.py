@@ -97,7 +97,7 @@ def cached_nlpsol(
     directory: Path | None,
     keep: bool = False,
     functions: Callable[[], dict[str, ca.Function]] | None = None,
-) -> tuple[ca.Function, bool]:
+) -> tuple[ca.Function, str]:
     """:func:`casadi.nlpsol`, loaded from ``directory`` when built before.
 
     With ``keep``, the solver is also kept in this process (the last
@@ -109,25 +109,26 @@ def cached_nlpsol(
 
     Returns
     -------
-    (solver, hit)
-        The solver, and whether it came from the cache (on disk or kept).
+    (solver, source)
+        The solver, and where it came from: ``"disk"`` (loaded from
+        ``directory``), ``"kept"`` (kept in this process), or ``""`` (built).
     """
 
     def build() -> dict[str, Any]:
         return {**options, **(functions() if functions else {})}
 
     if directory is None and not keep:
-        return ca.nlpsol(name, plugin, nlp, build()), False
+        return ca.nlpsol(name, plugin, nlp, build()), ""
     key = f"{plugin}-{solver_key(nlp, plugin, {**options, 'functions given': functions is not None})}"
     if keep and key in _KEPT:
         _KEPT.move_to_end(key)
-        return _KEPT[key], True
-    solver, hit = _load_or_build(name, plugin, nlp, build, None if directory is None else Path(directory) / f"{key}{SUFFIX}")
+        return _KEPT[key], "kept"
+    solver, loaded = _load_or_build(name, plugin, nlp, build, None if directory is None else Path(directory) / f"{key}{SUFFIX}")
     if keep:
         _KEPT[key] = solver
         while len(_KEPT) > KEPT_SOLVERS:
             _KEPT.popitem(last=False)
-    return solver, hit
+    return solver, "disk" if loaded else ""
 
 
 def _load_or_build(

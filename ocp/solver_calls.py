@@ -80,10 +80,10 @@ def stopped_words(status: str, iterations: int, opts: SolverOptions) -> str:
     return status
 
 
-def make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False) -> tuple[ca.Function, bool]:
+def make_solver(nlp: RecoveryNlp, opts: SolverOptions, kind: str, warm: bool, monotone: bool = False) -> tuple[ca.Function, str]:
     """A FATROP (stage-structured Riccati) or IPOPT (MUMPS) solver of the NLP;
     ``monotone`` for an IPOPT stage with a monotone barrier parameter.
-    Also whether it came from the cache."""
+    Also where it came from (:func:`relev.ocp.solver_cache.cached_nlpsol`: ``""`` when built)."""
     if kind == "fatrop":
         st = nlp.structure
         fopts: dict[str, Any] = {"print_level": _print_level(opts, kind), "tol": opts.tol, "max_iter": opts.max_iter}
@@ -152,16 +152,17 @@ def _nlpsol(
     plugin: str,
     options: dict[str, Any],
     derivatives: Callable[[], dict[str, ca.Function]] | None = None,
-) -> tuple[ca.Function, bool]:
+) -> tuple[ca.Function, str]:
     """The solver, from the cache in ``directory`` (``None``: no cache) when it
     was built before; says which on stderr. ``derivatives`` makes the solver
     options that are functions, when the solver is built (and timed with it)."""
     t = time.perf_counter()
-    solver, hit = cached_nlpsol("recovery", plugin, nlp.nlp, options, directory, opts.keep_solvers, derivatives)
+    solver, source = cached_nlpsol("recovery", plugin, nlp.nlp, options, directory, opts.keep_solvers, derivatives)
     if opts.progress:
-        how = "loaded from the cache" if hit else ("built and cached" if directory is not None else "built")
+        built = "built and cached" if directory is not None else "built"
+        how = {"disk": "loaded from the cache", "kept": "kept from an earlier solve"}.get(source, built)
         log(f"ocp: {plugin} solver {how} in {time.perf_counter() - t:.1f} s")
-    return solver, hit
+    return solver, source
 
 
 @dataclass

@@ -88,7 +88,7 @@ def test_a_broken_entry_is_rebuilt(tmp_path):
     assert not hit
     assert float(solver(x0=0, lbg=-10, ubg=10)["x"]) == pytest.approx(1.0)
     _, hit = solver_cache.cached_nlpsol("s", "ipopt", nlp, opts, tmp_path)
-    assert hit
+    assert hit == "disk"
     assert not list(tmp_path.glob(".tmp-*"))
 
 
@@ -122,7 +122,7 @@ def test_kept_solvers_are_reused_and_the_oldest_dropped(monkeypatch):
     first, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None, keep=True)
     assert not hit
     again, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None, keep=True)
-    assert hit and again is first
+    assert hit == "kept" and again is first
     # without keep nothing is kept or looked up
     plain, hit = solver_cache.cached_nlpsol("s", "ipopt", nlps[0], opts, None)
     assert not hit and plain is not first
