@@ -38,6 +38,7 @@ from relev.model.amb import linearisation
 from relev.model.controller import bearing_impedance
 from relev.model.linear_system import controlled_system, equivalent_bearing_system
 from relev.model.orbits.balance import Orbit
+from relev.model.orbits.forked import forked_map
 from relev.model.output import save_figure
 from relev.model.progress import Progress
 from relev.model.rig import Rig
@@ -396,11 +397,13 @@ def sensitivity(
     prog = Progress("sensitivity", len(variants) + 1, "rigs", progress)
     base, seed = evaluate_variant(rig, "base", rig.name, "the rig file", speeds_rad_s, harmonics)
     prog.update(1)
-    out = []
-    for k, v in enumerate(variants):
+
+    def one(v: Variant) -> VariantResult:
         res = evaluate_variant(v.apply(rig), v.parameter, v.label, v.why, speeds_rad_s, harmonics, seed)[0]
         res.departs = v.departs
-        out.append(res)
-        prog.update(k + 2)
+        return res
+
+    # the variants are independent once the base rig's rub orbit is known: one per core
+    out = forked_map(one, variants, lambda n: prog.update(n + 1))
     prog.close()
     return SensitivityResult(base, out, rig.max_speed_rad_s)

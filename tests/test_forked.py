@@ -41,6 +41,13 @@ def test_a_forked_map_keeps_the_order_counts_progress_and_raises_an_error():
 
 
 @pytest.mark.skipif(not forked.can_fork(), reason="needs the fork start method and two cores")
+def test_a_map_worker_keeps_its_own_work_to_itself():
+    """A map's workers take the cores: work they start runs in them, not in further copies."""
+    assert forked_map(lambda _: forked.can_fork(), [0, 1]) == [False, False]
+    assert forked.can_fork()
+
+
+@pytest.mark.skipif(not forked.can_fork(), reason="needs the fork start method and two cores")
 def test_orbit_map_folds_are_the_same_with_and_without_the_second_core(monkeypatch):
     """Over speeds where the rub is partial (the fold's fallback runs ahead on the second core)
     and where it is full, the folds, grazing and notes are the same to the last bit."""

@@ -12,11 +12,12 @@ values sent back are pickled, never the model.
   copy while the cheap start is tried, so the two take the time of the
   longer instead of their sum.
 - :func:`forked_map` maps a function over items on every core: the Floquet
-  multipliers of the orbit map's rub orbits, each a few seconds.
+  multipliers of the orbit map's rub orbits (a few seconds each), the
+  validation points, the sensitivity study's rigs.
 
-Without the ``fork`` start method (Windows), on a single core or in a
-daemonic process, both run in this process: a speculation when its
-result is asked for.
+Without the ``fork`` start method (Windows), on a single core, in a
+daemonic process or in a worker of a map, both run in this process: a
+speculation when its result is asked for.
 
 Examples
 --------
@@ -36,11 +37,17 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
+_IN_WORKER = False
+"""Set in a :func:`forked_map` worker, whose cores are taken: its own work runs in it."""
+
 
 def can_fork() -> bool:
     """Whether work runs on another core: a ``fork`` start method, more than one core, and
-    a process allowed children (a pool's daemonic worker is not)."""
-    return "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1 and not mp.current_process().daemon
+    a process allowed children (a pool's daemonic worker is not, and a :func:`forked_map`
+    worker keeps its work to itself)."""
+    if _IN_WORKER or mp.current_process().daemon or (os.cpu_count() or 1) < 2:
+        return False
+    return "fork" in mp.get_all_start_methods()
 
 
 def _run(conn: Any, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
@@ -97,6 +104,8 @@ _TASK: tuple[Callable[[Any], Any], Sequence[Any]] | None = None
 
 
 def _item(i: int) -> Any:
+    global _IN_WORKER
+    _IN_WORKER = True
     assert _TASK is not None
     fn, items = _TASK
     return fn(items[i])
