@@ -211,6 +211,24 @@ def _seed_candidates(speeds: np.ndarray, masses: np.ndarray, count: int = SEED_C
     return picks[:count]
 
 
+def _rub_seed(problem: OrbitProblem, candidates: list[tuple[float, float]], start: Orbit | None) -> tuple[Orbit, dict[str, Any]]:
+    """The rub orbit the rub branch starts from: ``start`` refined, or else the first of ``candidates``
+    (speed, mass) whose simulated rub Newton's method refines; and how it was found."""
+    tried = []
+    rub0 = None
+    if start is not None:
+        rub0 = problem.solve(start.speed_rad_s, start.mass_kg, problem.scaled(start.coef))
+        w0, m0 = rub0.speed_rad_s, rub0.mass_kg
+        tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "the given orbit"})
+    if rub0 is None or not (rub0.converged and rub0.in_contact):
+        for w0, m0 in candidates:
+            rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS, checkpoints=SEED_CHECKPOINTS)
+            tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "simulation"})
+            if rub0.converged and rub0.in_contact:
+                break
+    return rub0, {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
+
+
 def orbit_map(
     sm: SimModel,
     speeds_rad_s: list[float] | np.ndarray,
@@ -254,20 +272,11 @@ def orbit_map(
     # grazing needs no rub orbit: it runs on another core while the seed is simulated, and
     # hands over the linear parts it built at the grid's speeds, which the folds need too
     graze_run = Speculation(_grazing_line, problem, speeds)
-    tried = []
-    candidates = [seed] if seed else _seed_candidates(speeds, masses)
-    rub0 = None
-    if start is not None:
-        rub0 = problem.solve(start.speed_rad_s, start.mass_kg, problem.scaled(start.coef))
-        w0, m0 = rub0.speed_rad_s, rub0.mass_kg
-        tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "the given orbit"})
-    if rub0 is None or not (rub0.converged and rub0.in_contact):
-        for w0, m0 in candidates:
-            rub0 = simulated_orbit(problem, w0, m0, SEED_BLOW, SEED_REVOLUTIONS, checkpoints=SEED_CHECKPOINTS)
-            tried.append({"speed_rad_s": w0, "mass_kg": m0, "converged": rub0.converged, "from": "simulation"})
-            if rub0.converged and rub0.in_contact:
-                break
-    seed_info = {"speed_rad_s": w0, "mass_kg": m0, "in_contact": rub0.converged and rub0.in_contact, "tried": tried}
+    try:
+        rub0, seed_info = _rub_seed(problem, [seed] if seed else _seed_candidates(speeds, masses), start)
+    except BaseException:
+        graze_run.cancel()
+        raise
     # two steps per speed: its fold, then the rub orbits on the grid
     prog = Progress("orbit map", 2 * len(speeds), "steps", progress)
     grazes, systems = graze_run.result()

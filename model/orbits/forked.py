@@ -130,10 +130,15 @@ def forked_map(
     try:
         with ProcessPoolExecutor(n, mp_context=mp.get_context("fork")) as pool:
             futures = {pool.submit(_item, i): i for i in range(len(items))}
-            for done, fut in enumerate(as_completed(futures), 1):
-                results[futures[fut]] = fut.result()
-                if on_done is not None:
-                    on_done(done)
+            try:
+                for done, fut in enumerate(as_completed(futures), 1):
+                    results[futures[fut]] = fut.result()
+                    if on_done is not None:
+                        on_done(done)
+            except BaseException:
+                # the first error ends the map: the items not started are dropped
+                pool.shutdown(wait=True, cancel_futures=True)
+                raise
     finally:
         _TASK = None
     return results
