@@ -2,7 +2,8 @@
 
 Run: ``python benchmarks/orbits.py [--repeats N]``. Times ``relev map``
 (blow and settle at each point, two workers) and
-:func:`relev.analysis.orbit_map.orbit_map` (harmonic balance, one process:
+:func:`relev.analysis.orbit_map.orbit_map` (harmonic balance, using the
+second core where the answer cannot change, :mod:`relev.model.orbits.forked`:
 with the rub orbits on the grid and their Floquet multipliers, without the
 multipliers, and the folds and grazing alone, which is all the co-existence
 region needs) alternately in one process, and prints the medians and their
