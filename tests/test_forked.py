@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import relev.analysis.orbit_map as orbit_map_module
 import relev.model.orbits.curves as curves
 import relev.model.orbits.forked as forked
 from relev.analysis.orbit_map import orbit_map
@@ -66,6 +67,8 @@ def test_orbit_map_folds_are_the_same_with_and_without_the_second_core(monkeypat
 
 @pytest.mark.skipif(not forked.can_fork(), reason="needs the fork start method and two cores")
 def test_floquet_multipliers_are_the_same_with_and_without_the_second_core(monkeypatch):
+    # fewer Magnus intervals than the map's: the same in both runs, a quarter of the time
+    monkeypatch.setattr(orbit_map_module, "FLOQUET_SAMPLES", 64)
     sm = load_models()[2]
     kw = {"progress": False, "seed": (1150.0, 23e-3)}
     two = orbit_map(sm, [1150.0], [20e-3, 23e-3], **kw)
