@@ -63,6 +63,7 @@ from relev.ocp.recover import Recovery, check_origin, initial_guess, trajectory_
 from relev.ocp.replan import Replanner
 from relev.ocp.robustness_replan import replan_options
 from relev.ocp.solver import SolverOptions, options_for, solve
+from relev.ocp.solver_cache import SOURCE_WORDS
 from relev.ocp.start import prepare
 
 GOAL_S = 60.0
@@ -244,7 +245,7 @@ def run(
     )
     print(f"prepare (high-fidelity rub + guess) {t_prep:.1f} s; NLP build {t_build:.1f} s; solver build {sol.build_time_s:.1f} s")
     for b in sol.solver_builds:
-        how = {"disk": "loaded from the cache", "kept": "kept from an earlier solve"}.get(b.get("source", ""), "built")
+        how = SOURCE_WORDS.get(b["source"], "built")
         print(f"  {b['solver']}{' (warm)' if b['warm'] else ''}: {how} in {b['time_s']:.1f} s")
     print(
         "stage  sigma    solver          status                       iterations  time (s)  s/iteration  linear solver"

@@ -89,6 +89,10 @@ def solver_key(nlp: dict, plugin: str, options: dict[str, Any]) -> str:
     return digest.hexdigest()
 
 
+SOURCE_WORDS = {"disk": "loaded from the cache", "kept": "kept from an earlier solve"}
+"""How the logs name where a solver came from (:func:`cached_nlpsol`'s ``source``), when it was not built."""
+
+
 def cached_nlpsol(
     name: str,
     plugin: str,

@@ -21,7 +21,7 @@ from relev.model.progress import log
 from relev.ocp import isolated
 from relev.ocp.interrupts import check as check_interrupt
 from relev.ocp.nlp import RecoveryNlp
-from relev.ocp.solver_cache import cached_nlpsol
+from relev.ocp.solver_cache import SOURCE_WORDS, cached_nlpsol
 from relev.ocp.solver_options import INERTIA_FREE_TOL, WARM_ADAPTIVE_MU_INIT, WARM_MU_INIT, SolverOptions
 from relev.ocp.solver_progress import SOLVER_PRINT_LEVEL, IterationWatch
 
@@ -160,7 +160,7 @@ def _nlpsol(
     solver, source = cached_nlpsol("recovery", plugin, nlp.nlp, options, directory, opts.keep_solvers, derivatives)
     if opts.progress:
         built = "built and cached" if directory is not None else "built"
-        how = {"disk": "loaded from the cache", "kept": "kept from an earlier solve"}.get(source, built)
+        how = SOURCE_WORDS.get(source, built)
         log(f"ocp: {plugin} solver {how} in {time.perf_counter() - t:.1f} s")
     return solver, source
 
