@@ -30,6 +30,10 @@ MAX_TURN_DEG = 30.0
 """The most the tangent may turn in one step."""
 COS_MAX_TURN = float(np.cos(np.radians(MAX_TURN_DEG)))
 SHORTEST_CHECKED_STEP = 0.02
+CYCLING_FACTOR = 4.0
+"""A corrector whose residual climbs to this multiple of the smallest it has reached is given up:
+near the contact's kinks such a corrector cycles between pieces of the branch, and a shorter
+step is taken at once instead of after the full count of iterations."""
 PARAMETER_UNITS = {"mass": 1e-3, "speed": 100.0}
 """The continuation parameter is solved in g (mass per disk) or in 100 rad/s (speed)."""
 
@@ -194,11 +198,16 @@ def _tangent(f: Callable, y: np.ndarray, p: float, previous: np.ndarray | None, 
 
 def _correct(f: Callable, y: np.ndarray, p: float, tangent: np.ndarray) -> tuple[np.ndarray, float, bool, int]:
     y0, p0 = y.copy(), p
+    best = np.inf
     for it in range(1, MAX_NEWTON // 4 + 1):
         r, jac, dr_dp = f(y, p)
         arc = float(tangent[:-1] @ (y - y0) + tangent[-1] * (p - p0))
-        if max(float(np.max(np.abs(r))), abs(arc)) < NEWTON_TOL:
+        norm = max(float(np.max(np.abs(r))), abs(arc))
+        if norm < NEWTON_TOL:
             return y, p, True, it - 1
+        if norm > CYCLING_FACTOR * best:
+            return y, p, False, it
+        best = min(best, norm)
         step = jac.solve_bordered(dr_dp, tangent[:-1], tangent[-1], np.concatenate([r, [arc]]))
         if not np.all(np.isfinite(step)):
             return y, p, False, it
