@@ -20,8 +20,7 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import replace
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
@@ -205,17 +204,73 @@ def _portable_fallback(
 ) -> tuple[TurningPoint | None, Orbit | None]:
     """:func:`_fallback` with its orbits detached from the problem, to be sent from another process."""
     tp, carried = _fallback(problem, speed, last, rub, heavy)
-    if tp is not None and tp.orbit is not None:
-        tp = replace(tp, orbit=replace(tp.orbit, problem=None), previous=None)
-    return tp, replace(carried, problem=None) if carried is not None else None
+    _attach(None, [tp], [carried])
+    return tp, carried
 
 
-def _restore(problem: OrbitProblem, found: tuple[TurningPoint | None, Orbit | None]) -> tuple[TurningPoint | None, Orbit | None]:
-    """:func:`_portable_fallback`'s orbits attached to ``problem`` again."""
-    tp, carried = found
-    if tp is not None and tp.orbit is not None:
-        tp = replace(tp, orbit=replace(tp.orbit, problem=problem))
-    return tp, replace(carried, problem=problem) if carried is not None else None
+def _attach(problem: OrbitProblem | None, points: Iterable[TurningPoint | None], orbits: Iterable[Orbit | None]) -> None:
+    """The orbits of ``points`` (and of the points they were carried from) and ``orbits`` attached to
+    ``problem``; None detaches them, to be sent from another process."""
+    seen: set[int] = set()
+    for tp in points:
+        while tp is not None and id(tp) not in seen:
+            seen.add(id(tp))
+            if tp.orbit is not None:
+                tp.orbit.problem = problem
+            tp = tp.previous
+    for o in orbits:
+        if o is not None:
+            o.problem = problem
+
+
+def _side(
+    problem: OrbitProblem, seed: Orbit, side: list[float], every_speed: bool, on_speed: Callable[[float], None] | None
+) -> tuple[dict[float, TurningPoint], dict[float, Orbit]]:
+    """:func:`fold_curve`'s first pass over the speeds of one side of the seed, in order outwards."""
+    folds: dict[float, TurningPoint] = {}
+    heavy: dict[float, Orbit] = {}
+    rub, last, fell_back = seed, None, False
+    for w in side:
+        if every_speed or last is None:
+            carried = carry(problem, rub, w)
+            if carried.converged and carried.in_contact:
+                rub = heavy[w] = carried
+        # where the fold does not carry in one step the branch has kinks (a partial rub), and
+        # halving the speed step meets them again: the heavy rub brought down in mass goes first,
+        # by continuation (the penetration search stalls at those kinks); where that was needed
+        # at the last speed it is likely needed here too, and starts on another core at once
+        spec = Speculation(_portable_fallback, problem, w, last, rub, heavy.get(w)) if fell_back and can_fork() else None
+        tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0, halve=False) if last is not None else None
+        fell_back = tp is None or not tp.converged
+        if fell_back:
+            if spec is not None:
+                found, carried = spec.result()
+                _attach(problem, [found], [carried])
+            else:
+                found, carried = _fallback(problem, w, last, rub, heavy.get(w))
+            if carried is not None:
+                rub = heavy[w] = carried
+            tp = found if found is not None else tp
+        elif spec is not None:
+            spec.cancel()
+        if last is not None and not tp.converged:
+            # the whole step has failed above: only its halves are left to try
+            tp = _halves(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0)
+        folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
+        if folds[w].converged:
+            last = folds[w]
+        if on_speed is not None:
+            on_speed(w)
+    return folds, heavy
+
+
+def _portable_side(
+    problem: OrbitProblem, seed: Orbit, side: list[float], every_speed: bool
+) -> tuple[dict[float, TurningPoint], dict[float, Orbit]]:
+    """:func:`_side` with its orbits detached from the problem, to be sent from another process."""
+    folds, heavy = _side(problem, seed, side, every_speed, None)
+    _attach(None, folds.values(), heavy.values())
+    return folds, heavy
 
 
 def fold_curve(
@@ -236,38 +291,25 @@ def fold_curve(
     ``every_speed`` the rub at the seed's mass is carried only to the speeds
     that need it, from the last one it was carried to.
     """
-    folds: dict[float, TurningPoint] = {}
-    heavy: dict[float, Orbit] = {}
     w0 = seed.speed_rad_s
-    for side in _outwards(speeds_rad_s, w0):
-        rub, last, fell_back = seed, None, False
-        for w in side:
-            if every_speed or last is None:
-                carried = carry(problem, rub, w)
-                if carried.converged and carried.in_contact:
-                    rub = heavy[w] = carried
-            # where the fold does not carry in one step the branch has kinks (a partial rub), and
-            # halving the speed step meets them again: the heavy rub brought down in mass goes first,
-            # by continuation (the penetration search stalls at those kinks); where that was needed
-            # at the last speed it is likely needed here too, and starts on another core at once
-            spec = Speculation(_portable_fallback, problem, w, last, rub, heavy.get(w)) if fell_back and can_fork() else None
-            tp = _carry(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0, halve=False) if last is not None else None
-            fell_back = tp is None or not tp.converged
-            if fell_back:
-                found, carried = _restore(problem, spec.result()) if spec else _fallback(problem, w, last, rub, heavy.get(w))
-                if carried is not None:
-                    rub = heavy[w] = carried
-                tp = found if found is not None else tp
-            elif spec is not None:
-                spec.cancel()
-            if last is not None and not tp.converged:
-                # the whole step has failed above: only its halves are left to try
-                tp = _halves(fold_near, problem, last, w, MAX_SPEED_STEP_RAD_S, 0)
-            folds[w] = tp if tp is not None else failed("fold", w, "no rub orbit carried to this speed")
-            if folds[w].converged:
-                last = folds[w]
-            if on_speed is not None:
-                on_speed(w)
+    above, below = _outwards(speeds_rad_s, w0)
+    if above and below and can_fork():
+        # the two sides start from the seed alone: the shorter is carried on another core
+        short, other = (above, below) if len(above) <= len(below) else (below, above)
+        spec = Speculation(_portable_side, problem, seed, short, every_speed)
+        folds, heavy = _side(problem, seed, other, every_speed, on_speed)
+        far_folds, far_heavy = spec.result()
+        _attach(problem, far_folds.values(), far_heavy.values())
+        folds.update(far_folds)
+        heavy.update(far_heavy)
+        for w in short if on_speed is not None else ():
+            on_speed(w)
+    else:
+        folds, heavy = {}, {}
+        for side in (above, below):
+            f, h = _side(problem, seed, side, every_speed, on_speed)
+            folds.update(f)
+            heavy.update(h)
     # a speed both passes missed is tried again from its found neighbours, the far side first
     grid = sorted(folds)
     for k, w in enumerate(grid):
