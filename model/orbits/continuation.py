@@ -30,7 +30,7 @@ MAX_TURN_DEG = 30.0
 """The most the tangent may turn in one step."""
 COS_MAX_TURN = float(np.cos(np.radians(MAX_TURN_DEG)))
 SHORTEST_CHECKED_STEP = 0.02
-CYCLING_FACTOR = 4.0
+CYCLING_FACTOR = 30.0
 """A corrector whose residual climbs to this multiple of the smallest it has reached is given up:
 near the contact's kinks such a corrector cycles between pieces of the branch, and a shorter
 step is taken at once instead of after the full count of iterations."""
