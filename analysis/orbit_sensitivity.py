@@ -358,7 +358,9 @@ class SensitivityResult:
         import matplotlib.pyplot as plt
 
         params = list(dict.fromkeys(v.parameter for v in self.variants))
-        fig, axes = plt.subplots(2, (len(params) + 1) // 2, figsize=(11, 6), sharex=True, sharey=True)
+        nrows = min(2, len(params))
+        ncols = -(-len(params) // nrows)
+        fig, axes = plt.subplots(nrows, ncols, figsize=(11, 6), sharex=True, sharey=True, squeeze=False)
         for ax, p in zip(axes.flat, params):
             for r in [self.base, *[v for v in self.variants if v.parameter == p]]:
                 w = np.array(sorted(r.fold_kg))
@@ -374,8 +376,8 @@ class SensitivityResult:
             ax.legend(fontsize=6)
         for ax in axes.flat[len(params) :]:
             ax.set_visible(False)
-        for ax in axes[-1]:
-            ax.set_xlabel("rotor speed (rad/s)")
+        for column in axes.T:
+            [ax for ax in column if ax.get_visible()][-1].set_xlabel("rotor speed (rad/s)")
         fig.supylabel("minimum rub unbalance (g per disk at 35 mm)", fontsize=9)
         title = (
             "Rub fold against speed per unstated parameter: base rig in black; dotted: off the 840 rad/s critical, "
