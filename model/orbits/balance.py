@@ -147,6 +147,10 @@ class OrbitProblem(HarmonicBalance):
     def gain(self, speed_rad_s: float) -> np.ndarray:
         return self._system(speed_rad_s)[1]
 
+    def harmonic_system(self, speed_rad_s: float) -> HarmonicSystem:
+        """The linear part at ``speed_rad_s`` (rad/s), with the whole mechanical state behind it."""
+        return self._system(speed_rad_s)[0]
+
     def portable_systems(self) -> dict[float, tuple[HarmonicSystem, np.ndarray, np.ndarray, np.ndarray]]:
         """The linear parts built so far, keyed by speed, detached from the model: for another process
         working on the same model to :meth:`adopt_systems` instead of building them again."""

@@ -73,7 +73,7 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
         x += np.real(xc * np.exp(1j * theta0))
     if setup.gravity:
         x += np.linalg.solve(a, -cl.B_force @ sm.f_grav_rotor)
-    nr, na, nt = sm.n_rotor, sm.n_axes, sm.n_tdb
+    nr, na = sm.n_rotor, sm.n_axes
     nc = sm.ctrl[0].shape[0]
     q = np.zeros(sm.n)
     v = np.zeros(sm.n)
@@ -83,6 +83,31 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
         q[sm.tdb_dofs[1::2]] = sm.f_grav[sm.tdb_dofs[1::2]] / rig.tdb.support_stiffness_n_m
     cur = x[2 * nr : 2 * nr + na].copy()
     ctrl_z = x[2 * nr + na :].reshape(na, nc).copy()
+    return state_at(sm, setup, q, v, ctrl_z, cur, law=law)
+
+
+def state_at(
+    sm: SimModel,
+    setup: SimSetup,
+    q: np.ndarray,
+    v: np.ndarray,
+    ctrl_z: np.ndarray,
+    cur: np.ndarray,
+    contact_n: np.ndarray | None = None,
+    law: HertzLaw | None = None,
+) -> SimState:
+    """The state at ``setup``'s start with displacements ``q`` and velocities ``v`` (m, m/s, every
+    degree of freedom), controller states ``ctrl_z`` ``(n_axes, n_c)`` and coil currents ``cur`` (A):
+    the saturated commands, the AMB and contact forces there and accelerations consistent with them.
+
+    ``contact_n`` ``(n_tdb, 2)`` gives each TDB's contact force on the rotor (N, x and y, friction
+    included); by default it is the Hertz law's normal force at the penetration.
+    """
+    rig = sm.rig
+    na, nt = sm.n_axes, sm.n_tdb
+    t0 = setup.start_s
+    speed0 = float(setup.speed.speed(np.array([t0]))[0])
+    theta0 = float(setup.speed.angle(np.array([t0]))[0])
     y = sm.ymat @ q
     cc, dc = sm.ctrl[2][0], sm.ctrl[3][0, 0]
     i0 = rig.amb.bias_current_a
@@ -93,7 +118,10 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
     law = law or HertzLaw.for_rig(rig)
     for j, d in enumerate(tdb_offsets_m(sm, y)):
         r = float(np.hypot(*d))
-        if r > rig.tdb.clearance_m:
+        if contact_n is not None:
+            f_nl[na + 2 * j : na + 2 * j + 2] = contact_n[j]
+            lam[j] = max(-float(contact_n[j] @ d) / r, 0.0) if r > 0.0 else 0.0
+        elif r > rig.tdb.clearance_m:
             lam[j] = law.force(r - rig.tdb.clearance_m)
             f_nl[na + 2 * j : na + 2 * j + 2] = -lam[j] * d / r
     state = SimState(t0, q, v, np.zeros(sm.n), ctrl_z, cur, usat, np.zeros(2 * nt), np.zeros(2 * nt), f_nl, lam)

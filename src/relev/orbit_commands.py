@@ -27,13 +27,16 @@ VALIDATION_POINTS = (
     (1000.0, 12e-3, "free", None),
     (1150.0, 20e-3, "free", None),
     (1100.0, 15e-3, "free", None),
+    (1000.0, 17e-3, "free", None),
     (1170.0, 22e-3, "rub", None),
     (1150.0, 23e-3, "rub", None),
     (1000.0, 20e-3, "rub", None),
+    (1160.0, 17.5e-3, "rub", None),
     (760.0, 22.5e-3, "rub", 1150.0),
 )
-"""(speed rad/s, mass kg, branch, approach speed rad/s or None): contact-free orbits, torus- and flip-unstable
-rubs, and a stable rub below the critical reached by decelerating from 1150 rad/s."""
+"""(speed rad/s, mass kg, branch, approach speed rad/s or None): contact-free orbits (1000 rad/s, 17 g within 2 %
+of grazing), torus- and flip-unstable rubs (1160 rad/s, 17.5 g within 1 % of the fold), and a stable rub below
+the critical reached by decelerating from 1150 rad/s."""
 
 
 def run_orbits(

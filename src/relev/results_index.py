@@ -86,16 +86,20 @@ def _orbit_lines(root: Path) -> list[str]:
     if rows:
         lines += _table_head(
             "### Orbits against the simulator",
-            "| rad/s | g per disk | branch | radius: orbit / run | mean force: orbit / run | Floquet | run periodic |",
+            "| rad/s | g per disk | branch | radius: orbit / run | mean force: orbit / run | Floquet | run periodic "
+            "| started on the orbit: force error, 1st rev. | stays on it (growth per rev.) |",
         )
         for r in rows:
             force = f"{r['orbit_mean_force_N']:.0f} / {r['simulation_mean_force_N']:.0f} N" if r["branch"] == "rub" else "-"
             # an orbit that did not converge has no multipliers
             floquet = "-" if r["max_multiplier"] is None else f"{r['max_multiplier']:.3f} ({r['critical_kind']})"
+            on_force = "-" if r.get("on_orbit_force_error") is None else f"{100 * r['on_orbit_force_error']:.2f} %"
+            growth = r.get("departure_growth_per_revolution")
+            stays = "yes" if r.get("stays_on_orbit") else "no" + ("" if growth is None else f" ({growth:.3f})")
             lines.append(
                 f"| {r['speed_rad_s']:.0f} | {r['mass_kg'] * 1e3:g} | {r['branch']} | {_mm(r['orbit_radius_m'])} / "
                 f"{_mm(r['simulation_radius_m'])} | {force} | {floquet} | "
-                f"{'yes' if r['simulation_periodic'] else 'no'} |"
+                f"{'yes' if r['simulation_periodic'] else 'no'} | {on_force} | {stays} |"
             )
         lines.append("")
     sens = _load(root / "orbits" / "sensitivity.json")
