@@ -4,13 +4,17 @@ A forked copy computes exactly what this process would (same code, same
 state), so the results do not depend on whether one was used; only the
 values sent back are pickled, never the model.
 
-- :class:`Speculation` starts a computation before it is known to be
-  needed, and drops it if it is not. The fold search at one speed tries a
-  cheap start first and a costly fallback where that fails
-  (:func:`relev.model.orbits.curves.fold_curve`); where the cheap start failed
-  at the last speed too, the fallback is likely needed again, and runs in a
-  copy while the cheap start is tried, so the two take the time of the
-  longer instead of their sum.
+- :class:`Speculation` starts a computation on another core, and drops it
+  if it turns out not to be needed. In
+  :func:`relev.model.orbits.curves.fold_curve`:
+
+  - the two sides of the rub seed's speed are independent, and the shorter
+    is carried in a copy while this process carries the other;
+  - the fold search at one speed tries a cheap start first and a costly
+    fallback where that fails; where the cheap start failed at the last
+    speed too, the fallback is likely needed again, and runs in a copy
+    while the cheap start is tried, so the two take the time of the longer
+    instead of their sum.
 - :func:`forked_map` maps a function over items on every core: the Floquet
   multipliers of the orbit map's rub orbits (a few seconds each), the
   validation points, the sensitivity study's rigs.
