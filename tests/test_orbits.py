@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import itertools
+import json
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -288,7 +290,6 @@ def test_cli_orbits_json(tmp_path):
         text=True,
         check=True,
     )
-    import json
 
     d = json.loads(out.stdout)
     assert 16e-3 < d["min_rub_mass_kg"][0] < 18.5e-3 and d["grazing_mass_kg"][0] > 23e-3
@@ -323,3 +324,26 @@ def test_cli_orbits_bad_speeds(tmp_path):
         text=True,
     )
     assert out.returncode == 2 and "--speeds" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("n_parameters", [1, 3, 6])
+def test_sensitivity_figure_for_any_number_of_parameters(tmp_path, n_parameters):
+    from relev.analysis.orbit_sensitivity import SensitivityResult, VariantResult
+
+    d = json.loads((Path(__file__).parents[1] / "results" / "orbits" / "sensitivity.json").read_text())
+
+    def result(v):
+        return VariantResult(
+            v["parameter"],
+            v["label"],
+            v["why"],
+            v["first_flexural_rad_s"],
+            [tuple(b) for b in v["figure2_band_rad_s"]],
+            *({float(w): x for w, x in v[k].items()} for k in ("k_eq_n_m", "c_eq_n_s_m", "fold_kg", "grazing_kg")),
+            v["max_real_part_per_s"],
+        )
+
+    params = list(dict.fromkeys(v["parameter"] for v in d["variants"]))[:n_parameters]
+    res = SensitivityResult(result(d["base"]), [result(v) for v in d["variants"] if v["parameter"] in params], 1047.0)
+    (png,) = res.plot(tmp_path / "sensitivity")
+    assert png.stat().st_size > 10_000
