@@ -4,108 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 from relev.analysis.paper import paper
 from relev.analysis.sweep.atlas import OUTCOMES as ATLAS_OUTCOMES
+from relev.index_parts import ensemble_cell, load, mm, orbit_lines, paper_ref, schedule_cell, table_head
 from relev.model.output import write_text
 from relev.model.simulation.result import FINAL_WINDOW, RECOVERED_WINDOW_S
-
-
-def _table_head(title: str, header: str, intro: list[str] | None = None) -> list[str]:
-    """A section title, optional intro paragraphs and a Markdown table header."""
-    lines = [title, ""]
-    for par in intro or []:
-        lines += [par, ""]
-    n = header.count("|") - 1
-    return [*lines, header, "|" + "---|" * n]
-
-
-def _load(p: Path) -> dict[str, Any] | None:
-    return json.loads(p.read_text()) if p.exists() else None
-
-
-def _mm(x: float | None) -> str:
-    return "-" if x is None else f"{x * 1e3:.3f} mm"
-
-
-def _paper_ref(scenario: str, window: str, tdb: str, pv: dict[str, float]) -> str:
-    """The paper's number for a window, where it gives one (the scenario file's ``[paper]`` table)."""
-    if window == "before_disturbance" and "free_orbit_radius_m" in pv:
-        largest = paper()["section_5"]["recovery"]["max_free_orbit_radius_7p5g_m"]
-        return f"free orbit {_mm(pv['free_orbit_radius_m'])} (max {_mm(largest)})"
-    if window == "rub" and "rub_force_n" in pv:
-        return f"{pv['rub_force_n']:.0f} N, {_mm(pv['rub_radius_m'])}, overshoot {pv['overshoot_force_n']:.0f} N"
-    if scenario == "fig5" and window == "after_tdb_a" and tdb == "B":
-        return f"TDB-B {pv.get('tdb_b_force_after_a_n', 0):.0f} N"
-    if scenario == "fig6" and window == "after_tdb_a" and tdb == "B":
-        return f"TDB-B {pv.get('tdb_b_force_after_a_n', 0):.0f} N"
-    if scenario == "fig6" and window == "after_strategy" and tdb == "B":
-        return f"TDB-B {pv.get('tdb_b_force_after_b_n', 0):.0f} N, {_mm(pv.get('tdb_b_radius_after_b_m'))}"
-    if scenario == "fig7" and window == "sync_on":
-        return {"A": f"radius {_mm(pv.get('tdb_a_radius_with_sync_m'))}", "B": f"{pv.get('tdb_b_force_with_sync_n', 0):.0f} N"}[
-            tdb
-        ]
-    if window == "after_strategy":
-        return "contact-free" if scenario in ("fig5", "fig7") else "full rub"
-    return ""
-
-
-def _ensemble_cell(e: dict[str, Any] | None) -> str:
-    if e is None:
-        return "not run"
-    shares = ", ".join(f"{k} {100 * v:.0f} %" for k, v in e["shares"].items())
-    return f"{'**fragile**' if e['fragile'] else 'robust'} ({e['runs']} runs): {shares}"
-
-
-def _schedule_cell(b: dict[str, Any] | None) -> str:
-    if b is None:
-        return "none"
-    return f"{b['label']}: {b['peak_contact_force_N']:.0f} N, last contact {b['last_contact_s'] * 1e3:.1f} ms"
-
-
-def _orbit_lines(root: Path) -> list[str]:
-    """The periodic-orbit map's folds and grazing, its validation table and the sensitivity table."""
-    om = _load(root / "orbits" / "orbits.json")
-    lines: list[str] = []
-    if om:
-        lines += ["## Periodic orbits (`orbits/orbits.png`)", "", "```", *om["map"], "```", ""]
-        cells = [
-            (w, f, g)
-            for w, f, g in zip(om["speeds_rad_s"], om["min_rub_mass_kg"], om["grazing_mass_kg"])
-            if round(w) % 100 in (0, 40)
-        ]
-        lines += [
-            "| rad/s | " + " | ".join(f"{w:.0f}" for w, _, _ in cells) + " |",
-            "|---|" + "---|" * len(cells),
-            "| rub fold (g per disk) | " + " | ".join("-" if f is None else f"{f * 1e3:.1f}" for _, f, _ in cells) + " |",
-            "| grazing (g per disk) | " + " | ".join("-" if g is None else f"{g * 1e3:.1f}" for _, _, g in cells) + " |",
-            "",
-        ]
-    rows = (om or {}).get("validation", [])
-    if rows:
-        lines += _table_head(
-            "### Orbits against the simulator",
-            "| rad/s | g per disk | branch | radius: orbit / run | mean force: orbit / run | Floquet | run periodic "
-            "| started on the orbit: force error, 1st rev. | stays on it (growth per rev.) |",
-        )
-        for r in rows:
-            force = f"{r['orbit_mean_force_N']:.0f} / {r['simulation_mean_force_N']:.0f} N" if r["branch"] == "rub" else "-"
-            # an orbit that did not converge has no multipliers
-            floquet = "-" if r["max_multiplier"] is None else f"{r['max_multiplier']:.3f} ({r['critical_kind']})"
-            on_force = "-" if r.get("on_orbit_force_error") is None else f"{100 * r['on_orbit_force_error']:.2f} %"
-            growth = r.get("departure_growth_per_revolution")
-            stays = "yes" if r.get("stays_on_orbit") else "no" + ("" if growth is None else f" ({growth:.3f})")
-            lines.append(
-                f"| {r['speed_rad_s']:.0f} | {r['mass_kg'] * 1e3:g} | {r['branch']} | {_mm(r['orbit_radius_m'])} / "
-                f"{_mm(r['simulation_radius_m'])} | {force} | {floquet} | "
-                f"{'yes' if r['simulation_periodic'] else 'no'} | {on_force} | {stays} |"
-            )
-        lines.append("")
-    sens = _load(root / "orbits" / "sensitivity.json")
-    if sens:
-        lines += ["## The rub fold against unstated parameters (`orbits/sensitivity.png`)", "", *sens["table"], ""]
-    return lines
 
 
 def write_index(root: Path) -> Path:
@@ -119,9 +23,9 @@ def write_index(root: Path) -> Path:
         "",
     ]
     ref = paper()
-    camp = _load(root / "campbell" / "campbell.json")
+    camp = load(root / "campbell" / "campbell.json")
     if camp:
-        lines += _table_head(
+        lines += table_head(
             "## Critical speeds (`campbell/campbell.png`)", "| mode | relev, k_me/c_me | relev, designed loop | paper |"
         )
         fig2_ref = ref["section_5"]["figure_2"]
@@ -141,20 +45,20 @@ def write_index(root: Path) -> Path:
                 else f"| {c['kind']} {c['index']} | {c['speed_rad_s']:.0f} rad/s | - | {paper_speeds.get(k, '-')} |"
             )
         lines.append("")
-    fig2 = _load(root / "figure2" / "figure2_equivalent.json")
+    fig2 = load(root / "figure2" / "figure2_equivalent.json")
     if fig2:
-        lines += _table_head(
+        lines += table_head(
             "## Figure 2: unbalance response at the TDBs (`figure2/figure2_equivalent.png`)",
             "| case | TDB | peak | above 0.4 mm (rad/s) |",
         )
         for case, sts in fig2["cases"].items():
             for st, v in sts.items():
                 bands = ", ".join(f"{a:.0f}-{b:.0f}" for a, b in v["bands_above_clearance_rad_s"]) or "none"
-                lines.append(f"| {case} | {st} | {_mm(v['peak_amplitude_m'])} at {v['peak_speed_rad_s']:.0f} rad/s | {bands} |")
+                lines.append(f"| {case} | {st} | {mm(v['peak_amplitude_m'])} at {v['peak_speed_rad_s']:.0f} rad/s | {bands} |")
         lo, hi = ref["section_5"]["figure_2"]["band_above_clearance_rad_s"]
         band = f"between about {lo:.0f} and {hi:.0f} rad/s"
         lines += ["", f"Paper: with three unbalanced disks the response exceeds 0.4 mm {band}.", ""]
-    amb = _load(root / "amb" / "amb.json")
+    amb = load(root / "amb" / "amb.json")
     if amb:
         de = amb["design"]
         lines += [
@@ -168,7 +72,7 @@ def write_index(root: Path) -> Path:
             f"0-3000 rad/s: {amb['closed_loop_stable']}.",
             "",
         ]
-    red = _load(root / "reduction" / "reduction.json")
+    red = load(root / "reduction" / "reduction.json")
     if red:
         lines += [
             "## Modal reduction (`reduction/reduction.json`)",
@@ -182,7 +86,7 @@ def write_index(root: Path) -> Path:
         ]
     scen = sorted((root / "scenarios").glob("*_summary.json")) if (root / "scenarios").exists() else []
     if scen:
-        lines += _table_head(
+        lines += table_head(
             "## Scenarios (`scenarios/figN.png`)",
             "| scenario | case | paper | relev | ensemble (runs perturbed at rounding level) "
             "| TDB-A peak / final mean | TDB-B peak / final mean |",
@@ -199,11 +103,11 @@ def write_index(root: Path) -> Path:
                 )
             lines.append(
                 f"| {s['scenario']} | {s['description']} | {s['paper_outcome']} | {s['observed_outcome']} "
-                f"| {_ensemble_cell(s.get('ensemble'))} | {cells[0]} | {cells[1]} |"
+                f"| {ensemble_cell(s.get('ensemble'))} | {cells[0]} | {cells[1]} |"
             )
         lines.append("")
     if scen:
-        lines += _table_head(
+        lines += table_head(
             "### Magnitudes beside the paper's", "| scenario | window | TDB | mean contact force | max rotor radius | paper |"
         )
         for p in scen:
@@ -214,19 +118,19 @@ def write_index(root: Path) -> Path:
                     x = v["windows"].get(w)
                     if x is None:
                         continue
-                    ref = _paper_ref(s["scenario"], w, name, pv)
+                    ref = paper_ref(s["scenario"], w, name, pv)
                     lines.append(
                         f"| {s['scenario']} | {w} [{x['t0_s']:g}, {x['t1_s']:g}] s | {name} | "
-                        f"{x['mean_contact_force_N']:.0f} N | {_mm(x['max_rotor_radius_m'])} | {ref} |"
+                        f"{x['mean_contact_force_N']:.0f} N | {mm(x['max_rotor_radius_m'])} | {ref} |"
                     )
         lines.append("")
-    cmap = _load(root / "coexistence" / "coexistence.json")
+    cmap = load(root / "coexistence" / "coexistence.json")
     if cmap:
         lines += ["## Co-existence map (`coexistence/coexistence.png`)", "", "```", *cmap["map"], "```", ""]
-    lines += _orbit_lines(root)
+    lines += orbit_lines(root)
     recs = sorted((root / "recovery").glob("*/summary.json")) if (root / "recovery").exists() else []
     if recs:
-        lines += _table_head(
+        lines += table_head(
             "## Optimal recovery (`recovery/<case>/recovery.png`)",
             "| case | inputs | OCP (iterations per stage, solve time) | predicted peak | replay on the OCP's rotor: peak "
             "| replay: free at end / peak / "
@@ -271,7 +175,7 @@ def write_index(root: Path) -> Path:
     if rreps:
         first = json.loads(rreps[0].read_text())
         cuts = [r["cutoff_rad_s"] for r in first["reduced"]]
-        lines += _table_head(
+        lines += table_head(
             "## Reduced rotor in the replays (`reduction_replay/<case>/reduction_replay.png`)",
             "| case | OCP cutoff | full FE rotor | " + " | ".join(f"{c:g} rad/s" for c in cuts) + " |",
             [
@@ -291,7 +195,7 @@ def write_index(root: Path) -> Path:
         lines.append("")
     scheds = sorted((root / "schedules").glob("*/summary.json")) if (root / "schedules").exists() else []
     if scheds:
-        lines += _table_head(
+        lines += table_head(
             "## TDB-only schedules (`schedules/<case>/schedules.png`, `schedules/<case>/stroke_scan.png`)",
             "| case | rubbing at the OCP start | recovered per family (stroke 0.1 mm) | lowest-peak recovery "
             "| fastest stroke recovery (`fastest_stroke_recovery.npz`) | follow with every TDB, by stroke |",
@@ -307,8 +211,8 @@ def write_index(root: Path) -> Path:
             fam = ", ".join(
                 f"{f['kind']} {'+'.join(f['tdbs'])} {f['recovered']}/{f['schedules']}" for f in r["schedules"]["by_family"]
             )
-            best = _schedule_cell(r["schedules"]["lowest_peak_recovered"])
-            fastest = _schedule_cell(r["schedules"]["fastest_stroke_recovery"])
+            best = schedule_cell(r["schedules"]["lowest_peak_recovered"])
+            fastest = schedule_cell(r["schedules"]["fastest_stroke_recovery"])
             n_tdb = max(len(f["tdbs"]) for f in r["stroke_scan"]["by_family"])
             scan = ", ".join(
                 f"{f['stroke_m'] * 1e3:g} mm {f['recovered']}/{f['schedules']}"
@@ -317,10 +221,10 @@ def write_index(root: Path) -> Path:
             )
             lines.append(f"| {r['case']} | {', '.join(r['rubbing_at_start'])} | {fam} | {best} | {fastest} | {scan} |")
         lines.append("")
-    atlas = _load(root / "atlas" / "atlas_summary.json")
+    atlas = load(root / "atlas" / "atlas_summary.json")
     if atlas:
         a = atlas["atlas"]
-        lines += _table_head(
+        lines += table_head(
             "## Recoverability atlas (`atlas/atlas.png`, table `atlas/atlas.csv`, SPEC `analysis/sweep_specs/atlas.toml`)",
             "| strategy | " + " | ".join(ATLAS_OUTCOMES) + " | recovered only by it |",
             [f"{atlas['n_points']} points x {len(a['strategies'])} strategies. Rows per strategy and outcome:"],
@@ -333,7 +237,7 @@ def write_index(root: Path) -> Path:
         lines.append("")
     robs = sorted((root / "robustness").glob("robustness_*.json")) if (root / "robustness").exists() else []
     if robs:
-        lines += _table_head(
+        lines += table_head(
             "## Robustness of the recovery strategies (`robustness/robustness_<case>.png`)",
             "| case | samples in rub / drawn | release-and-hold | optimal (open-loop) | keyphasor-triggered "
             "| re-planned (closed loop) | together | staggered | staggered + sync |",
