@@ -9,9 +9,15 @@ in the process to one thread, whatever was imported before: the matrices
 here are small, so threaded BLAS only spins (a third of the OCP's wall time
 went to system time), the sweep workers already fill the cores, and
 single-threaded sums keep a run's numbers independent of thread timing.
+
+It also clears numba's cache of the model's compiled functions when any of
+the model's sources has changed since it was filled
+(:mod:`relev.jit_cache`), which numba alone does not notice.
 """
 
+import importlib.util
 import os
+from pathlib import Path
 
 # For libraries loaded from now on (and worker processes) ...
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -23,4 +29,10 @@ from threadpoolctl import threadpool_limits as _threadpool_limits  # noqa: E402
 # ... and for those a user's script loaded before importing relev.
 _threadpool_limits(limits=1)
 
-del _np, _var
+from relev import jit_cache as _jit_cache  # noqa: E402
+
+_model = importlib.util.find_spec("relev.model")
+if _model is not None and _model.submodule_search_locations:
+    _jit_cache.clear_stale(Path(next(iter(_model.submodule_search_locations))))
+
+del _np, _var, _model
