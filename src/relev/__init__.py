@@ -15,9 +15,7 @@ the model's sources has changed since it was filled
 (:mod:`relev.jit_cache`), which numba alone does not notice.
 """
 
-import importlib.util
 import os
-from pathlib import Path
 
 # For libraries loaded from now on (and worker processes) ...
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -30,9 +28,8 @@ from threadpoolctl import threadpool_limits as _threadpool_limits  # noqa: E402
 _threadpool_limits(limits=1)
 
 from relev import jit_cache as _jit_cache  # noqa: E402
+from relev.model.provenance import package_dir as _package_dir  # noqa: E402
 
-_model = importlib.util.find_spec("relev.model")
-if _model is not None and _model.submodule_search_locations:
-    _jit_cache.clear_stale(Path(next(iter(_model.submodule_search_locations))))
+_jit_cache.clear_stale(_package_dir("relev.model"))
 
-del _np, _var, _model
+del _np, _var

@@ -28,31 +28,22 @@ Examples
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
+
+from relev.model.provenance import source_digest
 
 STAMP_NAME = "relev-sources.sha256"
 CACHE_SUFFIXES = (".nbi", ".nbc")
 
 
-def sources_digest(root: Path) -> str:
-    """SHA-256 over the relative paths and contents of every ``.py`` file under ``root``."""
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*.py")):
-        h.update(p.relative_to(root).as_posix().encode())
-        h.update(b"\0")
-        h.update(p.read_bytes())
-    return h.hexdigest()
-
-
 def clear_stale(root: Path) -> bool:
     """Remove numba's cache files under ``root``'s ``__pycache__`` directories unless the stamp
-    there matches the sources (:func:`sources_digest`), then write the stamp; True where the
+    there matches the sources (:func:`relev.model.provenance.source_digest`), then write the stamp; True where the
     stamp was missing or stale. A directory that cannot be written is left as it is: numba then
     caches in its user-wide directory, which this does not reach."""
     stamp = root / "__pycache__" / STAMP_NAME
-    digest = sources_digest(root)
+    digest = source_digest(root)
     try:
         if stamp.exists() and stamp.read_text().strip() == digest:
             return False
