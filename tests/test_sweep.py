@@ -146,6 +146,26 @@ def test_a_table_from_another_spec_is_refused(tmp_path):
     assert sum(json.loads(r.stdout)["outcome_counts"]["none"].values()) == 16
 
 
+def test_a_table_from_other_code_is_refused_and_recomputed_by_results(tmp_path):
+    from relev.analysis.sweep.table import meta_path
+    from relev.sweep_commands import run_sweep
+
+    r = relev("sweep", "tiny", "--out", str(tmp_path), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    table = tmp_path / "tiny.csv"
+    made = table.read_bytes()
+    meta = json.loads(meta_path(table).read_text())
+    stale = {**meta, "code_hash": "0123456789abcdef"}
+    meta_path(table).write_text(json.dumps(stale))
+    r = relev("sweep", "tiny", "--out", str(tmp_path), "--workers", "1")
+    assert r.returncode == 2 and "another version" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert json.loads(meta_path(table).read_text()) == stale
+    s = run_sweep(None, "tiny", tmp_path, workers=1, recompute_stale=True)
+    assert s["stored_before"] == 0 and len(s["computed_points"]) == 16
+    assert json.loads(meta_path(table).read_text())["code_hash"] == meta["code_hash"]
+    assert table.read_bytes() == made
+
+
 def test_atlas_refuses_a_missing_table(tmp_path):
     r = relev("atlas", str(tmp_path / "nope.csv"), "--out", str(tmp_path))
     assert r.returncode == 2 and "no such table" in r.stderr

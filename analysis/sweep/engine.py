@@ -4,7 +4,9 @@ Points go to the workers as independent tasks; each finished point is
 stored at once (the table is rewritten atomically), so a killed sweep
 resumes where it stopped: points already in the table are not sent again.
 Every point is computed from its own parameters alone, in a single-threaded
-worker, so the table does not depend on the number or order of workers.
+worker, so the table does not depend on the number or order of workers. A
+table resumes only with the SPEC, the rig and the code (the model's and the
+analyses' sources, :data:`CODE_PACKAGES`) that began it.
 """
 
 from __future__ import annotations
@@ -22,9 +24,12 @@ from relev.analysis.sweep.spec import SweepSpec
 from relev.analysis.sweep.table import read_meta, read_table, write_meta, write_table
 from relev.model.output import portable_path
 from relev.model.progress import Progress
+from relev.model.provenance import package_digest
 from relev.model.rig import Rig
 
 CONNECT_TIMEOUT_S = 10.0
+CODE_PACKAGES = ("relev.model", "relev.analysis")
+"""The packages whose sources a sweep's points are computed by (their digest is kept with the table)."""
 
 
 class SchedulerUnreachable(RuntimeError):
@@ -32,7 +37,11 @@ class SchedulerUnreachable(RuntimeError):
 
 
 class TableMismatch(RuntimeError):
-    """The table on disk was made by another SPEC or rig."""
+    """The table on disk was made by another SPEC, rig or version of the code."""
+
+
+class CodeMismatch(TableMismatch):
+    """The table on disk was made by other sources of :data:`CODE_PACKAGES`."""
 
 
 def open_client(scheduler: str | None = None, workers: int | None = None, timeout_s: float = CONNECT_TIMEOUT_S) -> Any:
@@ -131,14 +140,22 @@ def prepare_sweep(spec: SweepSpec, rig: Rig, table: str | Path) -> SweepStart:
     Raises
     ------
     TableMismatch
-        The table was made by another SPEC or rig.
+        The table was made by another SPEC or rig, or (:class:`CodeMismatch`) by
+        other sources of the model or the analyses.
     relev.analysis.sweep.table.TableError
         The table cannot be read.
     relev.model.trajectory.TrajectoryError
         An optimal trajectory is refused.
     """
     table = Path(table)
-    meta = {"spec": portable_path(spec.path), "spec_hash": spec.text_hash, "rig": rig.name, "rig_hash": rig.hash}
+    code = package_digest(*CODE_PACKAGES)
+    meta = {
+        "spec": portable_path(spec.path),
+        "spec_hash": spec.text_hash,
+        "rig": rig.name,
+        "rig_hash": rig.hash,
+        "code_hash": code,
+    }
     rows: list[dict[str, Any]] = []
     if table.exists():
         old = read_meta(table)
@@ -146,6 +163,12 @@ def prepare_sweep(spec: SweepSpec, rig: Rig, table: str | Path) -> SweepStart:
             raise TableMismatch(
                 f"{table} was made by another SPEC or rig (spec {old.get('spec_hash')}, rig {old.get('rig_hash')}); "
                 "use another --out or remove it"
+            )
+        if old is not None and old.get("code_hash") != code:
+            # points computed by other sources would mix two versions of the physics in one table
+            raise CodeMismatch(
+                f"{table} was made by another version of relev's model or analyses (code {old.get('code_hash')}, "
+                f"now {code}); use another --out or remove it to compute it again"
             )
         rows = read_table(table)
     optimal = tuple(OptimalRef.read(p, rig) for p in spec.run.optimal_trajectories)

@@ -213,7 +213,8 @@ def run_results(
         from relev import sweep_commands as wc
 
         log("results: recoverability atlas")
-        part("atlas", wc.run_sweep(rig, "atlas", root / "atlas", scheduler=None, workers=None, pdf=pdf), wc.sweep_text)
+        d = wc.run_sweep(rig, "atlas", root / "atlas", scheduler=None, workers=None, pdf=pdf, recompute_stale=True)
+        part("atlas", d, wc.sweep_text)
     if "robustness" in parts:
         from relev import sweep_commands as wc
 

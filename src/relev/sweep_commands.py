@@ -17,6 +17,7 @@ from typing import Any
 from relev.analysis.release_and_hold import DESIGN_SEED
 from relev.analysis.sweep.atlas import load_atlas
 from relev.analysis.sweep.engine import (
+    CodeMismatch,
     SchedulerUnreachable,
     TableMismatch,
     close_client,
@@ -26,7 +27,7 @@ from relev.analysis.sweep.engine import (
 )
 from relev.analysis.sweep.engine import run_sweep as sweep_points
 from relev.analysis.sweep.spec import load_spec
-from relev.analysis.sweep.table import TableError
+from relev.analysis.sweep.table import TableError, meta_path
 from relev.command import BadInput, CommandFailed, check_name, emit, out_dir
 from relev.defaults import ROBUSTNESS_RECOVERY_DIR, ROBUSTNESS_SAMPLES, ROBUSTNESS_SEED, ROBUSTNESS_STEP_S
 from relev.marks import scenario_and_case_marks
@@ -62,16 +63,27 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     pdf: bool = False,
+    recompute_stale: bool = False,
 ) -> dict[str, Any]:
     """The sweep SPEC (name or file) on Dask, resumed from ``out/<spec>.csv``, and its atlas.
 
     The rig, the SPEC, its optimal trajectories and a stored table are read
-    and checked before the Dask cluster starts; a refused one leaves no file."""
+    and checked before the Dask cluster starts; a refused one leaves no file.
+    With ``recompute_stale`` (``relev results``) a table made by other sources
+    of the code is removed and computed again instead of refused."""
     r = load_rig(rig)
     sp = load_spec(spec, r)
     table = Path(out) / f"{sp.name}.csv"
     try:
-        start = prepare_sweep(sp, r, table)
+        try:
+            start = prepare_sweep(sp, r, table)
+        except CodeMismatch as exc:
+            if not recompute_stale:
+                raise
+            log(f"sweep {sp.name}: {exc}; computing it again")
+            table.unlink()
+            meta_path(table).unlink(missing_ok=True)
+            start = prepare_sweep(sp, r, table)
     except (TableMismatch, TableError) as exc:
         raise BadInput(str(exc)) from None
     out_dir(out, create=False)
