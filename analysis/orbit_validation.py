@@ -47,6 +47,8 @@ ON_ORBIT_REVOLUTIONS = 100
 DEPARTURE_FACTOR = 10.0
 """A run started on the orbit has left it once its distance from the orbit is this multiple of
 the distance over its first revolution (the start's mismatch: the orbit's truncated harmonics)."""
+START_FLOOR = 1e-6
+"""A start closer to the orbit than this (fraction of the TDB clearance) is measured from this distance."""
 LINEAR_DEPARTURE = 0.3
 """The departure's growth per revolution is measured below this distance (fraction of the TDB clearance)."""
 
@@ -89,7 +91,7 @@ def departure(deviation: np.ndarray) -> tuple[bool, float]:
     """Whether a run with these per-revolution distances from the orbit (:func:`on_orbit_deviation`)
     left it, and the growth of its distance per revolution while it did (nan where it stayed):
     between twice the first revolution's distance and ``LINEAR_DEPARTURE``."""
-    d0 = deviation[0]
+    d0 = max(float(deviation[0]), START_FLOOR)
     left = bool(np.any(deviation > DEPARTURE_FACTOR * d0))
     if not left:
         return False, float("nan")

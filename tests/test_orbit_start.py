@@ -79,3 +79,7 @@ def test_departure_growth_of_a_geometric_distance():
     assert departure(steady)[0] is False
     stopped = np.concatenate([1e-4 * 1.2 ** np.arange(10), np.full(5, np.inf)])
     assert departure(stopped)[0] is True
+    # a start exactly on the orbit is not a departure at the first rounding error
+    exact = np.zeros(20)
+    exact[5:] = 1e-9
+    assert departure(exact)[0] is False
