@@ -146,7 +146,7 @@ def test_a_table_from_another_spec_is_refused(tmp_path):
     assert sum(json.loads(r.stdout)["outcome_counts"]["none"].values()) == 16
 
 
-def test_a_table_from_other_code_is_refused_and_recomputed_by_results(tmp_path):
+def test_a_table_from_other_code_is_resumed_only_complete_and_recomputed_by_results(tmp_path, rig):
     from relev.analysis.sweep.table import meta_path
     from relev.sweep_commands import run_sweep
 
@@ -157,9 +157,18 @@ def test_a_table_from_other_code_is_refused_and_recomputed_by_results(tmp_path):
     meta = json.loads(meta_path(table).read_text())
     stale = {**meta, "code_hash": "0123456789abcdef"}
     meta_path(table).write_text(json.dumps(stale))
+    # complete: read as it is, nothing computed, the rows keep their code's digest
+    r = relev("sweep", "tiny", "--out", str(tmp_path), "--workers", "1", "--json")
+    assert r.returncode == 0 and json.loads(r.stdout)["computed_points"] == [], r.stderr
+    assert json.loads(meta_path(table).read_text())["code_hash"] == stale["code_hash"]
+    # not complete: new points would mix two versions of the code in one table
+    rows = read_table(table)
+    first = rows[0]["point_key"]
+    write_table(table, [row for row in rows if row["point_key"] != first], load_spec(TINY, rig).run.strategies)
     r = relev("sweep", "tiny", "--out", str(tmp_path), "--workers", "1")
     assert r.returncode == 2 and "another version" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert json.loads(meta_path(table).read_text()) == stale
+    # relev results computes a table of other code again
     s = run_sweep(None, "tiny", tmp_path, workers=1, recompute_stale=True)
     assert s["stored_before"] == 0 and len(s["computed_points"]) == 16
     assert json.loads(meta_path(table).read_text())["code_hash"] == meta["code_hash"]

@@ -6,7 +6,8 @@ resumes where it stopped: points already in the table are not sent again.
 Every point is computed from its own parameters alone, in a single-threaded
 worker, so the table does not depend on the number or order of workers. A
 table resumes only with the SPEC, the rig and the code (the model's and the
-analyses' sources, :data:`CODE_PACKAGES`) that began it.
+analyses' sources, :data:`CODE_PACKAGES`) that began it; a complete table of
+other code is read as it is, and keeps its code's digest.
 """
 
 from __future__ import annotations
@@ -30,6 +31,17 @@ from relev.model.rig import Rig
 CONNECT_TIMEOUT_S = 10.0
 CODE_PACKAGES = ("relev.model", "relev.analysis")
 """The packages whose sources a sweep's points are computed by (their digest is kept with the table)."""
+
+
+def code_digest() -> str:
+    """The digest of :data:`CODE_PACKAGES`' sources (:func:`relev.model.provenance.package_digest`)."""
+    return package_digest(*CODE_PACKAGES)
+
+
+def stored_code(table: str | Path) -> str | None:
+    """The code digest a stored table was made by (None without one)."""
+    meta = read_meta(table)
+    return None if meta is None else meta.get("code_hash")
 
 
 class SchedulerUnreachable(RuntimeError):
@@ -140,15 +152,15 @@ def prepare_sweep(spec: SweepSpec, rig: Rig, table: str | Path) -> SweepStart:
     Raises
     ------
     TableMismatch
-        The table was made by another SPEC or rig, or (:class:`CodeMismatch`) by
-        other sources of the model or the analyses.
+        The table was made by another SPEC or rig, or (:class:`CodeMismatch`) is
+        not complete and was made by other sources of the model or the analyses.
     relev.analysis.sweep.table.TableError
         The table cannot be read.
     relev.model.trajectory.TrajectoryError
         An optimal trajectory is refused.
     """
     table = Path(table)
-    code = package_digest(*CODE_PACKAGES)
+    code = code_digest()
     meta = {
         "spec": portable_path(spec.path),
         "spec_hash": spec.text_hash,
@@ -164,13 +176,18 @@ def prepare_sweep(spec: SweepSpec, rig: Rig, table: str | Path) -> SweepStart:
                 f"{table} was made by another SPEC or rig (spec {old.get('spec_hash')}, rig {old.get('rig_hash')}); "
                 "use another --out or remove it"
             )
-        if old is not None and old.get("code_hash") != code:
-            # points computed by other sources would mix two versions of the physics in one table
-            raise CodeMismatch(
-                f"{table} was made by another version of relev's model or analyses (code {old.get('code_hash')}, "
-                f"now {code}); use another --out or remove it to compute it again"
-            )
         rows = read_table(table)
+        if old is not None and old.get("code_hash") != code:
+            done = {r["point_key"] for r in rows}
+            if any(p.key not in done for p in spec.points):
+                # points computed by other sources would mix two versions of the physics in one table
+                raise CodeMismatch(
+                    f"{table} was made by another version of relev's model or analyses (code "
+                    f"{old.get('code_hash')}, now {code}) and is not complete; use another --out or remove it "
+                    "to compute it again"
+                )
+            # complete: nothing is computed, and the rows keep the code that made them
+            meta["code_hash"] = old.get("code_hash")
     optimal = tuple(OptimalRef.read(p, rig) for p in spec.run.optimal_trajectories)
     return SweepStart(table, meta, rows, optimal)
 

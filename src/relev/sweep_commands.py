@@ -17,13 +17,14 @@ from typing import Any
 from relev.analysis.release_and_hold import DESIGN_SEED
 from relev.analysis.sweep.atlas import load_atlas
 from relev.analysis.sweep.engine import (
-    CodeMismatch,
     SchedulerUnreachable,
     TableMismatch,
     close_client,
+    code_digest,
     dask_map,
     open_client,
     prepare_sweep,
+    stored_code,
 )
 from relev.analysis.sweep.engine import run_sweep as sweep_points
 from relev.analysis.sweep.spec import load_spec
@@ -70,20 +71,16 @@ def run_sweep(
     The rig, the SPEC, its optimal trajectories and a stored table are read
     and checked before the Dask cluster starts; a refused one leaves no file.
     With ``recompute_stale`` (``relev results``) a table made by other sources
-    of the code is removed and computed again instead of refused."""
+    of the code is removed and computed again."""
     r = load_rig(rig)
     sp = load_spec(spec, r)
     table = Path(out) / f"{sp.name}.csv"
     try:
-        try:
-            start = prepare_sweep(sp, r, table)
-        except CodeMismatch as exc:
-            if not recompute_stale:
-                raise
-            log(f"sweep {sp.name}: {exc}; computing it again")
+        if recompute_stale and table.exists() and stored_code(table) != code_digest():
+            log(f"sweep {sp.name}: {table} was made by other code (code {stored_code(table)}); computing it again")
             table.unlink()
             meta_path(table).unlink(missing_ok=True)
-            start = prepare_sweep(sp, r, table)
+        start = prepare_sweep(sp, r, table)
     except (TableMismatch, TableError) as exc:
         raise BadInput(str(exc)) from None
     out_dir(out, create=False)
