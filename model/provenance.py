@@ -7,14 +7,9 @@ edit, so a reuse can check it first.
 
 Examples
 --------
->>> import tempfile
->>> from pathlib import Path
->>> root = Path(tempfile.mkdtemp())
->>> _ = (root / "law.py").write_text("K = 1.0\\n")
->>> a = source_digest(root)
->>> _ = (root / "law.py").write_text("K = 2.0\\n")
->>> a == source_digest(root), len(package_digest("relev.model"))
-(False, 16)
+>>> d = package_digest("relev.model", "relev.analysis")
+>>> len(d), d == package_digest("relev.model", "relev.analysis"), d == package_digest("relev.model")
+(16, True, False)
 """
 
 from __future__ import annotations
