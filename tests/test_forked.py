@@ -49,18 +49,28 @@ def test_a_map_worker_keeps_its_own_work_to_itself():
 
 
 @pytest.mark.skipif(not forked.can_fork(), reason="needs the fork start method and two cores")
-def test_orbit_map_folds_are_the_same_with_and_without_the_second_core(monkeypatch):
+@pytest.mark.parametrize("inside", [False, True])
+def test_orbit_map_folds_are_the_same_with_and_without_the_second_core(monkeypatch, inside):
     """Over speeds where the rub is partial (the fold's fallback runs ahead on the second core)
-    and where it is full, the folds, grazing and notes are the same to the last bit."""
+    and where it is full, from the simulated seed at the top speed or from a rub inside the grid
+    (its two sides carried at once), the folds, grazing, notes and rub orbits are the same to the
+    last bit."""
     sm = load_models()[2]
     speeds, masses = [875.0, 900.0, 925.0, 950.0, 1050.0], [12e-3, 23e-3]
-    kw = {"stability": False, "progress": False, "grid_orbits": False}
+    kw = {"stability": False, "progress": False, "grid_orbits": inside}
+    if inside:
+        top = orbit_map(sm, speeds, masses, **kw)
+        kw["start"] = top.speeds[3].rub_orbits[23e-3]
     two = orbit_map(sm, speeds, masses, **kw)
+    assert two.seed["speed_rad_s"] == (950.0 if inside else 1050.0)
     monkeypatch.setattr(forked, "can_fork", lambda: False)
     monkeypatch.setattr(curves, "can_fork", lambda: False)
     alone = orbit_map(sm, speeds, masses, **kw)
     for a, b in zip(two.speeds, alone.speeds):
         assert (a.min_rub_mass_kg, a.grazing_mass_kg, a.notes) == (b.min_rub_mass_kg, b.grazing_mass_kg, b.notes)
+        assert a.rub_orbits.keys() == b.rub_orbits.keys()
+        assert all(np.array_equal(a.rub_orbits[m].coef, b.rub_orbits[m].coef) for m in a.rub_orbits)
+    assert not inside or any(s.rub_orbits for s in two.speeds)
     assert any("continuation" in s.notes for s in alone.speeds), "no speed took the fallback"
     assert all(np.isfinite(s.min_rub_mass_kg) for s in alone.speeds)
 

@@ -297,7 +297,11 @@ def fold_curve(
         # the two sides start from the seed alone: the shorter is carried on another core
         short, other = (above, below) if len(above) <= len(below) else (below, above)
         spec = Speculation(_portable_side, problem, seed, short, every_speed)
-        folds, heavy = _side(problem, seed, other, every_speed, on_speed)
+        try:
+            folds, heavy = _side(problem, seed, other, every_speed, on_speed)
+        except BaseException:
+            spec.cancel()
+            raise
         far_folds, far_heavy = spec.result()
         _attach(problem, far_folds.values(), far_heavy.values())
         folds.update(far_folds)
