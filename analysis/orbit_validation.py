@@ -74,8 +74,9 @@ def on_orbit_deviation(
     rev = np.floor(t * orbit.speed_rad_s / (2 * np.pi)).astype(int)
     out = np.full(revolutions, np.inf)
     for k in range(revolutions):
-        if np.any(rev == k):
-            out[k] = dist[rev == k].max() / sm.rig.tdb.clearance_m
+        here = rev == k
+        if here.any():
+            out[k] = dist[here].max() / sm.rig.tdb.clearance_m
     return out, run
 
 

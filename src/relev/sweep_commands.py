@@ -76,10 +76,12 @@ def run_sweep(
     sp = load_spec(spec, r)
     table = Path(out) / f"{sp.name}.csv"
     try:
-        if recompute_stale and table.exists() and stored_code(table) != code_digest():
-            log(f"sweep {sp.name}: {table} was made by other code (code {stored_code(table)}); computing it again")
-            table.unlink()
-            meta_path(table).unlink(missing_ok=True)
+        if recompute_stale and table.exists():
+            stored = stored_code(table)
+            if stored != code_digest():
+                log(f"sweep {sp.name}: {table} was made by other code (code {stored}); computing it again")
+                table.unlink()
+                meta_path(table).unlink(missing_ok=True)
         start = prepare_sweep(sp, r, table)
     except (TableMismatch, TableError) as exc:
         raise BadInput(str(exc)) from None
