@@ -33,15 +33,17 @@ from numba's on-disk cache when it is there). The figures are:
 
 The ratio ROSS/relev is taken on the whole-call figures. Each repeat then
 runs the whole of fig7 (its blow, rub and strategies) with ``relev simulate``'s defaults
-(``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a sustained rub,
+(``SimOptions.adaptive()``: 5e-6 s at impacts, 1.5e-5 s in a sustained rub,
 4e-5 s clear of contact, the sampled energy audit), with the fixed 1e-5 s
 step (full audit), and with the adaptive
-scheme's free step replaced by ``--free-step``; ROSS's cost per simulated
+scheme's free step replaced by ``--free-step`` and its rub step by
+``--rub-step``; ROSS's cost per simulated
 second does not depend on contact, so its opening figure stands for the
 whole run, and the first of these rows is the CLI's ratio to ROSS. fig7
 ends contact-free or in full rub at rounding level, and a rub costs more
-steps, so ``--members`` runs from initial states perturbed at 1e-12 at the
-CLI defaults are timed and reported by outcome. Every ratio is the median
+steps, so ``--members`` runs from initial states perturbed at 1e-12 are
+timed and reported by outcome, at the CLI defaults and with the
+``--rub-step`` rub step. Every ratio is the median
 over the repeats of ROSS's figure over relev's in the same repeat, so that a
 drift of the machine's speed between the two tools' runs cancels.
 
@@ -359,12 +361,11 @@ def run_relev(
     return wall, r.wall_time_s, out
 
 
-def run_members(sc: Scenario, rig: Rig, rotor: RotorModel, members: int) -> list[dict[str, Any]]:
-    """fig7 at the CLI defaults from ``members`` initial states perturbed at rounding level
+def run_members(sc: Scenario, rig: Rig, rotor: RotorModel, members: int, opt: SimOptions) -> list[dict[str, Any]]:
+    """fig7 with ``opt`` from ``members`` initial states perturbed at rounding level
     (:func:`relev.analysis.ensemble.perturbed`, member 0 the nominal), each timed as
     :func:`run_relev` times a run: its wall time per simulated second, steps and outcome."""
     start = initial_state(build_sim_model(rig, rotor), sc.setup(rotor, rig))
-    opt = SimOptions.adaptive(progress=False)
     draw = EnsembleOptions(runs=max(members, 1))
     out = []
     for k in range(members):
@@ -393,6 +394,12 @@ def main() -> None:
         type=float,
         default=8e-5,
         help="relev's free step in the adaptive scheme for the whole-fig7 lever row, s (default 8e-5)",
+    )
+    ap.add_argument(
+        "--rub-step",
+        type=float,
+        default=1e-5,
+        help="relev's rub step in the adaptive scheme for the whole-fig7 lever row and the second member set, s (default 1e-5)",
     )
     ap.add_argument(
         "--members",
@@ -431,11 +438,16 @@ def main() -> None:
         "whole fig7, CLI defaults": SimOptions.adaptive(progress=False),
         "whole fig7, fixed 1e-5 s": SimOptions(progress=False),
         f"whole fig7, adaptive, free step {args.free_step:g} s": SimOptions.adaptive(free_step_s=args.free_step, progress=False),
+        f"whole fig7, adaptive, rub step {args.rub_step:g} s": SimOptions.adaptive(rub_step_s=args.rub_step, progress=False),
+    }
+    member_options = {
+        "CLI defaults": SimOptions.adaptive(progress=False),
+        f"rub step {args.rub_step:g} s": SimOptions.adaptive(rub_step_s=args.rub_step, progress=False),
     }
     lever_w: dict[str, list[float]] = {k: [] for k in levers}
     lever_out: dict[str, dict[str, Any]] = {}
-    member_w: list[list[float]] = []
-    members: list[dict[str, Any]] = []
+    member_w: dict[str, list[list[float]]] = {k: [] for k in member_options}
+    members: dict[str, list[dict[str, Any]]] = {}
     for _ in range(args.repeats):
         w, ross_out = run_ross(case, args.duration)
         ross_w.append(w / args.duration)
@@ -445,18 +457,27 @@ def main() -> None:
         for label, opt in levers.items():
             w, _, lever_out[label] = run_relev(full, rig, rotor, opt)
             lever_w[label].append(w / lever_out[label]["simulated_s"])
-        members = run_members(full, rig, rotor, args.members)
-        member_w.append([m["wall_per_simulated_s"] for m in members])
-    outcomes = sorted({m["outcome"] for m in members})
-    by_outcome = {o: [k for k, m in enumerate(members) if m["outcome"] == o] for o in outcomes}
+        for label, opt in member_options.items():
+            members[label] = run_members(full, rig, rotor, args.members, opt)
+            member_w[label].append([m["wall_per_simulated_s"] for m in members[label]])
 
     def paired(relev: list[float]) -> float:
         """ROSS's figure over relev's, repeat by repeat, the median over the repeats."""
         return statistics.median(r / x for r, x in zip(ross_w, relev))
 
-    def outcome_w(o: str) -> list[float]:
-        """Per repeat, the median of the members that end in outcome ``o``."""
-        return [statistics.median(ws[k] for k in by_outcome[o]) for ws in member_w]
+    def by_outcome(label: str) -> dict[str, Any]:
+        """Each outcome of the member set ``label``: its runs, their wall time per simulated
+        second, and the paired ratio to ROSS of their median in each repeat."""
+        runs = members.get(label, [])
+        rows = {}
+        for o in sorted({m["outcome"] for m in runs}):
+            ks = [k for k, m in enumerate(runs) if m["outcome"] == o]
+            rows[o] = {
+                "runs": len(ks),
+                "wall_per_simulated_s": spread([ws[k] for ws in member_w[label] for k in ks]),
+                "ratio_ross_to_relev": paired([statistics.median(ws[k] for k in ks) for ws in member_w[label]]),
+            }
+        return rows
 
     summary = {
         "benchmark": "ross_rubbing",
@@ -512,15 +533,7 @@ def main() -> None:
         "ratio_ross_to_relev": paired(relev_w),
         "ratio_ross_to_relev_loop": paired(relev_loop),
         "relev_fig7_members": {
-            "runs": members,
-            "by_outcome": {
-                o: {
-                    "runs": len(by_outcome[o]),
-                    "wall_per_simulated_s": spread([ws[k] for ws in member_w for k in by_outcome[o]]),
-                    "ratio_ross_to_relev": paired(outcome_w(o)),
-                }
-                for o in outcomes
-            },
+            label: {"runs": members.get(label, []), "by_outcome": by_outcome(label)} for label in member_options
         },
     }
     if args.json:
@@ -553,9 +566,11 @@ def main() -> None:
             f"relev {label}: {w['median']:.3f} s/s [{w['min']:.3f}, {w['max']:.3f}], ratio ROSS/relev "
             f"{row['ratio_ross_to_relev']:.2f} ({row['steps']} steps; in contact {frac})"
         )
-    if members:
-        print(f"relev whole fig7, CLI defaults, {len(members)} runs perturbed at 1e-12 (member 0 nominal), by outcome:")
-        for o, row in summary["relev_fig7_members"]["by_outcome"].items():
+    for label, block in summary["relev_fig7_members"].items():
+        if not block["runs"]:
+            continue
+        print(f"relev whole fig7, {label}, {len(block['runs'])} runs perturbed at 1e-12 (member 0 nominal), by outcome:")
+        for o, row in block["by_outcome"].items():
             w = row["wall_per_simulated_s"]
             print(
                 f"  {o}: {row['runs']} runs, {w['median']:.3f} s/s [{w['min']:.3f}, {w['max']:.3f}], "

@@ -5,7 +5,7 @@ Run: ``python benchmarks/simulator.py [--repeats N] [--scenario NAME] [--json]``
 Reports, for the full FE model, the median wall time per simulated second
 over ``--repeats`` runs alternated in one process (the JIT compile is done
 first and timed apart), the number of steps, the cost per step, the ratio to
-the CLI default (``SimOptions.adaptive()``: 5e-6 s at impacts, 1e-5 s in a
+the CLI default (``SimOptions.adaptive()``: 5e-6 s at impacts, 1.5e-5 s in a
 held rub, 4e-5 s clear of contact, sampled energy audit) and to the 0.34 s/s of a
 compiled Newmark prototype of the same model, for each lever:
 
@@ -15,7 +15,7 @@ compiled Newmark prototype of the same model, for each lever:
 * the step: fixed 1e-5 s, 2e-5 s and 5e-6 s;
 * the free step (``SimOptions.free_step_s``): 4e-5 s clear of contact with
   1e-5 s or 5e-6 s in and near it, and 2e-5 s with 5e-6 s;
-* the rub step (``SimOptions.rub_step_s``): 1.5e-5 s, and the CLI default without it;
+* the rub step (``SimOptions.rub_step_s``): 1e-5 s, and the CLI default without it;
 * the feedback interface (:mod:`relev.model.simulation.feedback`): the
   scenario's strategies run as sampled strategies at 20 kHz and 10 kHz
   (:func:`relev.analysis.sampled_strategies.as_sampled`) instead of the
@@ -51,10 +51,10 @@ PROTOTYPE_S_PER_S = 0.34
 # strategies); the first is the CLI default. strategies: "kernel" (the kernel's per-step law), "sampled R" (as_sampled
 # at R Hz, on a fixed step), "idle" (the kernel's law plus a strategy at 20 kHz that commands nothing)
 CONFIGS = (
-    (5e-6, 4e-5, 1e-5, "sampled", "kernel"),
-    (5e-6, 4e-5, 1e-5, "full", "kernel"),
-    (5e-6, 4e-5, 1e-5, "off", "kernel"),
     (5e-6, 4e-5, 1.5e-5, "sampled", "kernel"),
+    (5e-6, 4e-5, 1.5e-5, "full", "kernel"),
+    (5e-6, 4e-5, 1.5e-5, "off", "kernel"),
+    (5e-6, 4e-5, 1e-5, "sampled", "kernel"),
     (5e-6, 4e-5, None, "sampled", "kernel"),
     (1e-5, None, None, "full", "kernel"),
     (1e-5, None, None, "off", "kernel"),

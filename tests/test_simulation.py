@@ -189,7 +189,7 @@ def test_the_free_step_keeps_the_orbit_and_the_energy_balance(free_step_runs):
 @pytest.fixture(scope="module")
 def rub_step_runs(rig, sim_model):
     """The 22 g blow into a full rub at TDB-B at 5e-6 s with a 4e-5 s free step, without and
-    with the adaptive scheme's 1e-5 s rub step, and 0.2 s more of that rub from the same state,
+    with the adaptive scheme's 1.5e-5 s rub step, and 0.2 s more of that rub from the same state,
     without and with."""
     phases = {"disk1": 10.0, "disk2": 0.0, "disk3": -10.0}
     ub = Unbalance.on_disks(rig, {d: RUB_MASS for d in phases}, phases)
@@ -208,8 +208,8 @@ def rub_step_runs(rig, sim_model):
 def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
     fine, rub = rub_step_runs["fine"], rub_step_runs["rub"]
     assert fine.contact_stats["B"]["contact_fraction"] == pytest.approx(1.0) and fine.contact_stats["A"]["last_contact_s"] is None
-    # the held rub at twice the step, after the first 2 ms at 5e-6 s
-    assert rub.steps < 0.55 * fine.steps
+    # the held rub at three times the step, after the first 2 ms at 5e-6 s
+    assert rub.steps < 0.4 * fine.steps
     # the step's error in the rub: force and radius
     for ch, rel in (("tdb_B_contact_force_N", 5e-3), ("tdb_B_rotor_radius_m", 5e-4)):
         assert rub.channels[ch].mean() == pytest.approx(fine.channels[ch].mean(), rel=rel)
@@ -223,6 +223,26 @@ def test_the_rub_step_is_taken_in_a_sustained_contact_only(rub_step_runs):
         assert blow_rub.contact_stats[tdb]["first_contact_peak_force_N"] == pytest.approx(
             s["first_contact_peak_force_N"], rel=1e-9
         )
+
+
+def test_a_rub_stretch_ends_before_a_lift_off():
+    """A TDB in contact whose penetration would be gone within four rub steps at the rotor's
+    separation speed ends the rub stretch, so the lift-off itself is stepped at the contact step."""
+    from relev.model.simulation.kernel_parts import contact_changed
+
+    n_ax, n_tdb, clearance, h = 4, 2, 0.4e-3, 1.5e-5
+    y = np.zeros(n_ax + 4 * n_tdb)
+    yd = np.zeros_like(y)
+    y[n_ax] = clearance + 1e-6  # TDB-A's rotor 1 um into its ring, TDB-B centred
+    lam = np.array([500.0, 0.0])
+    held = lam > 0.0
+
+    def changed(speed_m_s: float) -> bool:
+        yd[n_ax] = speed_m_s
+        return contact_changed(y, yd, lam, held, n_ax, clearance, 50e-6, h)
+
+    # 1 um left: separating at 20 mm/s it is gone in 3.3 rub steps, at 10 mm/s in 6.7
+    assert changed(-0.02) and not changed(-0.01) and not changed(0.0) and not changed(0.05)
 
 
 def test_the_sampled_audit_checks_recorded_steps_and_changes_nothing_else(rub_step_runs):

@@ -35,11 +35,11 @@ def contact_changed(
     y: np.ndarray, yd: np.ndarray, lam: np.ndarray, held: np.ndarray, n_ax: int, clearance: float, guard: float, h: float
 ) -> bool:
     """Whether a TDB in ``held`` (in contact at a stretch's start) has left
-    contact, or one not in it has come within the guard of
-    :func:`near_contact`."""
+    contact or is about to (:func:`gap_opening`), or one not in it has come
+    within the guard of :func:`near_contact`."""
     for j in range(lam.shape[0]):
         if held[j]:
-            if lam[j] <= 0.0:
+            if lam[j] <= 0.0 or gap_opening(y, yd, j, lam.shape[0], n_ax, clearance, h):
                 return True
         elif lam[j] > 0.0 or gap_closing(y, yd, j, lam.shape[0], n_ax, clearance, guard, h):
             return True
@@ -47,15 +47,33 @@ def contact_changed(
 
 
 @nb.njit(cache=True, inline="always")
+def gap_opening(y: np.ndarray, yd: np.ndarray, j: int, n_tdb: int, n_ax: int, clearance: float, h: float) -> bool:
+    """Whether TDB ``j``'s penetration would be gone within four steps ``h`` at the rotor's separation speed.
+
+    A rub stretch ends on it, so that a lift-off is stepped at the contact
+    step rather than found at the end of the rub step that holds it.
+    """
+    r, vr = radius_and_speed(y, yd, j, n_tdb, n_ax)
+    return r - clearance < 4.0 * h * max(-vr, 0.0)
+
+
+@nb.njit(cache=True, inline="always")
 def gap_closing(y: np.ndarray, yd: np.ndarray, j: int, n_tdb: int, n_ax: int, clearance: float, guard: float, h: float) -> bool:
     """Whether TDB ``j``'s gap is below ``guard`` plus four steps ``h`` of the rotor's approach speed."""
+    r, vr = radius_and_speed(y, yd, j, n_tdb, n_ax)
+    return clearance - r < guard + 4.0 * h * max(vr, 0.0)
+
+
+@nb.njit(cache=True, inline="always")
+def radius_and_speed(y: np.ndarray, yd: np.ndarray, j: int, n_tdb: int, n_ax: int) -> tuple[float, float]:
+    """The rotor's radius relative to TDB ``j``'s ring (m) and its rate (m/s, positive outwards)."""
     ir = n_ax + 2 * j
     it = n_ax + 2 * n_tdb + 2 * j
     dx = y[ir] - y[it]
     dy = y[ir + 1] - y[it + 1]
     r = math.sqrt(dx * dx + dy * dy)
     vr = ((yd[ir] - yd[it]) * dx + (yd[ir + 1] - yd[it + 1]) * dy) / max(r, 1e-300)
-    return clearance - r < guard + 4.0 * h * max(vr, 0.0)
+    return r, vr
 
 
 @nb.njit(cache=True, inline="always")

@@ -7,7 +7,7 @@ Examples
 (4, 12)
 >>> opts = SimOptions.adaptive()
 >>> opts.step_s, opts.free_step_s, opts.rub_step_s, opts.record_every
-(5e-06, 4e-05, 1e-05, 24)
+(5e-06, 4e-05, 1.5e-05, 24)
 """
 
 from __future__ import annotations
@@ -66,10 +66,12 @@ class SimOptions:
         ``None`` keeps ``step_s``. After a ``contact_chunk_s`` stretch of
         ``step_s`` steps in which every TDB was either in contact at every
         step or clear of contact at every step, with at least one in contact,
-        the rub step is taken until a TDB in contact leaves it or a TDB clear
-        of contact comes within ``guard_m`` (as for the free step); then
-        ``step_s`` again. Impacts and bouncing are so stepped at ``step_s``,
-        a persistent rub at ``rub_step_s``.
+        the rub step is taken until a TDB in contact is about to leave it
+        (its penetration would be gone within four rub steps at the rotor's
+        separation speed) or has left it, or a TDB clear of contact comes
+        within ``guard_m`` (as for the free step); then ``step_s`` again.
+        Impacts, bouncing and lift-offs are so stepped at ``step_s``, a
+        persistent rub at ``rub_step_s``.
     """
 
     step_s: float = 1.0e-5
@@ -93,7 +95,7 @@ class SimOptions:
             raise ValueError(f"energy_audit must be one of {', '.join(ENERGY_AUDITS)}, not {self.energy_audit!r}")
 
     @classmethod
-    def adaptive(cls, free_step_s: float | None = 4e-5, rub_step_s: float | None = 1e-5, **fields: Any) -> SimOptions:
+    def adaptive(cls, free_step_s: float | None = 4e-5, rub_step_s: float | None = 1.5e-5, **fields: Any) -> SimOptions:
         """The step scheme of ``relev simulate``: 5e-6 s at contact onsets, impacts and
         bouncing, ``rub_step_s`` in a sustained rub, ``free_step_s`` clear of contact
         (None: 5e-6 s there too), samples every 0.1 ms or the whole number of free and

@@ -76,7 +76,7 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
         type=positive_float,
         metavar="S",
         help="Newmark step, s: in and near contact, and throughout unless --free-step or --rub-step is given "
-        "(default: 5e-6 s, with a free step of 4e-5 s and a rub step of 1e-5 s)",
+        "(default: 5e-6 s, with a free step of 4e-5 s and a rub step of 1.5e-5 s)",
     )
     p.add_argument(
         "--free-step",
@@ -90,7 +90,7 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
         type=positive_float,
         metavar="S",
         help="a longer step in a sustained contact (every TDB in contact throughout or not at all), "
-        "a whole multiple of --step, s (default: 1e-5 s without --step, none with it)",
+        "a whole multiple of --step, s (default: 1.5e-5 s without --step, none with it)",
     )
     p.add_argument(
         "--energy-audit",
