@@ -150,6 +150,7 @@ def test_recover_m22g_quick_converges_and_is_exported_and_replayed(rig, tmp_path
     check_recovery(s, stdout, out, rig)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["m22g_tdb", "m24g", "m24g_tdb", "m13p5g"])
 def test_recover_smoke_runs_report_what_they_reach(case, rig, tmp_path):
     s, stdout, out = run(f"recover_{case}", tmp_path)
@@ -158,6 +159,7 @@ def test_recover_smoke_runs_report_what_they_reach(case, rig, tmp_path):
     check_recovery(s, stdout, out, rig)
 
 
+@pytest.mark.slow
 def test_recover_m24g_tdb_long_starts_warm_from_a_schedule(rig, tmp_path):
     s, stdout, out = run("recover_m24g_tdb_long", tmp_path)
     if s.get("warm_start", "") is None:
