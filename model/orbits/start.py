@@ -50,11 +50,9 @@ def orbit_state(orbit: Orbit, setup: SimSetup | None = None) -> SimState:
     pb = orbit.problem
     sm, ch, basis = pb.sm, pb.channels, pb.basis
     setup = setup or orbit_setup(orbit, 1.0)
-    t0 = np.array([setup.start_s])
-    speed = float(setup.speed.speed(t0)[0])
+    speed, theta = setup.start_speed_and_angle()
     if not np.isclose(speed, orbit.speed_rad_s, rtol=1e-12):
         raise ValueError(f"the run starts at {speed:g} rad/s, the orbit is at {orbit.speed_rad_s:g} rad/s")
-    theta = float(setup.speed.angle(t0)[0])
     hs = pb.harmonic_system(orbit.speed_rad_s)
     # the nonlinear inputs over the revolution, then their harmonics
     z = orbit.coef @ basis.synthesis.T

@@ -205,3 +205,8 @@ class SimSetup:
     """Sampled feedback on the rig's measurements (:mod:`relev.model.simulation.feedback`)."""
     sensors: Sensors = field(default_factory=Sensors)
     """What the strategies' measurements hold, and their noise."""
+
+    def start_speed_and_angle(self) -> tuple[float, float]:
+        """The rotor speed (rad/s) and angle (rad) at ``start_s``."""
+        t0 = np.array([self.start_s])
+        return float(self.speed.speed(t0)[0]), float(self.speed.angle(t0)[0])

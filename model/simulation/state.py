@@ -61,9 +61,7 @@ def initial_state(sm: SimModel, setup: SimSetup, law: HertzLaw | None = None) ->
     on (close to) its orbit with no artificial transient.
     """
     rig = sm.rig
-    t0 = setup.start_s
-    speed0 = float(setup.speed.speed(np.array([t0]))[0])
-    theta0 = float(setup.speed.angle(np.array([t0]))[0])
+    speed0, theta0 = setup.start_speed_and_angle()
     cl = controlled_system(sm.rotor, rig)
     a = cl.A(speed0)
     x = np.zeros(cl.n_states)
@@ -105,9 +103,7 @@ def state_at(
     """
     rig = sm.rig
     na, nt = sm.n_axes, sm.n_tdb
-    t0 = setup.start_s
-    speed0 = float(setup.speed.speed(np.array([t0]))[0])
-    theta0 = float(setup.speed.angle(np.array([t0]))[0])
+    speed0, theta0 = setup.start_speed_and_angle()
     y = sm.ymat @ q
     cc, dc = sm.ctrl[2][0], sm.ctrl[3][0, 0]
     i0 = rig.amb.bias_current_a
@@ -124,7 +120,7 @@ def state_at(
         elif r > rig.tdb.clearance_m:
             lam[j] = law.force(r - rig.tdb.clearance_m)
             f_nl[na + 2 * j : na + 2 * j + 2] = -lam[j] * d / r
-    state = SimState(t0, q, v, np.zeros(sm.n), ctrl_z, cur, usat, np.zeros(2 * nt), np.zeros(2 * nt), f_nl, lam)
+    state = SimState(setup.start_s, q, v, np.zeros(sm.n), ctrl_z, cur, usat, np.zeros(2 * nt), np.zeros(2 * nt), f_nl, lam)
     state.a = consistent_acceleration(sm, setup, state, speed0, theta0)
     return state
 
