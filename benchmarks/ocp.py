@@ -75,8 +75,8 @@ LINEAR_SETTINGS = [
     ("AMD", {"mumps_pivot_order": 0, "mumps_scaling": 77}),
     ("AMF", {"mumps_pivot_order": 2, "mumps_scaling": 77}),
     ("auto ordering, no MUMPS scaling", {"mumps_pivot_order": 7, "mumps_scaling": 0}),
-    ("PORD", {"mumps_pivot_order": 4, "mumps_scaling": 77}),
-    ("PORD, no MUMPS scaling", {"mumps_pivot_order": 4, "mumps_scaling": 0}),
+    ("METIS", {"mumps_pivot_order": 5, "mumps_scaling": 77}),
+    ("METIS, no MUMPS scaling", {"mumps_pivot_order": 5, "mumps_scaling": 0}),
 ]
 BASELINE = {"warm_start_push": 1e-3, "ipopt_derivatives": "mx", "polish_from_sigma": None}
 """The path before the warm-start push, the stagewise IPOPT derivatives and the closing solve."""

@@ -38,9 +38,11 @@ class SolverOptions:
     tol: float = 1e-6
     max_iter: int = 300
     linear_solver: str = "mumps"
-    mumps_pivot_order: int = 4
-    """MUMPS's fill-reducing ordering: 4 is PORD, the fastest on this NLP
-    (``python benchmarks/ocp.py --compare-linear`` compares them)."""
+    mumps_pivot_order: int = 5
+    """MUMPS's fill-reducing ordering: 5 is METIS, the fastest on this NLP
+    (``python benchmarks/ocp.py --compare-linear`` compares them). The MUMPS
+    in CasADi's wheel has neither PORD (4) nor SCOTCH (3); it replaces
+    either with METIS."""
     mumps_scaling: int = 0
     """MUMPS's own row/column scaling; 0 is none: the NLP is scaled by hand (kN, 0.1 mm)."""
     print_level: int = 0
